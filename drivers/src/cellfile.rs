@@ -1,0 +1,392 @@
+//! Cell files: which cell to drive and its parameters. This issue's cells are
+//! simulated (`kind: sim`); the real cell's keys (robot address, CAN endpoint,
+//! cameras) join [`CellFile`] later. Every key has the documented default, so
+//! a cell file names only what it changes; unknown keys are refused.
+
+use crate::Error;
+use engine::cell::{CellLimits, Timing};
+use engine::error::Issue;
+use engine::plan::locate::{locate, nearest};
+use serde::Deserialize;
+
+/// The embedded default simulated cell.
+pub const DEFAULT_SIM: &str = include_str!("../../cells/sim.yaml");
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CellFile {
+    pub version: u32,
+    pub name: String,
+    pub kind: CellKind,
+    #[serde(default)]
+    pub limits: CellLimits,
+    #[serde(default)]
+    pub timing: Timing,
+    #[serde(default)]
+    pub process: Process,
+    #[serde(default)]
+    pub environment: Environment,
+    #[serde(default)]
+    pub batches: Vec<Batch>,
+    #[serde(default)]
+    pub measurement: MeasurementConfig,
+    /// The file's text, kept with every run.
+    #[serde(skip)]
+    pub source: String,
+    #[serde(skip)]
+    pub path: String,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CellKind {
+    Sim,
+}
+
+/// The process model's parameters (PROCESS_MODEL.md, keys under `process:`).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Process {
+    pub heating_weight: f64,
+    pub e50_s: f64,
+    pub e_width_s: f64,
+    pub e50_per_c: f64,
+    pub ambient_ref_c: f64,
+    pub springback_sat: f64,
+    pub springback_cold: f64,
+    pub springback_decay_s: f64,
+    pub springback_angle: f64,
+    pub springback_neg_bias: f64,
+    pub scatter_deg: f64,
+    pub alpha_scatter_deg: f64,
+    pub feed_scatter_mm: f64,
+    pub overheat_s: f64,
+}
+
+impl Default for Process {
+    fn default() -> Self {
+        Process {
+            heating_weight: 0.8,
+            e50_s: 2.75,
+            e_width_s: 0.18,
+            e50_per_c: -0.04,
+            ambient_ref_c: 20.0,
+            springback_sat: 0.044,
+            springback_cold: 0.16,
+            springback_decay_s: 0.6,
+            springback_angle: 0.3,
+            springback_neg_bias: 0.0,
+            scatter_deg: 0.6,
+            alpha_scatter_deg: 0.2,
+            feed_scatter_mm: 0.2,
+            overheat_s: 7.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Environment {
+    pub ambient_c: f64,
+    pub ambient_daily_c: f64,
+    pub ambient_walk_c_per_sqrt_h: f64,
+    /// Time of day (hours) at which the simulated clock starts.
+    pub start_hour: f64,
+}
+
+impl Default for Environment {
+    fn default() -> Self {
+        Environment {
+            ambient_c: 20.0,
+            ambient_daily_c: 0.0,
+            ambient_walk_c_per_sqrt_h: 0.0,
+            start_hour: 8.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Batch {
+    pub after_specimens: u64,
+    pub e50_offset_s: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MeasurementMode {
+    Ideal,
+    Stereo,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MeasurementConfig {
+    pub mode: MeasurementMode,
+    pub beta_noise_deg: f64,
+    pub alpha_noise_deg: f64,
+    pub l_noise_mm: f64,
+}
+
+impl Default for MeasurementConfig {
+    fn default() -> Self {
+        MeasurementConfig {
+            mode: MeasurementMode::Ideal,
+            beta_noise_deg: 0.5,
+            alpha_noise_deg: 0.3,
+            l_noise_mm: 0.3,
+        }
+    }
+}
+
+/// Reads and validates the cell file at `path`; `sim` names the embedded default.
+pub fn load_cell(path: &str) -> Result<CellFile, Error> {
+    if path == "sim" {
+        return parse("<embedded sim cell>", DEFAULT_SIM);
+    }
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Read {
+        path: path.to_string(),
+        source,
+    })?;
+    parse(path, &text)
+}
+
+/// Parses and validates cell-file `text` read from `file`.
+pub fn parse(file: &str, text: &str) -> Result<CellFile, Error> {
+    let mut cell: CellFile = engine::yaml::from_str(text).map_err(|e| {
+        let suggestion = e.message.split_once("expected").and_then(|(head, tail)| {
+            let unknown = head.split('`').nth(1)?;
+            nearest(unknown, tail.split('`').skip(1).step_by(2)).map(str::to_string)
+        });
+        engine::Error::Syntax {
+            file: file.to_string(),
+            issues: vec![Issue {
+                path: String::new(),
+                line: e.line,
+                column: e.column,
+                message: e.message,
+                suggestion,
+            }],
+        }
+    })?;
+    cell.source = text.to_string();
+    cell.path = file.to_string();
+    let issues = check(&cell, text);
+    if issues.is_empty() {
+        Ok(cell)
+    } else {
+        Err(engine::Error::Invalid {
+            file: file.to_string(),
+            issues,
+        }
+        .into())
+    }
+}
+
+fn check(c: &CellFile, text: &str) -> Vec<Issue> {
+    let mut issues = Vec::new();
+    let mut bad = |path: &str, msg: String| {
+        let pos = locate(text, path);
+        issues.push(Issue {
+            path: path.to_string(),
+            line: pos.map(|p| p.0),
+            column: pos.map(|p| p.1),
+            message: msg,
+            suggestion: None,
+        });
+    };
+    if c.version != 1 {
+        bad(
+            "version",
+            format!(
+                "cell-file version {} is not supported; this planrun reads version 1",
+                c.version
+            ),
+        );
+    }
+    let l = &c.limits;
+    if !(l.max_lamp_on_s.is_finite() && l.max_lamp_on_s > 0.0) {
+        bad("limits.max_lamp_on_s", "must be greater than zero".into());
+    }
+    for (k, iv) in [
+        ("beta_deg", l.beta_deg),
+        ("alpha_deg", l.alpha_deg),
+        ("l_mm", l.l_mm),
+        ("length_mm", l.length_mm),
+    ] {
+        if !(iv.min.is_finite() && iv.max.is_finite() && iv.min < iv.max) {
+            bad(
+                &format!("limits.{k}"),
+                format!("min ({}) must be below max ({})", iv.min, iv.max),
+            );
+        }
+    }
+    let t = &c.timing;
+    for (k, v, strict) in [
+        ("feed_speed_mm_s", t.feed_speed_mm_s, true),
+        ("bend_speed_deg_s", t.bend_speed_deg_s, true),
+        ("clamp_s", t.clamp_s, false),
+        ("grip_s", t.grip_s, false),
+        ("release_s", t.release_s, false),
+        ("measure_s", t.measure_s, false),
+        ("cut_s", t.cut_s, false),
+        ("return_s", t.return_s, false),
+    ] {
+        if !v.is_finite() || v < 0.0 || (strict && v == 0.0) {
+            bad(
+                &format!("timing.{k}"),
+                format!(
+                    "must be {} (got {v})",
+                    if strict { "positive" } else { "non-negative" }
+                ),
+            );
+        }
+    }
+    let p = &c.process;
+    for (k, v) in [
+        ("e_width_s", p.e_width_s),
+        ("springback_decay_s", p.springback_decay_s),
+        ("overheat_s", p.overheat_s),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            bad(
+                &format!("process.{k}"),
+                format!("must be positive (got {v})"),
+            );
+        }
+    }
+    for (k, v) in [
+        ("heating_weight", p.heating_weight),
+        ("scatter_deg", p.scatter_deg),
+        ("alpha_scatter_deg", p.alpha_scatter_deg),
+        ("feed_scatter_mm", p.feed_scatter_mm),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            bad(
+                &format!("process.{k}"),
+                format!("must be non-negative (got {v})"),
+            );
+        }
+    }
+    for (k, v) in [
+        ("springback_sat", p.springback_sat),
+        ("springback_cold", p.springback_cold),
+    ] {
+        if !(v.is_finite() && (0.0..1.0).contains(&v)) {
+            bad(
+                &format!("process.{k}"),
+                format!("a springback fraction must be in [0, 1) (got {v})"),
+            );
+        }
+    }
+    for (k, v) in [
+        ("e50_s", p.e50_s),
+        ("e50_per_c", p.e50_per_c),
+        ("ambient_ref_c", p.ambient_ref_c),
+        ("springback_angle", p.springback_angle),
+        ("springback_neg_bias", p.springback_neg_bias),
+    ] {
+        if !v.is_finite() {
+            bad(&format!("process.{k}"), "must be a finite number".into());
+        }
+    }
+    let e = &c.environment;
+    if !(e.ambient_c.is_finite() && e.ambient_daily_c.is_finite() && e.ambient_daily_c >= 0.0) {
+        bad(
+            "environment",
+            "ambient_c must be finite and ambient_daily_c non-negative".into(),
+        );
+    }
+    if !(e.ambient_walk_c_per_sqrt_h.is_finite() && e.ambient_walk_c_per_sqrt_h >= 0.0) {
+        bad(
+            "environment.ambient_walk_c_per_sqrt_h",
+            "must be non-negative".into(),
+        );
+    }
+    if !(0.0..24.0).contains(&e.start_hour) {
+        bad(
+            "environment.start_hour",
+            "must be a time of day in [0, 24)".into(),
+        );
+    }
+    if c.batches
+        .windows(2)
+        .any(|w| w[1].after_specimens < w[0].after_specimens)
+    {
+        bad("batches", "must be in order of after_specimens".into());
+    }
+    let m = &c.measurement;
+    if m.mode == MeasurementMode::Stereo {
+        bad(
+            "measurement.mode",
+            "the stereo measurement is not part of this build yet; use `ideal`".into(),
+        );
+    }
+    for (k, v) in [
+        ("beta_noise_deg", m.beta_noise_deg),
+        ("alpha_noise_deg", m.alpha_noise_deg),
+        ("l_noise_mm", m.l_noise_mm),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            bad(
+                &format!("measurement.{k}"),
+                format!("must be non-negative (got {v})"),
+            );
+        }
+    }
+    issues
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn embedded_default_matches_process_model_defaults() {
+        let c = load_cell("sim").unwrap();
+        assert_eq!(c.process, Process::default());
+        assert_eq!(c.environment, Environment::default());
+        assert_eq!(c.measurement, MeasurementConfig::default());
+        assert_eq!(c.limits, CellLimits::default());
+        assert_eq!(c.timing, Timing::default());
+    }
+
+    #[test]
+    fn partial_file_takes_defaults() {
+        let c = parse(
+            "t.yaml",
+            "version: 1\nname: t\nkind: sim\nprocess: {springback_angle: 0.6}\n",
+        )
+        .unwrap();
+        assert_eq!(c.process.springback_angle, 0.6);
+        assert_eq!(c.process.e50_s, 2.75);
+    }
+
+    #[test]
+    fn unknown_key_is_refused_with_position_and_suggestion() {
+        let e = parse(
+            "t.yaml",
+            "version: 1\nname: t\nkind: sim\nprocess:\n  e50: 2.0\n",
+        )
+        .unwrap_err();
+        let Error::CellFile(engine::Error::Syntax { issues, .. }) = e else {
+            panic!("{e}")
+        };
+        assert_eq!(issues[0].line, Some(5));
+        assert_eq!(issues[0].suggestion.as_deref(), Some("e50_s"));
+    }
+
+    #[test]
+    fn bad_values_are_refused() {
+        let e = parse(
+            "t.yaml",
+            "version: 1\nname: t\nkind: sim\nprocess:\n  e_width_s: 0\n",
+        )
+        .unwrap_err();
+        let Error::CellFile(engine::Error::Invalid { issues, .. }) = e else {
+            panic!("{e}")
+        };
+        assert_eq!(issues[0].path, "process.e_width_s");
+        assert_eq!(issues[0].line, Some(5));
+    }
+}

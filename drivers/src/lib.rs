@@ -1,0 +1,23 @@
+//! Implementations of the engine's cell ports. This crate has the simulated
+//! cell (the digital twin of ../shared/PROCESS_MODEL.md) and the cell-file
+//! loader; the robot, CAN, camera and OpenCV measurement drivers join it behind
+//! their own features, so that none of them is built where it is not needed.
+
+pub mod cellfile;
+pub mod sim;
+
+pub use cellfile::{CellFile, load_cell};
+pub use sim::SimCell;
+
+/// Errors of the drivers crate.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("cannot read cell file {path}: {source}")]
+    Read {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    CellFile(#[from] engine::Error),
+}

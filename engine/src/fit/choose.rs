@@ -1,0 +1,392 @@
+//! The choice: group the measured cycles by the factors other than the chosen
+//! parameter, fit each group, and pick the value minimising the objective's
+//! expected cost; then, per target angle, the best group.
+
+use super::curves::{self, Curve, ModelFit, ModelKind};
+use super::{Data, shape};
+use crate::error::Error;
+use crate::plan::{Factor, ModelSelect, Objective, Plan};
+use crate::record::{CycleRecord, CycleStatus};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+/// Points of the grid the objective is minimised on, per group.
+const GRID: usize = 501;
+/// Cost per degree beyond the tolerance, turning "fastest within" into a
+/// penalised minimisation that still prefers the least-bad value when no value
+/// is within tolerance.
+const TOLERANCE_PENALTY: f64 = 1000.0;
+
+/// The chosen parameters for one target angle.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Chosen {
+    pub parameter: Factor,
+    pub value: f64,
+    pub preheat_s: f64,
+    pub heating_s: f64,
+    pub beta_target_deg: f64,
+    /// β the fitted model expects at the chosen value.
+    pub expected_beta_deg: f64,
+    /// expected β − target.
+    pub expected_deviation_deg: f64,
+    /// preheat + heating: the process time the objective counts.
+    pub process_time_s: f64,
+    /// The objective at the chosen value, on the fitted model.
+    pub cost: f64,
+    /// 95 % bootstrap interval of the chosen value (equal to the value when the
+    /// bootstrap is off).
+    pub interval: [f64; 2],
+    /// The models the choice averaged over, with their weights.
+    pub models: Vec<ModelWeight>,
+    /// False when no value met the objective's tolerance.
+    pub feasible: bool,
+}
+
+/// A model's weight in the choice.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ModelWeight {
+    pub model: ModelKind,
+    pub weight: f64,
+}
+
+/// The fits of one group of cycles (equal values of the other factors).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GroupFit {
+    pub beta_target_deg: f64,
+    /// The other process parameter's value in this group.
+    pub other: (Factor, f64),
+    pub observations: usize,
+    pub models: Vec<ModelFit>,
+    /// The models the choice uses, with their weights (empty: no choice).
+    pub selected: Vec<ModelWeight>,
+    pub choice: Option<Chosen>,
+    /// Why the group has no choice, or what limited it.
+    pub note: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ChoiceReport {
+    pub parameter: Factor,
+    pub objective: Objective,
+    pub groups: Vec<GroupFit>,
+    /// One per target angle: the best group's choice.
+    pub choices: Vec<Chosen>,
+}
+
+/// Fits and chooses from `cycles` as the plan's `choose:` section says.
+pub fn choose(plan: &Plan, cycles: &[CycleRecord], seed: u64) -> Result<ChoiceReport, Error> {
+    let c = plan
+        .choose
+        .as_ref()
+        .ok_or_else(|| Error::Fit("the plan has no `choose:` section".into()))?;
+    let other = match c.parameter {
+        Factor::PreheatS => Factor::HeatingS,
+        _ => Factor::PreheatS,
+    };
+    // Groups in order of first appearance in the design.
+    let mut keys: Vec<(f64, f64)> = Vec::new();
+    for r in cycles {
+        let k = (r.beta_target_deg, r.factor(other));
+        if !keys.iter().any(|q| same(q.0, k.0) && same(q.1, k.1)) {
+            keys.push(k);
+        }
+    }
+    keys.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut groups = Vec::new();
+    for (target, ov) in keys {
+        let members: Vec<&CycleRecord> = cycles
+            .iter()
+            .filter(|r| same(r.beta_target_deg, target) && same(r.factor(other), ov))
+            .collect();
+        groups.push(fit_group(
+            c.parameter,
+            (other, ov),
+            target,
+            &members,
+            c,
+            &mut rng,
+        ));
+    }
+    let mut choices: Vec<Chosen> = Vec::new();
+    for g in &groups {
+        let Some(ch) = &g.choice else { continue };
+        match choices
+            .iter_mut()
+            .find(|x| same(x.beta_target_deg, ch.beta_target_deg))
+        {
+            Some(best) if (ch.feasible, -ch.cost) > (best.feasible, -best.cost) => {
+                *best = ch.clone()
+            }
+            Some(_) => {}
+            None => choices.push(ch.clone()),
+        }
+    }
+    Ok(ChoiceReport {
+        parameter: c.parameter,
+        objective: c.objective,
+        groups,
+        choices,
+    })
+}
+
+fn same(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1.0)
+}
+
+fn fit_group(
+    parameter: Factor,
+    other: (Factor, f64),
+    target: f64,
+    members: &[&CycleRecord],
+    c: &crate::plan::Choose,
+    rng: &mut ChaCha8Rng,
+) -> GroupFit {
+    let sign = if target < 0.0 { -1.0 } else { 1.0 };
+    let measured: Vec<(f64, f64)> = members
+        .iter()
+        .filter(|r| r.status.measured())
+        .filter_map(|r| r.measured_beta_deg.map(|b| (r.factor(parameter), sign * b)))
+        .collect();
+    let mut g = GroupFit {
+        beta_target_deg: target,
+        other,
+        observations: measured.len(),
+        models: Vec::new(),
+        selected: Vec::new(),
+        choice: None,
+        note: None,
+    };
+    let data = Data::new(&measured);
+    if data.x.len() < 3 {
+        g.note = Some(format!(
+            "{} distinct measured values of {parameter}; at least 3 are needed to fit",
+            data.x.len()
+        ));
+        return g;
+    }
+    let u_max = members
+        .iter()
+        .map(|r| r.beta_cmd_deg.abs())
+        .fold(0.0, f64::max);
+    let mut fits: Vec<ModelFit> = [
+        ModelKind::Logistic,
+        ModelKind::ThresholdExp,
+        ModelKind::ThresholdHyp,
+    ]
+    .into_iter()
+    .filter_map(|k| curves::fit(k, &data))
+    .collect();
+    if let Some(s) = shape::fit(&data, u_max) {
+        fits.push(s);
+    }
+    // The ensemble the choice averages over, with its weights.
+    let ensemble: Vec<(ModelFit, f64)> = match c.model {
+        ModelSelect::Auto => {
+            let parametric: Vec<&ModelFit> = fits
+                .iter()
+                .filter(|f| f.model != ModelKind::Shape)
+                .collect();
+            if parametric.is_empty() {
+                fits.iter()
+                    .filter(|f| f.model == ModelKind::Shape)
+                    .map(|f| (f.clone(), 1.0))
+                    .collect()
+            } else {
+                let best = parametric
+                    .iter()
+                    .map(|f| f.aicc)
+                    .fold(f64::INFINITY, f64::min);
+                let w: Vec<f64> = parametric
+                    .iter()
+                    .map(|f| (-(f.aicc - best) / 2.0).exp())
+                    .collect();
+                let total: f64 = w.iter().sum();
+                parametric
+                    .into_iter()
+                    .zip(w)
+                    .map(|(f, w)| (f.clone(), w / total))
+                    .collect()
+            }
+        }
+        one => {
+            let kind = match one {
+                ModelSelect::Logistic => ModelKind::Logistic,
+                ModelSelect::ThresholdExp => ModelKind::ThresholdExp,
+                ModelSelect::ThresholdHyp => ModelKind::ThresholdHyp,
+                _ => ModelKind::Shape,
+            };
+            fits.iter()
+                .filter(|f| f.model == kind)
+                .map(|f| (f.clone(), 1.0))
+                .collect()
+        }
+    };
+    g.models = fits;
+    if ensemble.is_empty() {
+        g.note = Some("the selected model did not converge".into());
+        return g;
+    }
+    g.selected = ensemble
+        .iter()
+        .map(|(f, w)| ModelWeight {
+            model: f.model,
+            weight: *w,
+        })
+        .collect();
+
+    // Never choose at or beyond a value that overheated a specimen.
+    let overheated = members
+        .iter()
+        .filter(|r| r.status == CycleStatus::Overheated)
+        .map(|r| r.factor(parameter))
+        .fold(f64::INFINITY, f64::min);
+    let lo = data.x[0];
+    let hi = data
+        .x
+        .iter()
+        .cloned()
+        .filter(|x| *x < overheated)
+        .fold(f64::NEG_INFINITY, f64::max);
+    if !hi.is_finite() {
+        g.note = Some(format!(
+            "every measured value of {parameter} overheated a specimen"
+        ));
+        return g;
+    }
+    if overheated.is_finite() {
+        g.note = Some(format!(
+            "limited to {parameter} ≤ {hi}: specimens overheated at {overheated}"
+        ));
+    }
+    let grid: Vec<f64> = (0..GRID)
+        .map(|i| {
+            if GRID == 1 {
+                lo
+            } else {
+                lo + (hi - lo) * i as f64 / (GRID - 1) as f64
+            }
+        })
+        .collect();
+    let time = |x: f64| match parameter {
+        Factor::PreheatS => x + other.1,
+        _ => other.1 + x,
+    };
+    let abs_t = target.abs();
+    let cost = |u: f64, x: f64| {
+        let dev = (u - abs_t).abs();
+        match c.objective {
+            Objective::LeastDeviation => dev,
+            Objective::Compromise { per_deg, per_s } => per_deg * dev + per_s * time(x),
+            Objective::FastestWithin { tolerance_deg } => {
+                time(x) + TOLERANCE_PENALTY * (dev - tolerance_deg).max(0.0)
+            }
+        }
+    };
+    let curve_cost =
+        |curve: &Curve| -> Vec<f64> { grid.iter().map(|x| cost(curve.eval(*x), *x)).collect() };
+
+    // Expected cost: over each model's bootstrap, then over the models.
+    let mut expected = vec![0.0; grid.len()];
+    let mut argmins: Vec<(f64, f64)> = Vec::new();
+    for (fit, weight) in &ensemble {
+        let (costs, mins) = bootstrap_cost(fit, &data, u_max, c.bootstrap, &curve_cost, rng);
+        for (e, v) in expected.iter_mut().zip(costs) {
+            *e += weight * v;
+        }
+        let each = weight / mins.len().max(1) as f64;
+        argmins.extend(mins.into_iter().map(|i| (grid[i], each)));
+    }
+    let i = argmin(&expected);
+    let x = grid[i];
+    let u: f64 = ensemble.iter().map(|(f, w)| w * f.curve.eval(x)).sum();
+    let interval = if argmins.len() >= 10 {
+        argmins.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let total: f64 = argmins.iter().map(|a| a.1).sum();
+        let q = |p: f64| {
+            let mut acc = 0.0;
+            for (v, w) in &argmins {
+                acc += w;
+                if acc >= p * total {
+                    return *v;
+                }
+            }
+            argmins.last().map(|a| a.0).unwrap_or(x)
+        };
+        [q(0.025).min(x), q(0.975).max(x)]
+    } else {
+        [x, x]
+    };
+    let (preheat_s, heating_s) = match parameter {
+        Factor::PreheatS => (x, other.1),
+        _ => (other.1, x),
+    };
+    let feasible = match c.objective {
+        Objective::FastestWithin { tolerance_deg } => (u - abs_t).abs() <= tolerance_deg,
+        _ => true,
+    };
+    g.choice = Some(Chosen {
+        parameter,
+        value: x,
+        preheat_s,
+        heating_s,
+        beta_target_deg: target,
+        expected_beta_deg: sign * u,
+        expected_deviation_deg: sign * u - target,
+        process_time_s: time(x),
+        cost: cost(u, x),
+        interval,
+        models: g.selected.clone(),
+        feasible,
+    });
+    g
+}
+
+/// The mean cost curve over a parametric bootstrap of `fit` (the fit itself
+/// included), and each replicate's argmin.
+fn bootstrap_cost(
+    fit: &ModelFit,
+    data: &Data,
+    u_max: f64,
+    replicates: u32,
+    curve_cost: &dyn Fn(&Curve) -> Vec<f64>,
+    rng: &mut ChaCha8Rng,
+) -> (Vec<f64>, Vec<usize>) {
+    let mut sum = curve_cost(&fit.curve);
+    let mut argmins = Vec::new();
+    let mut used = 1usize;
+    let sigma2 =
+        data.sse(|x| fit.curve.eval(x)) / (data.total().saturating_sub(fit.k).max(1)) as f64;
+    for _ in 0..replicates {
+        let mut d = data.clone();
+        for j in 0..d.x.len() {
+            let sd = (sigma2 / d.n[j] as f64).sqrt().max(1e-12);
+            d.mean[j] =
+                fit.curve.eval(d.x[j]) + sd * rng.sample::<f64, _>(rand_distr::StandardNormal);
+        }
+        let replicate = match fit.model {
+            ModelKind::Shape => shape::fit(&d, u_max).map(|f| f.curve),
+            _ => curves::refit(&fit.curve, &d),
+        };
+        let Some(rc) = replicate else { continue };
+        let costs = curve_cost(&rc);
+        argmins.push(argmin(&costs));
+        for (s, v) in sum.iter_mut().zip(costs) {
+            *s += v;
+        }
+        used += 1;
+    }
+    for s in sum.iter_mut() {
+        *s /= used as f64;
+    }
+    (sum, argmins)
+}
+
+fn argmin(v: &[f64]) -> usize {
+    v.iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .map(|(i, _)| i)
+        .unwrap_or(0)
+}

@@ -1,0 +1,359 @@
+//! Parametric saturating models of u (the bend's magnitude) against dose, and
+//! their least-squares fit (Levenberg-Marquardt with a numerical Jacobian; the
+//! problems have three parameters and a handful of distinct points).
+
+use super::{Data, aicc};
+use nalgebra::{DMatrix, DVector};
+use serde::Serialize;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelKind {
+    /// u = A / (1 + exp(−(x − x0)/w)): the molten fraction's sigmoid.
+    Logistic,
+    /// u = A·(1 − exp(−max(x − x0, 0)/τ)): no bend below a threshold, then an
+    /// exponential approach to saturation.
+    ThresholdExp,
+    /// u = A·z/(z + K), z = max(x − x0, 0): a threshold, then a hyperbolic
+    /// (heavier-tailed) approach to saturation.
+    ThresholdHyp,
+    /// Monotone, S-shaped, bounded piecewise-linear fit (no formula).
+    Shape,
+}
+
+impl ModelKind {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            ModelKind::Logistic => "logistic",
+            ModelKind::ThresholdExp => "threshold_exp",
+            ModelKind::ThresholdHyp => "threshold_hyp",
+            ModelKind::Shape => "shape",
+        }
+    }
+}
+
+/// A fitted curve u(x).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Curve {
+    Logistic {
+        a: f64,
+        x0: f64,
+        w: f64,
+    },
+    ThresholdExp {
+        a: f64,
+        x0: f64,
+        tau: f64,
+    },
+    ThresholdHyp {
+        a: f64,
+        x0: f64,
+        k: f64,
+    },
+    /// Knots (x, u), linearly interpolated, constant beyond the ends.
+    Shape {
+        x: Vec<f64>,
+        u: Vec<f64>,
+    },
+}
+
+impl Curve {
+    pub fn kind(&self) -> ModelKind {
+        match self {
+            Curve::Logistic { .. } => ModelKind::Logistic,
+            Curve::ThresholdExp { .. } => ModelKind::ThresholdExp,
+            Curve::ThresholdHyp { .. } => ModelKind::ThresholdHyp,
+            Curve::Shape { .. } => ModelKind::Shape,
+        }
+    }
+
+    pub fn eval(&self, x: f64) -> f64 {
+        match self {
+            Curve::Logistic { a, x0, w } => a / (1.0 + (-(x - x0) / w).exp()),
+            Curve::ThresholdExp { a, x0, tau } => a * (1.0 - (-(x - x0).max(0.0) / tau).exp()),
+            Curve::ThresholdHyp { a, x0, k } => {
+                let z = (x - x0).max(0.0);
+                a * z / (z + k)
+            }
+            Curve::Shape { x: xs, u } => interpolate(xs, u, x),
+        }
+    }
+
+    fn params(&self) -> Vec<f64> {
+        match self {
+            Curve::Logistic { a, x0, w } => vec![*a, *x0, w.ln()],
+            Curve::ThresholdExp { a, x0, tau } => vec![*a, *x0, tau.ln()],
+            Curve::ThresholdHyp { a, x0, k } => vec![*a, *x0, k.ln()],
+            Curve::Shape { u, .. } => u.clone(),
+        }
+    }
+
+    fn from_params(kind: ModelKind, p: &[f64]) -> Curve {
+        match kind {
+            ModelKind::Logistic => Curve::Logistic {
+                a: p[0],
+                x0: p[1],
+                w: p[2].exp(),
+            },
+            ModelKind::ThresholdExp => Curve::ThresholdExp {
+                a: p[0],
+                x0: p[1],
+                tau: p[2].exp(),
+            },
+            ModelKind::ThresholdHyp => Curve::ThresholdHyp {
+                a: p[0],
+                x0: p[1],
+                k: p[2].exp(),
+            },
+            ModelKind::Shape => unreachable!("the shape fit has no parametric form"),
+        }
+    }
+
+    /// Named parameters, for reports.
+    pub fn named_params(&self) -> Vec<(String, f64)> {
+        match self {
+            Curve::Logistic { a, x0, w } => {
+                vec![("a".into(), *a), ("x0".into(), *x0), ("w".into(), *w)]
+            }
+            Curve::ThresholdExp { a, x0, tau } => {
+                vec![("a".into(), *a), ("x0".into(), *x0), ("tau".into(), *tau)]
+            }
+            Curve::ThresholdHyp { a, x0, k } => {
+                vec![("a".into(), *a), ("x0".into(), *x0), ("k".into(), *k)]
+            }
+            Curve::Shape { x, u } => x
+                .iter()
+                .zip(u)
+                .map(|(x, u)| (format!("u({x})"), *u))
+                .collect(),
+        }
+    }
+}
+
+pub(crate) fn interpolate(xs: &[f64], ys: &[f64], x: f64) -> f64 {
+    if x <= xs[0] {
+        return ys[0];
+    }
+    for i in 1..xs.len() {
+        if x <= xs[i] {
+            let t = (x - xs[i - 1]) / (xs[i] - xs[i - 1]);
+            return ys[i - 1] + t * (ys[i] - ys[i - 1]);
+        }
+    }
+    *ys.last().expect("a curve has knots")
+}
+
+/// A fitted model with its quality.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ModelFit {
+    pub model: ModelKind,
+    pub params: Vec<(String, f64)>,
+    /// Root mean square residual over all observations, degrees.
+    pub rmse_deg: f64,
+    pub aicc: f64,
+    /// Number of parameters and of observations.
+    pub k: usize,
+    pub n: usize,
+    #[serde(skip)]
+    pub curve: Curve,
+}
+
+impl ModelFit {
+    pub fn new(curve: Curve, data: &Data, k: usize) -> ModelFit {
+        let sse = data.sse(|x| curve.eval(x));
+        let n = data.total();
+        ModelFit {
+            model: curve.kind(),
+            params: curve.named_params(),
+            rmse_deg: (sse / n as f64).sqrt(),
+            aicc: aicc(sse, n, k),
+            k,
+            n,
+            curve,
+        }
+    }
+}
+
+/// Fits a parametric model; `None` when the data are too few or the fit does
+/// not converge to finite parameters.
+pub fn fit(kind: ModelKind, data: &Data) -> Option<ModelFit> {
+    if data.x.len() < 3 {
+        return None;
+    }
+    let best = starts(kind, data)
+        .into_iter()
+        .filter_map(|p0| levenberg_marquardt(kind, data, p0))
+        .min_by(|a, b| a.1.total_cmp(&b.1))?;
+    let curve = Curve::from_params(kind, &best.0);
+    Some(ModelFit::new(curve, data, 3))
+}
+
+/// Refits from a known good start (bootstrap replicates).
+pub fn refit(curve: &Curve, data: &Data) -> Option<Curve> {
+    let kind = curve.kind();
+    levenberg_marquardt(kind, data, curve.params()).map(|(p, _)| Curve::from_params(kind, &p))
+}
+
+fn starts(kind: ModelKind, d: &Data) -> Vec<Vec<f64>> {
+    let top = d
+        .mean
+        .iter()
+        .cloned()
+        .fold(f64::NEG_INFINITY, f64::max)
+        .max(1.0);
+    let (lo, hi) = (d.x[0], *d.x.last().expect("non-empty"));
+    let span = (hi - lo).max(1e-3);
+    // Where the data first pass half their top: the knee's neighbourhood.
+    let half =
+        d.x.iter()
+            .zip(&d.mean)
+            .find(|(_, m)| **m >= 0.5 * top)
+            .map(|(x, _)| *x)
+            .unwrap_or(lo);
+    let mut out = Vec::new();
+    for frac in [0.05, 0.15, 0.4] {
+        for shift in [-0.5, -0.15, 0.0, 0.15] {
+            let x0 = half + shift * span;
+            let width = (frac * span).ln();
+            match kind {
+                ModelKind::Logistic => out.push(vec![top, x0, width]),
+                ModelKind::ThresholdExp => out.push(vec![top, x0 - 0.5 * frac * span, width]),
+                ModelKind::ThresholdHyp => {
+                    out.push(vec![1.05 * top, x0 - 0.5 * frac * span, width])
+                }
+                ModelKind::Shape => {}
+            }
+        }
+    }
+    out
+}
+
+fn residuals(kind: ModelKind, d: &Data, p: &[f64]) -> DVector<f64> {
+    let c = Curve::from_params(kind, p);
+    DVector::from_iterator(
+        d.x.len(),
+        d.x.iter()
+            .zip(&d.mean)
+            .zip(&d.n)
+            .map(|((x, m), n)| (*n as f64).sqrt() * (c.eval(*x) - m)),
+    )
+}
+
+fn levenberg_marquardt(kind: ModelKind, d: &Data, p0: Vec<f64>) -> Option<(Vec<f64>, f64)> {
+    let mut p = p0;
+    let mut r = residuals(kind, d, &p);
+    let mut cost = r.norm_squared();
+    let mut lambda = 1e-3;
+    for _ in 0..200 {
+        let np = p.len();
+        let mut j = DMatrix::zeros(r.len(), np);
+        for k in 0..np {
+            let h = 1e-6 * p[k].abs().max(1e-3);
+            let mut pp = p.clone();
+            pp[k] += h;
+            let mut pm = p.clone();
+            pm[k] -= h;
+            let col = (residuals(kind, d, &pp) - residuals(kind, d, &pm)) / (2.0 * h);
+            j.set_column(k, &col);
+        }
+        let jtj = j.transpose() * &j;
+        let g = j.transpose() * &r;
+        let mut improved = false;
+        for _ in 0..20 {
+            let mut a = jtj.clone();
+            for k in 0..np {
+                a[(k, k)] += lambda * jtj[(k, k)].max(1e-9);
+            }
+            let Some(step) = a.lu().solve(&(-&g)) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let cand: Vec<f64> = p.iter().zip(step.iter()).map(|(a, b)| a + b).collect();
+            let rc = residuals(kind, d, &cand);
+            let c = rc.norm_squared();
+            if c.is_finite() && c < cost {
+                let done = (cost - c) <= 1e-12 * cost.max(1e-12) || step.norm() < 1e-10;
+                p = cand;
+                r = rc;
+                cost = c;
+                lambda = (lambda * 0.3).max(1e-12);
+                improved = true;
+                if done {
+                    return finite(p, cost);
+                }
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    finite(p, cost)
+}
+
+fn finite(p: Vec<f64>, cost: f64) -> Option<(Vec<f64>, f64)> {
+    (p.iter().all(|x| x.is_finite()) && cost.is_finite() && p[2] < 10.0).then_some((p, cost))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn data(c: &Curve, xs: &[f64], noise: &[f64]) -> Data {
+        let obs: Vec<(f64, f64)> = xs
+            .iter()
+            .enumerate()
+            .map(|(i, x)| (*x, c.eval(*x) + noise[i % noise.len()]))
+            .collect();
+        Data::new(&obs)
+    }
+
+    #[test]
+    fn recovers_known_logistic() {
+        let truth = Curve::Logistic {
+            a: 43.0,
+            x0: 2.8,
+            w: 0.2,
+        };
+        let xs: Vec<f64> = (0..15).map(|i| 1.5 + 0.25 * i as f64).collect();
+        let d = data(&truth, &xs, &[0.0]);
+        let f = fit(ModelKind::Logistic, &d).unwrap();
+        let Curve::Logistic { a, x0, w } = f.curve else {
+            panic!()
+        };
+        assert!(
+            (a - 43.0).abs() < 1e-4 && (x0 - 2.8).abs() < 1e-5 && (w - 0.2).abs() < 1e-5,
+            "{a} {x0} {w}"
+        );
+        assert!(f.rmse_deg < 1e-5);
+    }
+
+    #[test]
+    fn recovers_known_threshold_exp_with_noise() {
+        let truth = Curve::ThresholdExp {
+            a: 42.0,
+            x0: -0.4,
+            tau: 0.45,
+        };
+        let xs: Vec<f64> = (0..11).flat_map(|i| [0.25 * i as f64; 3]).collect();
+        let d = data(&truth, &xs, &[0.3, -0.3, 0.0, 0.1, -0.1]);
+        let f = fit(ModelKind::ThresholdExp, &d).unwrap();
+        let Curve::ThresholdExp { a, x0, tau } = f.curve else {
+            panic!()
+        };
+        assert!(
+            (a - 42.0).abs() < 0.3 && (x0 + 0.4).abs() < 0.1 && (tau - 0.45).abs() < 0.1,
+            "{a} {x0} {tau}"
+        );
+    }
+
+    #[test]
+    fn aggregates_replicates() {
+        let d = Data::new(&[(1.0, 2.0), (0.0, 1.0), (1.0, 4.0)]);
+        assert_eq!(d.x, vec![0.0, 1.0]);
+        assert_eq!(d.mean, vec![1.0, 3.0]);
+        assert_eq!(d.n, vec![1, 2]);
+        assert!((d.sse_within - 2.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,192 @@
+//! The cycle interpreter: asks the design for a point, drives the cell through
+//! one bend-measure-cut cycle, records the cycle as it ends, and decides from
+//! the plan's fault policy whether to go on. It never panics on a cell fault:
+//! every failed cycle is recorded with its status, the phase it reached and
+//! the reason, and the cell is brought to a safe state.
+
+use crate::cell::{BendCommand, Cell, CellFault, Measurement, Recorder};
+use crate::design::{CyclePoint, DesignState};
+use crate::kinematics::{Bend, HingeTrajectory};
+use crate::plan::{FaultPolicy, Plan};
+use crate::record::{CycleRecord, CycleStatus, Phase};
+use serde::Serialize;
+
+/// Where the gripper holds the strip, measured in from its free tip.
+pub const GRIP_INSET_MM: f64 = 10.0;
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case", tag = "status", content = "reason")]
+pub enum RunStatus {
+    /// The design ran to its end.
+    Completed,
+    /// A cycle failed and the fault policy said abort.
+    Aborted(String),
+    /// Stopped from outside (a signal) at a safe point between cycles.
+    Interrupted,
+    /// A cycle could not be recorded; the run stopped to lose nothing more.
+    RecordFailed(String),
+}
+
+impl RunStatus {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            RunStatus::Completed => "completed",
+            RunStatus::Aborted(_) => "aborted",
+            RunStatus::Interrupted => "interrupted",
+            RunStatus::RecordFailed(_) => "record_failed",
+        }
+    }
+}
+
+/// Hooks the shell gives the interpreter: progress and the stop request.
+pub trait RunHooks {
+    fn cycle_done(&mut self, _cycle: &CycleRecord) {}
+    /// Checked between cycles: a run only stops at a safe point.
+    fn should_stop(&mut self) -> bool {
+        false
+    }
+}
+
+/// No progress, never stops.
+pub struct NoHooks;
+impl RunHooks for NoHooks {}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunSummary {
+    pub status: RunStatus,
+    pub cycles: usize,
+    pub measured: usize,
+    pub failed: usize,
+}
+
+/// Runs `design` on `cell`, sending every cycle to `recorder`.
+pub fn run(
+    plan: &Plan,
+    design: &mut dyn DesignState,
+    cell: &mut dyn Cell,
+    recorder: &mut dyn Recorder,
+    hooks: &mut dyn RunHooks,
+) -> RunSummary {
+    let mut summary = RunSummary {
+        status: RunStatus::Completed,
+        cycles: 0,
+        measured: 0,
+        failed: 0,
+    };
+    let mut seq = 0u32;
+    while let Some(point) = design.next_point() {
+        if hooks.should_stop() {
+            summary.status = RunStatus::Interrupted;
+            break;
+        }
+        let rec = run_cycle(plan, seq, &point, cell);
+        seq += 1;
+        summary.cycles += 1;
+        if rec.status.measured() {
+            summary.measured += 1;
+        } else {
+            summary.failed += 1;
+        }
+        if let Err(e) = recorder.record(&rec) {
+            summary.status = RunStatus::RecordFailed(e.to_string());
+            break;
+        }
+        design.observe(&rec);
+        hooks.cycle_done(&rec);
+        if rec.status == CycleStatus::Fault && plan.on_fault == FaultPolicy::Abort {
+            summary.status = RunStatus::Aborted(format!(
+                "cycle {}: {}",
+                rec.seq,
+                rec.reason.as_deref().unwrap_or("fault")
+            ));
+            break;
+        }
+    }
+    cell.safe_stop();
+    summary
+}
+
+/// One bend-measure-cut cycle. A fault ends the cycle where it happened.
+pub fn run_cycle(plan: &Plan, seq: u32, point: &CyclePoint, cell: &mut dyn Cell) -> CycleRecord {
+    let s = &plan.specimen;
+    let bend = Bend {
+        l_mm: s.l_mm,
+        alpha_deg: s.alpha_deg,
+        beta_deg: point.beta_target_deg,
+    };
+    let mut rec = CycleRecord {
+        seq,
+        point: point.point,
+        replicate: point.replicate,
+        started_s: cell.clock_s(),
+        ended_s: 0.0,
+        preheat_s: point.preheat_s,
+        heating_s: point.heating_s,
+        length_mm: s.length_mm,
+        l_mm: s.l_mm,
+        alpha_deg: s.alpha_deg,
+        beta_target_deg: point.beta_target_deg,
+        beta_cmd_deg: bend.beta_deg,
+        measured_l_mm: None,
+        measured_alpha_deg: None,
+        measured_beta_deg: None,
+        beta_error_deg: None,
+        ambient_c: None,
+        status: CycleStatus::Ok,
+        phase: Phase::Started,
+        reason: None,
+    };
+    if let Err(fault) = cycle_steps(&mut rec, &bend, cell) {
+        cell.safe_stop();
+        rec.status = CycleStatus::Fault;
+        rec.reason = Some(format!("after phase {}: {fault}", rec.phase.as_str()));
+    }
+    rec.ended_s = cell.clock_s();
+    rec
+}
+
+fn cycle_steps(rec: &mut CycleRecord, bend: &Bend, cell: &mut dyn Cell) -> Result<(), CellFault> {
+    cell.feed(rec.length_mm)?;
+    rec.phase = Phase::Fed;
+    cell.clamp()?;
+    rec.phase = Phase::Clamped;
+    cell.grip()?;
+    rec.phase = Phase::Gripped;
+    cell.preheat(rec.preheat_s)?;
+    rec.phase = Phase::Preheated;
+    let cmd = BendCommand {
+        bend: *bend,
+        heating_s: rec.heating_s,
+        trajectory: HingeTrajectory::standard(bend, rec.length_mm, GRIP_INSET_MM),
+    };
+    let report = cell.bend(&cmd)?;
+    rec.phase = Phase::Bent;
+    rec.ambient_c = report.ambient_c;
+    cell.release()?;
+    rec.phase = Phase::Released;
+    match cell.measure()? {
+        Measurement::Measured {
+            l_mm,
+            alpha_deg,
+            beta_deg,
+        } => {
+            rec.measured_l_mm = Some(l_mm);
+            rec.measured_alpha_deg = Some(alpha_deg);
+            rec.measured_beta_deg = Some(beta_deg);
+            rec.beta_error_deg = Some(beta_deg - rec.beta_target_deg);
+            if report.overheated {
+                rec.status = CycleStatus::Overheated;
+                rec.reason = Some("dose above the overheat limit: matrix damage likely".into());
+            }
+        }
+        Measurement::Failed { reason } => {
+            rec.status = CycleStatus::MeasurementFailed;
+            rec.reason = Some(reason);
+        }
+    }
+    rec.phase = Phase::Measured;
+    cell.cut()?;
+    rec.phase = Phase::Cut;
+    Ok(())
+}

@@ -1,0 +1,20 @@
+//! planrun's functional core: the plan model and its validation, design
+//! expansion, the cycle interpreter's decisions, the kinematic model, the fits
+//! and the choice, and the ports (traits) a cell and a recorder implement.
+//!
+//! Nothing in this crate opens a file, a socket, a device or a clock: callers
+//! hand it text, a cell and a recorder, so every decision it makes can be
+//! replayed and tested without hardware.
+
+pub mod cell;
+pub mod design;
+pub mod error;
+pub mod fit;
+pub mod interpreter;
+pub mod kinematics;
+pub mod params;
+pub mod plan;
+pub mod record;
+pub mod yaml;
+
+pub use error::{Error, Issue};

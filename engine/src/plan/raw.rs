@@ -1,0 +1,191 @@
+//! The plan file as written: serde types that mirror the YAML one to one and
+//! refuse unknown keys. Nothing here is checked beyond types; `validate` turns
+//! a raw plan into a [`super::Plan`] whose types carry the invariants.
+
+use serde::Deserialize;
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawPlan {
+    pub version: u32,
+    pub name: String,
+    #[serde(default)]
+    pub description: Option<String>,
+    /// `sim` for the embedded simulated cell, or a path to a cell file.
+    #[serde(default)]
+    pub cell: Option<String>,
+    pub material: String,
+    #[serde(default)]
+    pub tape_batch: Option<String>,
+    /// Seed of the run (simulation noise and, unless `design.order.seed` is
+    /// given, the randomised order). `--seed` overrides it.
+    #[serde(default)]
+    pub seed: Option<u64>,
+    pub specimen: RawSpecimen,
+    #[serde(default)]
+    pub fixed: RawFactors<f64>,
+    pub design: RawDesign,
+    #[serde(default)]
+    pub on_fault: Option<RawFaultPolicy>,
+    #[serde(default)]
+    pub choose: Option<RawChoose>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSpecimen {
+    pub length_mm: f64,
+    pub l_mm: f64,
+    #[serde(default)]
+    pub alpha_deg: f64,
+    pub beta_deg: f64,
+}
+
+/// The parameters a plan may fix or vary; one field per factor so that serde
+/// refuses (and names the valid alternatives for) anything else.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, bound(deserialize = "T: Deserialize<'de>"))]
+pub struct RawFactors<T> {
+    pub preheat_s: Option<T>,
+    pub heating_s: Option<T>,
+    pub beta_deg: Option<T>,
+}
+
+impl<T> Default for RawFactors<T> {
+    fn default() -> Self {
+        RawFactors {
+            preheat_s: None,
+            heating_s: None,
+            beta_deg: None,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawDesign {
+    #[serde(default)]
+    pub sweep: Option<RawFactors<RawRange>>,
+    #[serde(default)]
+    pub factorial: Option<RawFactors<RawRange>>,
+    #[serde(default)]
+    pub replicates: Option<u32>,
+    #[serde(default)]
+    pub order: Option<RawOrder>,
+}
+
+/// A factor's levels: either `values: [...]` or `from`/`to`/`step`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawRange {
+    #[serde(default)]
+    pub values: Option<Vec<f64>>,
+    #[serde(default)]
+    pub from: Option<f64>,
+    #[serde(default)]
+    pub to: Option<f64>,
+    #[serde(default)]
+    pub step: Option<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawOrder {
+    #[serde(default)]
+    pub randomise: bool,
+    #[serde(default)]
+    pub seed: Option<u64>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum RawFaultPolicy {
+    /// Record the failed cycle and go on with the next.
+    Continue,
+    /// Record the failed cycle and end the run.
+    Abort,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawChoose {
+    pub parameter: String,
+    pub objective: RawObjective,
+    #[serde(default)]
+    pub model: Option<String>,
+    /// Bootstrap resamples for the interval (default 200; 0 turns it off).
+    #[serde(default)]
+    pub bootstrap: Option<u32>,
+    /// Parameter-file to update when the run completes.
+    #[serde(default)]
+    pub write: Option<String>,
+}
+
+/// `least_deviation`, `{compromise: {...}}` or `{fastest_within: {...}}`.
+/// Deserialised by hand: the YAML crate wants tags (`!compromise`) for enums,
+/// and plan authors write plain maps.
+#[derive(Debug, Clone)]
+pub enum RawObjective {
+    LeastDeviation,
+    Compromise(RawCompromise),
+    FastestWithin(RawFastest),
+}
+
+const OBJECTIVES: &[&str] = &["least_deviation", "compromise", "fastest_within"];
+
+impl<'de> Deserialize<'de> for RawObjective {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = RawObjective;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("`least_deviation`, `{compromise: {per_deg, per_s}}` or `{fastest_within: {tolerance_deg}}`")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<RawObjective, E> {
+                match v {
+                    "least_deviation" => Ok(RawObjective::LeastDeviation),
+                    "compromise" | "fastest_within" => Err(E::custom(format!(
+                        "objective `{v}` needs its settings: `{{{v}: {{...}}}}`"
+                    ))),
+                    other => Err(E::unknown_variant(other, OBJECTIVES)),
+                }
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                mut map: A,
+            ) -> Result<RawObjective, A::Error> {
+                use serde::de::Error;
+                let key: String = map
+                    .next_key()?
+                    .ok_or_else(|| A::Error::custom("empty objective"))?;
+                let out = match key.as_str() {
+                    "compromise" => RawObjective::Compromise(map.next_value()?),
+                    "fastest_within" => RawObjective::FastestWithin(map.next_value()?),
+                    "least_deviation" => {
+                        let _: serde::de::IgnoredAny = map.next_value()?;
+                        RawObjective::LeastDeviation
+                    }
+                    other => return Err(A::Error::unknown_variant(other, OBJECTIVES)),
+                };
+                if map.next_key::<String>()?.is_some() {
+                    return Err(A::Error::custom("give one objective"));
+                }
+                Ok(out)
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawCompromise {
+    pub per_deg: f64,
+    pub per_s: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFastest {
+    pub tolerance_deg: f64,
+}

@@ -1,0 +1,603 @@
+//! Raw plan → validated plan. Every rule that can be checked without a cell is
+//! checked here, and all broken rules are reported at once, each with its key
+//! path and position. Rules that need the cell (angle limits, the lamp limit)
+//! are in [`check_against_cell`], run before the first cycle.
+
+use super::locate::{locate, nearest};
+use super::raw::*;
+use super::*;
+use crate::cell::CellLimits;
+use crate::error::{Error, Issue};
+use crate::yaml;
+use sha2::{Digest, Sha256};
+
+/// Upper bound on a design's size: far beyond any real plan, low enough that a
+/// typo in a step cannot fill the disk.
+pub const MAX_CYCLES: usize = 10_000_000;
+
+/// Parses and validates plan `text` read from `file`.
+pub fn parse(file: &str, text: &str) -> Result<Plan, Error> {
+    let raw: RawPlan = yaml::from_str(text).map_err(|e| {
+        let suggestion = suggest(&e.message);
+        Error::Syntax {
+            file: file.to_string(),
+            issues: vec![Issue {
+                path: String::new(),
+                line: e.line,
+                column: e.column,
+                message: e.message,
+                suggestion,
+            }],
+        }
+    })?;
+    let mut v = Validator::new(file, text);
+    let plan = v.plan(raw);
+    match plan {
+        Some(p) if v.issues.is_empty() => Ok(p),
+        _ => Err(v.into_error()),
+    }
+}
+
+/// Checks a plan against the limits of the cell it will run on: nothing may
+/// move if any of these fails.
+pub fn check_against_cell(plan: &Plan, limits: &CellLimits) -> Result<(), Error> {
+    let mut v = Validator::new(&plan.source.file, &plan.source.text);
+    let d = &plan.design;
+    let level_path = |f: Factor| {
+        let kind = match d.kind {
+            DesignKind::Sweep => "sweep",
+            DesignKind::Factorial => "factorial",
+        };
+        format!("design.{kind}.{}", f.key())
+    };
+    let levels = |f: Factor| -> Vec<f64> {
+        d.factors
+            .iter()
+            .find(|l| l.factor == f)
+            .map(|l| l.levels.clone())
+            .or_else(|| plan.fixed(f).map(|x| vec![x]))
+            .unwrap_or_default()
+    };
+    let path_of = |f: Factor| {
+        if d.varies(f) {
+            level_path(f)
+        } else if f == Factor::BetaDeg {
+            "specimen.beta_deg".to_string()
+        } else {
+            format!("fixed.{}", f.key())
+        }
+    };
+
+    let betas = levels(Factor::BetaDeg);
+    for b in &betas {
+        if !limits.beta_deg.contains(*b) {
+            v.issue(
+                &path_of(Factor::BetaDeg),
+                format!(
+                    "β = {b}° is outside the cell's limits [{}°, {}°]",
+                    limits.beta_deg.min, limits.beta_deg.max
+                ),
+            );
+            break;
+        }
+    }
+    let s = &plan.specimen;
+    let checks = [
+        (
+            "specimen.alpha_deg",
+            s.alpha_deg,
+            &limits.alpha_deg,
+            "α",
+            "°",
+        ),
+        ("specimen.l_mm", s.l_mm, &limits.l_mm, "l", " mm"),
+        (
+            "specimen.length_mm",
+            s.length_mm,
+            &limits.length_mm,
+            "strip length",
+            " mm",
+        ),
+    ];
+    for (path, x, lim, what, unit) in checks {
+        if !lim.contains(x) {
+            v.issue(
+                path,
+                format!(
+                    "{what} = {x}{unit} is outside the cell's limits [{}{unit}, {}{unit}]",
+                    lim.min, lim.max
+                ),
+            );
+        }
+    }
+    let pre = levels(Factor::PreheatS);
+    let heat = levels(Factor::HeatingS);
+    let max_p = pre.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let max_h = heat.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    if max_p + max_h > limits.max_lamp_on_s + 1e-9 {
+        let path = if d.varies(Factor::HeatingS) {
+            path_of(Factor::HeatingS)
+        } else {
+            path_of(Factor::PreheatS)
+        };
+        v.issue(
+            &path,
+            format!(
+                "the lamp would be on for {:.3} s (preheat_s {max_p} + heating_s {max_h}); the cell's lamp limit is {} s",
+                max_p + max_h,
+                limits.max_lamp_on_s
+            ),
+        );
+    }
+    if v.issues.is_empty() {
+        Ok(())
+    } else {
+        Err(v.into_error())
+    }
+}
+
+/// The nearest valid name for an unknown field or variant, from serde's
+/// "unknown field `x`, expected one of `a`, `b`" message.
+fn suggest(message: &str) -> Option<String> {
+    let (head, tail) = message.split_once("expected")?;
+    let unknown = head.split('`').nth(1)?;
+    let candidates: Vec<&str> = tail.split('`').skip(1).step_by(2).collect();
+    nearest(unknown, candidates).map(str::to_string)
+}
+
+struct Validator<'a> {
+    file: &'a str,
+    text: &'a str,
+    issues: Vec<Issue>,
+}
+
+impl<'a> Validator<'a> {
+    fn new(file: &'a str, text: &'a str) -> Self {
+        Validator {
+            file,
+            text,
+            issues: Vec::new(),
+        }
+    }
+
+    fn issue(&mut self, path: &str, message: impl Into<String>) {
+        let (line, column) = match locate(self.text, path) {
+            Some((l, c)) => (Some(l), Some(c)),
+            None => (None, None),
+        };
+        self.issues.push(Issue {
+            path: path.to_string(),
+            line,
+            column,
+            message: message.into(),
+            suggestion: None,
+        });
+    }
+
+    fn into_error(self) -> Error {
+        Error::Invalid {
+            file: self.file.to_string(),
+            issues: self.issues,
+        }
+    }
+
+    fn finite(&mut self, path: &str, x: f64) -> bool {
+        if x.is_finite() {
+            true
+        } else {
+            self.issue(path, "must be a finite number");
+            false
+        }
+    }
+
+    fn time(&mut self, path: &str, x: f64) {
+        if self.finite(path, x) && x < 0.0 {
+            self.issue(path, format!("a time cannot be negative (got {x} s)"));
+        }
+    }
+
+    fn positive(&mut self, path: &str, x: f64, unit: &str) {
+        if self.finite(path, x) && x <= 0.0 {
+            self.issue(path, format!("must be greater than zero (got {x}{unit})"));
+        }
+    }
+
+    fn plan(&mut self, raw: RawPlan) -> Option<Plan> {
+        if raw.version != 1 {
+            self.issue(
+                "version",
+                format!(
+                    "plan version {} is not supported; this planrun reads version 1",
+                    raw.version
+                ),
+            );
+        }
+        if raw.name.trim().is_empty() {
+            self.issue("name", "must not be empty");
+        } else if !raw
+            .name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c))
+        {
+            self.issue(
+                "name",
+                "may contain only letters, digits, '_', '-' and '.' (it names run folders)",
+            );
+        }
+        if raw.material.trim().is_empty() {
+            self.issue("material", "must not be empty");
+        }
+        let cell = match raw.cell.as_deref() {
+            None | Some("sim") => CellRef::Sim,
+            Some("") => {
+                self.issue("cell", "must be `sim` or the path of a cell file");
+                CellRef::Sim
+            }
+            Some(p) => CellRef::File(p.to_string()),
+        };
+
+        let s = &raw.specimen;
+        self.positive("specimen.length_mm", s.length_mm, " mm");
+        self.positive("specimen.l_mm", s.l_mm, " mm");
+        self.finite("specimen.alpha_deg", s.alpha_deg);
+        self.finite("specimen.beta_deg", s.beta_deg);
+        if s.l_mm >= s.length_mm {
+            self.issue(
+                "specimen.l_mm",
+                format!(
+                    "the bending line (l = {} mm) must lie on the strip (length {} mm)",
+                    s.l_mm, s.length_mm
+                ),
+            );
+        }
+        let specimen = Specimen {
+            length_mm: s.length_mm,
+            l_mm: s.l_mm,
+            alpha_deg: s.alpha_deg,
+            beta_deg: s.beta_deg,
+        };
+
+        if raw.fixed.beta_deg.is_some() {
+            self.issue(
+                "fixed.beta_deg",
+                "the target β is the specimen's `beta_deg`; set it there",
+            );
+        }
+        if let Some(p) = raw.fixed.preheat_s {
+            self.time("fixed.preheat_s", p);
+        }
+        if let Some(h) = raw.fixed.heating_s {
+            self.time("fixed.heating_s", h);
+        }
+
+        let design = self.design(&raw.design)?;
+        for f in [Factor::PreheatS, Factor::HeatingS] {
+            let fixed = match f {
+                Factor::PreheatS => raw.fixed.preheat_s,
+                _ => raw.fixed.heating_s,
+            };
+            match (design.varies(f), fixed.is_some()) {
+                (true, true) => self.issue(
+                    &format!("fixed.{}", f.key()),
+                    format!("{f} is both fixed and varied by the design; remove one"),
+                ),
+                (false, false) => self.issue(
+                    "fixed",
+                    format!("{f} is neither fixed nor varied: give `fixed.{f}`"),
+                ),
+                _ => {}
+            }
+        }
+
+        let on_fault = match raw.on_fault {
+            None | Some(RawFaultPolicy::Abort) => FaultPolicy::Abort,
+            Some(RawFaultPolicy::Continue) => FaultPolicy::Continue,
+        };
+        let choose = raw.choose.as_ref().and_then(|c| self.choose(c, &design));
+
+        let mut hasher = Sha256::new();
+        hasher.update(self.text.as_bytes());
+        let hash = hasher
+            .finalize()
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        Some(Plan {
+            name: raw.name,
+            description: raw.description,
+            cell,
+            material: raw.material,
+            tape_batch: raw.tape_batch,
+            seed: raw.seed,
+            specimen,
+            fixed_preheat_s: raw.fixed.preheat_s,
+            fixed_heating_s: raw.fixed.heating_s,
+            design,
+            on_fault,
+            choose,
+            source: Source {
+                file: self.file.to_string(),
+                text: self.text.to_string(),
+                hash,
+            },
+        })
+    }
+
+    fn design(&mut self, raw: &RawDesign) -> Option<Design> {
+        let (kind, factors, key) = match (&raw.sweep, &raw.factorial) {
+            (Some(s), None) => (DesignKind::Sweep, s, "design.sweep"),
+            (None, Some(f)) => (DesignKind::Factorial, f, "design.factorial"),
+            (Some(_), Some(_)) => {
+                self.issue("design", "give either `sweep` or `factorial`, not both");
+                return None;
+            }
+            (None, None) => {
+                self.issue(
+                    "design",
+                    "no design: give `sweep` (one parameter) or `factorial` (several)",
+                );
+                return None;
+            }
+        };
+        let mut levels = Vec::new();
+        for (f, r) in [
+            (Factor::PreheatS, &factors.preheat_s),
+            (Factor::HeatingS, &factors.heating_s),
+            (Factor::BetaDeg, &factors.beta_deg),
+        ] {
+            if let Some(r) = r {
+                let path = format!("{key}.{}", f.key());
+                if let Some(l) = self.levels(&path, f, r) {
+                    levels.push(FactorLevels {
+                        factor: f,
+                        levels: l,
+                    });
+                }
+            }
+        }
+        let given = [&factors.preheat_s, &factors.heating_s, &factors.beta_deg]
+            .iter()
+            .filter(|r| r.is_some())
+            .count();
+        if given == 0 {
+            self.issue(
+                key,
+                "varies no parameter: name one of preheat_s, heating_s, beta_deg",
+            );
+        }
+        if kind == DesignKind::Sweep && given > 1 {
+            self.issue(
+                key,
+                "a sweep varies one parameter; use `factorial` to vary several",
+            );
+        }
+        let replicates = raw.replicates.unwrap_or(1);
+        if replicates == 0 {
+            self.issue("design.replicates", "must be at least 1");
+        }
+        let order = match &raw.order {
+            Some(o) if o.randomise => Order::Randomised { seed: o.seed },
+            Some(o) => {
+                if o.seed.is_some() {
+                    self.issue(
+                        "design.order.seed",
+                        "a seed without `randomise: true` has no effect",
+                    );
+                }
+                Order::AsWritten
+            }
+            None => Order::AsWritten,
+        };
+        if levels.len() != given {
+            return None;
+        }
+        let design = Design {
+            kind,
+            factors: levels,
+            replicates,
+            order,
+        };
+        if design.cycles() > MAX_CYCLES {
+            self.issue(
+                "design",
+                format!(
+                    "expands to {} cycles, more than the {MAX_CYCLES} allowed",
+                    design.cycles()
+                ),
+            );
+        }
+        Some(design)
+    }
+
+    fn levels(&mut self, path: &str, f: Factor, r: &RawRange) -> Option<Vec<f64>> {
+        let ranged = r.from.is_some() || r.to.is_some() || r.step.is_some();
+        let levels = match (&r.values, ranged) {
+            (Some(_), true) => {
+                self.issue(path, "give either `values` or `from`/`to`/`step`, not both");
+                return None;
+            }
+            (None, false) => {
+                self.issue(path, "give `values: [...]` or `from`, `to` and `step`");
+                return None;
+            }
+            (Some(v), false) => {
+                if v.is_empty() {
+                    self.issue(
+                        &format!("{path}.values"),
+                        "is empty: give at least one value",
+                    );
+                    return None;
+                }
+                v.clone()
+            }
+            (None, true) => {
+                let (Some(from), Some(to), Some(step)) = (r.from, r.to, r.step) else {
+                    let missing: Vec<&str> = [("from", r.from), ("to", r.to), ("step", r.step)]
+                        .iter()
+                        .filter(|(_, x)| x.is_none())
+                        .map(|(k, _)| *k)
+                        .collect();
+                    self.issue(
+                        path,
+                        format!(
+                            "a range needs `from`, `to` and `step`; missing {}",
+                            missing.join(", ")
+                        ),
+                    );
+                    return None;
+                };
+                let ok = [("from", from), ("to", to), ("step", step)]
+                    .iter()
+                    .all(|(k, x)| self.finite(&format!("{path}.{k}"), *x));
+                if !ok {
+                    return None;
+                }
+                if step == 0.0 {
+                    self.issue(&format!("{path}.step"), "a step of zero never reaches `to`");
+                    return None;
+                }
+                if (to - from) * step < 0.0 {
+                    self.issue(
+                        path,
+                        format!("the range from {from} to {to} with step {step} is empty (the step points away from `to`)"),
+                    );
+                    return None;
+                }
+                let n = ((to - from) / step + 1e-9).floor();
+                if n + 1.0 > MAX_CYCLES as f64 {
+                    self.issue(
+                        &format!("{path}.step"),
+                        format!("gives {} levels; the step is too small", n + 1.0),
+                    );
+                    return None;
+                }
+                // Rounded so that 0.1-steps give 0.3, not 0.30000000000000004.
+                (0..=n as usize)
+                    .map(|i| ((from + i as f64 * step) * 1e9).round() / 1e9)
+                    .collect()
+            }
+        };
+        let mut ok = true;
+        for (i, x) in levels.iter().enumerate() {
+            let p = format!("{path}.values[{i}]");
+            if !self.finite(&p, *x) {
+                ok = false;
+            } else if f.is_time() && *x < 0.0 {
+                self.issue(path, format!("a time cannot be negative (got {x} s)"));
+                ok = false;
+            }
+        }
+        let mut sorted = levels.clone();
+        sorted.sort_by(f64::total_cmp);
+        if sorted.windows(2).any(|w| w[0] == w[1]) {
+            self.issue(
+                path,
+                "lists a value twice; use `replicates` to repeat points",
+            );
+            ok = false;
+        }
+        ok.then_some(levels)
+    }
+
+    fn choose(&mut self, c: &RawChoose, design: &Design) -> Option<Choose> {
+        let keys = Factor::ALL.map(|f| f.key());
+        let Some(parameter) = Factor::from_key(&c.parameter) else {
+            self.issues.push(Issue {
+                suggestion: nearest(&c.parameter, keys).map(str::to_string),
+                ..self.located(
+                    "choose.parameter",
+                    format!("unknown parameter `{}`", c.parameter),
+                )
+            });
+            return None;
+        };
+        if parameter == Factor::BetaDeg {
+            self.issue(
+                "choose.parameter",
+                "β is the target, not a process parameter to choose",
+            );
+            return None;
+        }
+        if !design.varies(parameter) {
+            self.issue(
+                "choose.parameter",
+                format!("the design does not vary {parameter}, so there is nothing to choose"),
+            );
+            return None;
+        }
+        let objective = match &c.objective {
+            RawObjective::LeastDeviation => Objective::LeastDeviation,
+            RawObjective::Compromise(k) => {
+                for (p, x) in [("per_deg", k.per_deg), ("per_s", k.per_s)] {
+                    let path = format!("choose.objective.compromise.{p}");
+                    if self.finite(&path, x) && x < 0.0 {
+                        self.issue(&path, "a cost cannot be negative");
+                    }
+                }
+                if k.per_deg <= 0.0 {
+                    self.issue(
+                        "choose.objective.compromise.per_deg",
+                        "must be greater than zero, or accuracy would not count",
+                    );
+                }
+                Objective::Compromise {
+                    per_deg: k.per_deg,
+                    per_s: k.per_s,
+                }
+            }
+            RawObjective::FastestWithin(t) => {
+                self.positive(
+                    "choose.objective.fastest_within.tolerance_deg",
+                    t.tolerance_deg,
+                    "°",
+                );
+                Objective::FastestWithin {
+                    tolerance_deg: t.tolerance_deg,
+                }
+            }
+        };
+        let model = match c.model.as_deref() {
+            None | Some("auto") => ModelSelect::Auto,
+            Some("logistic") => ModelSelect::Logistic,
+            Some("threshold_exp") => ModelSelect::ThresholdExp,
+            Some("threshold_hyp") => ModelSelect::ThresholdHyp,
+            Some("shape") => ModelSelect::Shape,
+            Some(other) => {
+                self.issues.push(Issue {
+                    suggestion: nearest(other, ModelSelect::KEYS).map(str::to_string),
+                    ..self.located(
+                        "choose.model",
+                        format!(
+                            "unknown model `{other}`; expected one of {}",
+                            ModelSelect::KEYS.join(", ")
+                        ),
+                    )
+                });
+                return None;
+            }
+        };
+        if let Some(w) = &c.write
+            && w.trim().is_empty()
+        {
+            self.issue("choose.write", "must be a file path");
+        }
+        Some(Choose {
+            parameter,
+            objective,
+            model,
+            bootstrap: c.bootstrap.unwrap_or(200),
+            write: c.write.clone(),
+        })
+    }
+
+    fn located(&self, path: &str, message: String) -> Issue {
+        let pos = locate(self.text, path);
+        Issue {
+            path: path.to_string(),
+            line: pos.map(|p| p.0),
+            column: pos.map(|p| p.1),
+            message,
+            suggestion: None,
+        }
+    }
+}

@@ -1,0 +1,108 @@
+//! One cycle's record: what was commanded, what was measured, and how the cycle
+//! ended. The journal, the tables and the fits all read this one type.
+
+use serde::{Deserialize, Serialize};
+
+/// How a cycle ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CycleStatus {
+    /// Bent, measured and cut.
+    Ok,
+    /// Measured, but the dose was high enough to damage the matrix.
+    Overheated,
+    /// Bent and cut, but the measurement gave no reliable result.
+    MeasurementFailed,
+    /// The cell faulted during the cycle.
+    Fault,
+}
+
+impl CycleStatus {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            CycleStatus::Ok => "ok",
+            CycleStatus::Overheated => "overheated",
+            CycleStatus::MeasurementFailed => "measurement_failed",
+            CycleStatus::Fault => "fault",
+        }
+    }
+
+    /// Whether the cycle produced a measured β.
+    pub fn measured(&self) -> bool {
+        matches!(self, CycleStatus::Ok | CycleStatus::Overheated)
+    }
+}
+
+/// The last phase of the cycle that completed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, PartialOrd, Ord)]
+#[serde(rename_all = "snake_case")]
+pub enum Phase {
+    Started,
+    Fed,
+    Clamped,
+    Gripped,
+    Preheated,
+    Bent,
+    Released,
+    Measured,
+    Cut,
+}
+
+impl Phase {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Phase::Started => "started",
+            Phase::Fed => "fed",
+            Phase::Clamped => "clamped",
+            Phase::Gripped => "gripped",
+            Phase::Preheated => "preheated",
+            Phase::Bent => "bent",
+            Phase::Released => "released",
+            Phase::Measured => "measured",
+            Phase::Cut => "cut",
+        }
+    }
+}
+
+/// One cycle, one specimen.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CycleRecord {
+    /// 0-based position in the run.
+    pub seq: u32,
+    /// Index of the design point (distinct parameter combination).
+    pub point: u32,
+    /// 0-based replicate of that point.
+    pub replicate: u32,
+    /// Seconds on the cell's clock since the run began.
+    pub started_s: f64,
+    pub ended_s: f64,
+    pub preheat_s: f64,
+    pub heating_s: f64,
+    pub length_mm: f64,
+    pub l_mm: f64,
+    pub alpha_deg: f64,
+    pub beta_target_deg: f64,
+    /// β sent to the cell (target plus any offset correction).
+    pub beta_cmd_deg: f64,
+    pub measured_l_mm: Option<f64>,
+    pub measured_alpha_deg: Option<f64>,
+    pub measured_beta_deg: Option<f64>,
+    /// measured β − target β.
+    pub beta_error_deg: Option<f64>,
+    pub ambient_c: Option<f64>,
+    pub status: CycleStatus,
+    pub phase: Phase,
+    pub reason: Option<String>,
+}
+
+impl CycleRecord {
+    /// The value of a factor in this cycle.
+    pub fn factor(&self, f: crate::plan::Factor) -> f64 {
+        use crate::plan::Factor;
+        match f {
+            Factor::PreheatS => self.preheat_s,
+            Factor::HeatingS => self.heating_s,
+            Factor::BetaDeg => self.beta_target_deg,
+        }
+    }
+}

@@ -1,0 +1,66 @@
+//! The one place that knows the YAML crate: parsing text into serde types with
+//! the error's position, and serialising values back. Swapping serde_yaml for
+//! another YAML library touches this file only.
+
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+/// A YAML syntax or type error with where it happened.
+#[derive(Debug, Clone, PartialEq)]
+pub struct YamlError {
+    pub message: String,
+    /// 1-based line and column, when the parser knows them.
+    pub line: Option<usize>,
+    pub column: Option<usize>,
+}
+
+/// Parses `text` into `T`.
+pub fn from_str<T: DeserializeOwned>(text: &str) -> Result<T, YamlError> {
+    serde_yaml::from_str(text).map_err(|e| {
+        let loc = e.location();
+        YamlError {
+            // serde_yaml appends " at line L column C" to its messages; the
+            // position is reported separately, so strip it from the text.
+            message: strip_position(&e.to_string()),
+            line: loc.as_ref().map(|l| l.line()),
+            column: loc.as_ref().map(|l| l.column()),
+        }
+    })
+}
+
+/// Serialises `value` as YAML text.
+pub fn to_string<T: Serialize>(value: &T) -> Result<String, YamlError> {
+    serde_yaml::to_string(value).map_err(|e| YamlError {
+        message: e.to_string(),
+        line: None,
+        column: None,
+    })
+}
+
+fn strip_position(message: &str) -> String {
+    match message.rfind(" at line ") {
+        Some(i) => message[..i].to_string(),
+        None => message.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde::Deserialize;
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    #[allow(dead_code)]
+    struct T {
+        a: f64,
+    }
+
+    #[test]
+    fn unknown_field_has_position_and_clean_message() {
+        let e = from_str::<T>("a: 1\nb: 2\n").unwrap_err();
+        assert_eq!(e.line, Some(2));
+        assert!(e.message.starts_with("unknown field `b`"), "{}", e.message);
+        assert!(!e.message.contains(" at line "));
+    }
+}
