@@ -1,1 +1,43 @@
-//! placeholder
+//! planrun's recording layer: the run folder and its manifest, the journal the
+//! interpreter writes each cycle to as it ends, the cycle table's schema and
+//! its parquet file, the fits, and the atomic update of the parameter-file.
+//! It knows files and formats; it makes no decisions about the run.
+
+pub mod journal;
+pub mod manifest;
+pub mod params;
+pub mod rundir;
+pub mod table;
+
+pub use journal::{Journal, SyncPolicy};
+pub use manifest::Manifest;
+pub use rundir::RunDir;
+pub use table::{RunColumns, write_cycles};
+
+/// Errors of the recording layer.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Format { path: String, message: String },
+    #[error("parquet: {0}")]
+    Parquet(#[from] polars::error::PolarsError),
+}
+
+pub(crate) fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
+    move |source| Error::Io {
+        path: path.display().to_string(),
+        source,
+    }
+}
+
+/// Current time as RFC 3339 UTC, for records.
+pub fn rfc3339(t: time::OffsetDateTime) -> String {
+    t.format(&time::format_description::well_known::Rfc3339)
+        .expect("an OffsetDateTime always formats as RFC 3339")
+}

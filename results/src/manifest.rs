@@ -1,0 +1,51 @@
+//! A run's manifest: the plan as run, the cell file, the seed, the program
+//! version, the start and end times and how the run ended. Written when the
+//! run starts (status `running`) and again when it ends.
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    pub run_id: String,
+    pub program_version: String,
+    pub plan_name: String,
+    pub plan_file: String,
+    pub plan_hash: String,
+    /// The plan's text, exactly as run.
+    pub plan_text: String,
+    pub cell_name: String,
+    pub cell_kind: String,
+    pub cell_file: String,
+    /// The cell file's text, exactly as used.
+    pub cell_text: String,
+    pub material: String,
+    pub tape_batch: Option<String>,
+    pub seed: u64,
+    pub started_at: String,
+    pub ended_at: Option<String>,
+    /// `running`, then `completed`, `aborted`, `interrupted` or `record_failed`.
+    pub status: String,
+    pub reason: Option<String>,
+    pub planned_cycles: Option<usize>,
+    pub cycles: usize,
+    pub measured: usize,
+    pub failed: usize,
+    /// The parameter-file this run updated, if any.
+    pub params_written: Option<String>,
+}
+
+impl Manifest {
+    pub fn write(&self, path: &std::path::Path) -> Result<(), crate::Error> {
+        let mut text = serde_json::to_vec_pretty(self).expect("a manifest always serialises");
+        text.push(b'\n');
+        crate::rundir::write_atomic(path, &text)
+    }
+
+    pub fn read(path: &std::path::Path) -> Result<Manifest, crate::Error> {
+        let text = std::fs::read_to_string(path).map_err(crate::io(path))?;
+        serde_json::from_str(&text).map_err(|e| crate::Error::Format {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })
+    }
+}

@@ -1,0 +1,72 @@
+//! A run's folder: `<out>/<run id>/` with the manifest, the journal, the cycle
+//! table and the fits. Run ids sort by start time and name the plan and seed.
+
+use crate::{Error, io};
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Clone)]
+pub struct RunDir {
+    pub id: String,
+    pub path: PathBuf,
+}
+
+pub const MANIFEST: &str = "manifest.json";
+pub const JOURNAL: &str = "journal.jsonl";
+pub const CYCLES: &str = "cycles.parquet";
+pub const CHOICE: &str = "choice.json";
+
+impl RunDir {
+    /// Creates a new, empty run folder under `out`. The id is
+    /// `<UTC start>-<plan>-s<seed>`, with a suffix if that folder exists.
+    pub fn create(out: &Path, started: time::OffsetDateTime, plan: &str, seed: u64) -> Result<RunDir, Error> {
+        std::fs::create_dir_all(out).map_err(io(out))?;
+        let stamp = format!(
+            "{:04}{:02}{:02}T{:02}{:02}{:02}Z",
+            started.year(),
+            started.month() as u8,
+            started.day(),
+            started.hour(),
+            started.minute(),
+            started.second()
+        );
+        let base = format!("{stamp}-{plan}-s{seed}");
+        for n in 0..1000 {
+            let id = if n == 0 { base.clone() } else { format!("{base}-{n}") };
+            let path = out.join(&id);
+            match std::fs::create_dir(&path) {
+                Ok(()) => return Ok(RunDir { id, path }),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+                Err(e) => return Err(io(&path)(e)),
+            }
+        }
+        Err(Error::Format {
+            path: out.display().to_string(),
+            message: format!("too many runs named {base}"),
+        })
+    }
+
+    pub fn file(&self, name: &str) -> PathBuf {
+        self.path.join(name)
+    }
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same folder,
+/// synced, then renamed over `path`, and the folder synced, so that a crash
+/// leaves either the old file or the new one, never a torn one.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
+    use std::io::Write;
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let mut f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
+    f.write_all(bytes).map_err(io(&tmp))?;
+    f.sync_all().map_err(io(&tmp))?;
+    drop(f);
+    std::fs::rename(&tmp, path).map_err(io(path))?;
+    if let Ok(d) = std::fs::File::open(dir) {
+        // Not every filesystem can sync a folder; the rename is still atomic.
+        let _ = d.sync_all();
+    }
+    Ok(())
+}
