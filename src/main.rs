@@ -1,1 +1,20 @@
-fn main() {}
+//! The `planrun` command: a thin shell that reads files, wires the engine to a
+//! cell and to the recording layer, shows progress, and maps outcomes to exit
+//! codes (in [`exit`], the one place that does).
+
+mod cli;
+mod exit;
+mod output;
+mod run;
+
+use clap::Parser;
+
+fn main() -> std::process::ExitCode {
+    let args = cli::Cli::parse_from(cli::with_default_subcommand(std::env::args_os()));
+    let result = match args.command {
+        cli::Command::Run(a) => run::run(&a),
+        cli::Command::Validate(a) => run::validate(&a),
+        cli::Command::Show(a) => run::show(&a),
+    };
+    exit::finish(result)
+}

@@ -29,7 +29,11 @@ pub struct Journal {
 
 impl Journal {
     pub fn create(path: &Path, policy: SyncPolicy) -> Result<Journal, Error> {
-        let f = File::options().create_new(true).append(true).open(path).map_err(io(path))?;
+        let f = File::options()
+            .create_new(true)
+            .append(true)
+            .open(path)
+            .map_err(io(path))?;
         Ok(Journal {
             path: path.to_path_buf(),
             out: BufWriter::with_capacity(1 << 16, f),
@@ -94,7 +98,10 @@ impl Recorder for Journal {
 /// other bad line is an error.
 pub fn read(path: &Path) -> Result<Vec<CycleRecord>, Error> {
     let f = File::open(path).map_err(io(path))?;
-    let lines: Vec<String> = BufReader::new(f).lines().collect::<Result<_, _>>().map_err(io(path))?;
+    let lines: Vec<String> = BufReader::new(f)
+        .lines()
+        .collect::<Result<_, _>>()
+        .map_err(io(path))?;
     let mut out = Vec::with_capacity(lines.len());
     for (i, line) in lines.iter().enumerate() {
         match serde_json::from_str(line) {

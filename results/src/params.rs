@@ -17,7 +17,12 @@ pub struct Updated {
 }
 
 /// Sets `entries` in the parameter-file at `path` for `material`.
-pub fn update(path: &Path, material: &str, entries: Vec<ParamEntry>, stamp: &str) -> Result<Updated, Error> {
+pub fn update(
+    path: &Path,
+    material: &str,
+    entries: Vec<ParamEntry>,
+    stamp: &str,
+) -> Result<Updated, Error> {
     let old_text = match std::fs::read_to_string(path) {
         Ok(t) => Some(t),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
@@ -37,7 +42,10 @@ pub fn update(path: &Path, material: &str, entries: Vec<ParamEntry>, stamp: &str
     if file.material != material {
         return Err(Error::Format {
             path: path.display().to_string(),
-            message: format!("is the parameter-file of {}, not of {material}; not overwritten", file.material),
+            message: format!(
+                "is the parameter-file of {}, not of {material}; not overwritten",
+                file.material
+            ),
         });
     }
     for e in entries {
@@ -45,7 +53,10 @@ pub fn update(path: &Path, material: &str, entries: Vec<ParamEntry>, stamp: &str
     }
     let previous = match old_text {
         Some(t) => {
-            let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            let name = path
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
             let dir = path.with_file_name(format!("{name}.history"));
             let keep = dir.join(format!("{stamp}.yaml"));
             write_atomic(&keep, t.as_bytes())?;
@@ -83,7 +94,13 @@ mod tests {
         let first = update(&path, "TC960", vec![entry(-45.0, 1.5, "r1")], "s1").unwrap();
         assert_eq!(first.previous, None);
         let v1 = std::fs::read_to_string(&path).unwrap();
-        let second = update(&path, "TC960", vec![entry(-45.0, 1.7, "r2"), entry(-30.0, 1.0, "r2")], "s2").unwrap();
+        let second = update(
+            &path,
+            "TC960",
+            vec![entry(-45.0, 1.7, "r2"), entry(-30.0, 1.0, "r2")],
+            "s2",
+        )
+        .unwrap();
         let kept = second.previous.unwrap();
         assert_eq!(std::fs::read_to_string(&kept).unwrap(), v1);
         let now = ParamFile::parse(&std::fs::read_to_string(&path).unwrap()).unwrap();

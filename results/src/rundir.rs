@@ -18,7 +18,12 @@ pub const CHOICE: &str = "choice.json";
 impl RunDir {
     /// Creates a new, empty run folder under `out`. The id is
     /// `<UTC start>-<plan>-s<seed>`, with a suffix if that folder exists.
-    pub fn create(out: &Path, started: time::OffsetDateTime, plan: &str, seed: u64) -> Result<RunDir, Error> {
+    pub fn create(
+        out: &Path,
+        started: time::OffsetDateTime,
+        plan: &str,
+        seed: u64,
+    ) -> Result<RunDir, Error> {
         std::fs::create_dir_all(out).map_err(io(out))?;
         let stamp = format!(
             "{:04}{:02}{:02}T{:02}{:02}{:02}Z",
@@ -31,7 +36,11 @@ impl RunDir {
         );
         let base = format!("{stamp}-{plan}-s{seed}");
         for n in 0..1000 {
-            let id = if n == 0 { base.clone() } else { format!("{base}-{n}") };
+            let id = if n == 0 {
+                base.clone()
+            } else {
+                format!("{base}-{n}")
+            };
             let path = out.join(&id);
             match std::fs::create_dir(&path) {
                 Ok(()) => return Ok(RunDir { id, path }),
@@ -55,9 +64,15 @@ impl RunDir {
 /// leaves either the old file or the new one, never a torn one.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
     use std::io::Write;
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).map_err(io(dir))?;
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
     let mut f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
     f.write_all(bytes).map_err(io(&tmp))?;

@@ -70,7 +70,9 @@ impl ColumnType {
             ColumnType::Str => DataType::String,
             ColumnType::U32 => DataType::UInt32,
             ColumnType::F64 => DataType::Float64,
-            ColumnType::Timestamp => DataType::Datetime(TimeUnit::Milliseconds, Some(TimeZone::UTC)),
+            ColumnType::Timestamp => {
+                DataType::Datetime(TimeUnit::Milliseconds, Some(TimeZone::UTC))
+            }
         }
     }
 }
@@ -79,8 +81,12 @@ impl ColumnType {
 pub fn cycles_frame(run: &RunColumns, cycles: &[CycleRecord]) -> PolarsResult<DataFrame> {
     let n = cycles.len();
     let constant = |name: &str, v: &str| Column::new(name.into(), vec![v; n]);
-    let u32s = |name: &str, f: fn(&CycleRecord) -> u32| Column::new(name.into(), cycles.iter().map(f).collect::<Vec<_>>());
-    let f64s = |name: &str, f: fn(&CycleRecord) -> f64| Column::new(name.into(), cycles.iter().map(f).collect::<Vec<_>>());
+    let u32s = |name: &str, f: fn(&CycleRecord) -> u32| {
+        Column::new(name.into(), cycles.iter().map(f).collect::<Vec<_>>())
+    };
+    let f64s = |name: &str, f: fn(&CycleRecord) -> f64| {
+        Column::new(name.into(), cycles.iter().map(f).collect::<Vec<_>>())
+    };
     let opt = |name: &str, f: fn(&CycleRecord) -> Option<f64>| {
         Column::new(name.into(), cycles.iter().map(f).collect::<Vec<_>>())
     };
@@ -118,9 +124,21 @@ pub fn cycles_frame(run: &RunColumns, cycles: &[CycleRecord]) -> PolarsResult<Da
         opt("measured_beta_deg", |c| c.measured_beta_deg),
         opt("beta_error_deg", |c| c.beta_error_deg),
         opt("ambient_c", |c| c.ambient_c),
-        Column::new("status".into(), cycles.iter().map(|c| c.status.as_str()).collect::<Vec<_>>()),
-        Column::new("phase".into(), cycles.iter().map(|c| c.phase.as_str()).collect::<Vec<_>>()),
-        Column::new("reason".into(), cycles.iter().map(|c| c.reason.as_deref()).collect::<Vec<_>>()),
+        Column::new(
+            "status".into(),
+            cycles.iter().map(|c| c.status.as_str()).collect::<Vec<_>>(),
+        ),
+        Column::new(
+            "phase".into(),
+            cycles.iter().map(|c| c.phase.as_str()).collect::<Vec<_>>(),
+        ),
+        Column::new(
+            "reason".into(),
+            cycles
+                .iter()
+                .map(|c| c.reason.as_deref())
+                .collect::<Vec<_>>(),
+        ),
     ];
     let mut df = DataFrame::new(n, columns)?;
     // Columns built from all-null or empty vectors need their declared type.
@@ -174,8 +192,16 @@ mod tests {
             measured_beta_deg: measured.then_some(-42.0),
             beta_error_deg: measured.then_some(3.0),
             ambient_c: Some(20.0),
-            status: if measured { CycleStatus::Ok } else { CycleStatus::Fault },
-            phase: if measured { Phase::Cut } else { Phase::Preheated },
+            status: if measured {
+                CycleStatus::Ok
+            } else {
+                CycleStatus::Fault
+            },
+            phase: if measured {
+                Phase::Cut
+            } else {
+                Phase::Preheated
+            },
             reason: (!measured).then(|| "robot: test".to_string()),
         }
     }
@@ -212,11 +238,23 @@ mod tests {
         let df = read_cycles(&path).unwrap();
         assert_eq!(df.height(), 3);
         assert_schema(&df);
-        let beta = df.column("measured_beta_deg").unwrap().f64().unwrap().clone();
+        let beta = df
+            .column("measured_beta_deg")
+            .unwrap()
+            .f64()
+            .unwrap()
+            .clone();
         assert_eq!(beta.get(0), Some(-42.0));
         assert_eq!(beta.get(1), None);
-        let started = df.column("started_at").unwrap().cast(&DataType::Int64).unwrap();
-        assert_eq!(started.i64().unwrap().get(2), Some(1_765_000_000_000 + 20_000));
+        let started = df
+            .column("started_at")
+            .unwrap()
+            .cast(&DataType::Int64)
+            .unwrap();
+        assert_eq!(
+            started.i64().unwrap().get(2),
+            Some(1_765_000_000_000 + 20_000)
+        );
         let status = df.column("status").unwrap().str().unwrap().clone();
         assert_eq!(status.get(1), Some("fault"));
         std::fs::remove_dir_all(&dir).unwrap();

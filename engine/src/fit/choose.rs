@@ -13,10 +13,6 @@ use serde::Serialize;
 
 /// Points of the grid the objective is minimised on, per group.
 const GRID: usize = 501;
-/// Cost per degree beyond the tolerance, turning "fastest within" into a
-/// penalised minimisation that still prefers the least-bad value when no value
-/// is within tolerance.
-const TOLERANCE_PENALTY: f64 = 1000.0;
 
 /// The chosen parameters for one target angle.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -274,45 +270,45 @@ fn fit_group(
         _ => other.1 + x,
     };
     let abs_t = target.abs();
-    let cost = |u: f64, x: f64| {
-        let dev = (u - abs_t).abs();
-        match c.objective {
-            Objective::LeastDeviation => dev,
-            Objective::Compromise { per_deg, per_s } => per_deg * dev + per_s * time(x),
-            Objective::FastestWithin { tolerance_deg } => {
-                time(x) + TOLERANCE_PENALTY * (dev - tolerance_deg).max(0.0)
-            }
-        }
+    let times: Vec<f64> = grid.iter().map(|x| time(*x)).collect();
+    let dev_curve = |curve: &Curve| -> Vec<f64> {
+        grid.iter()
+            .map(|x| (curve.eval(*x) - abs_t).abs())
+            .collect()
     };
-    let curve_cost =
-        |curve: &Curve| -> Vec<f64> { grid.iter().map(|x| cost(curve.eval(*x), *x)).collect() };
 
-    // Expected cost: over each model's bootstrap, then over the models.
+    // Expected |deviation| over each model's bootstrap, then over the models.
+    // Every objective is a function of it (the compromise is linear in it).
     let mut expected = vec![0.0; grid.len()];
-    let mut argmins: Vec<(f64, f64)> = Vec::new();
+    let mut decisions: Vec<(f64, f64)> = Vec::new();
     for (fit, weight) in &ensemble {
-        let (costs, mins) = bootstrap_cost(fit, &data, u_max, c.bootstrap, &curve_cost, rng);
-        for (e, v) in expected.iter_mut().zip(costs) {
+        let (devs, replicates) =
+            bootstrap_deviation(fit, &data, u_max, c.bootstrap, &dev_curve, rng);
+        for (e, v) in expected.iter_mut().zip(devs) {
             *e += weight * v;
         }
-        let each = weight / mins.len().max(1) as f64;
-        argmins.extend(mins.into_iter().map(|i| (grid[i], each)));
+        let each = weight / replicates.len().max(1) as f64;
+        decisions.extend(
+            replicates
+                .iter()
+                .map(|d| (grid[decide(&c.objective, d, &times).0], each)),
+        );
     }
-    let i = argmin(&expected);
+    let (i, feasible) = decide(&c.objective, &expected, &times);
     let x = grid[i];
     let u: f64 = ensemble.iter().map(|(f, w)| w * f.curve.eval(x)).sum();
-    let interval = if argmins.len() >= 10 {
-        argmins.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let total: f64 = argmins.iter().map(|a| a.1).sum();
+    let interval = if decisions.len() >= 10 {
+        decisions.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let total: f64 = decisions.iter().map(|a| a.1).sum();
         let q = |p: f64| {
             let mut acc = 0.0;
-            for (v, w) in &argmins {
+            for (v, w) in &decisions {
                 acc += w;
                 if acc >= p * total {
                     return *v;
                 }
             }
-            argmins.last().map(|a| a.0).unwrap_or(x)
+            decisions.last().map(|a| a.0).unwrap_or(x)
         };
         [q(0.025).min(x), q(0.975).max(x)]
     } else {
@@ -321,10 +317,6 @@ fn fit_group(
     let (preheat_s, heating_s) = match parameter {
         Factor::PreheatS => (x, other.1),
         _ => (other.1, x),
-    };
-    let feasible = match c.objective {
-        Objective::FastestWithin { tolerance_deg } => (u - abs_t).abs() <= tolerance_deg,
-        _ => true,
     };
     g.choice = Some(Chosen {
         parameter,
@@ -335,7 +327,7 @@ fn fit_group(
         expected_beta_deg: sign * u,
         expected_deviation_deg: sign * u - target,
         process_time_s: time(x),
-        cost: cost(u, x),
+        cost: objective_cost(&c.objective, expected[i], times[i]),
         interval,
         models: g.selected.clone(),
         feasible,
@@ -343,19 +335,52 @@ fn fit_group(
     g
 }
 
-/// The mean cost curve over a parametric bootstrap of `fit` (the fit itself
-/// included), and each replicate's argmin.
-fn bootstrap_cost(
+/// The objective's value at expected |deviation| `dev` and process time `t`.
+fn objective_cost(o: &Objective, dev: f64, t: f64) -> f64 {
+    match o {
+        Objective::LeastDeviation => dev,
+        Objective::Compromise { per_deg, per_s } => per_deg * dev + per_s * t,
+        Objective::FastestWithin { .. } => t,
+    }
+}
+
+/// The grid index the objective picks from an |deviation| curve, and whether
+/// it met the objective's tolerance. "Fastest within" takes the shortest time
+/// within tolerance, or, when none is, the least deviation.
+fn decide(o: &Objective, dev: &[f64], times: &[f64]) -> (usize, bool) {
+    match o {
+        Objective::FastestWithin { tolerance_deg } => {
+            let within = (0..dev.len())
+                .filter(|i| dev[*i] <= *tolerance_deg)
+                .min_by(|a, b| times[*a].total_cmp(&times[*b]));
+            match within {
+                Some(i) => (i, true),
+                None => (argmin(dev), false),
+            }
+        }
+        _ => {
+            let costs: Vec<f64> = dev
+                .iter()
+                .zip(times)
+                .map(|(d, t)| objective_cost(o, *d, *t))
+                .collect();
+            (argmin(&costs), true)
+        }
+    }
+}
+
+/// The mean |deviation| curve over a parametric bootstrap of `fit` (the fit
+/// itself included), and each replicate's curve.
+fn bootstrap_deviation(
     fit: &ModelFit,
     data: &Data,
     u_max: f64,
     replicates: u32,
-    curve_cost: &dyn Fn(&Curve) -> Vec<f64>,
+    dev_curve: &dyn Fn(&Curve) -> Vec<f64>,
     rng: &mut ChaCha8Rng,
-) -> (Vec<f64>, Vec<usize>) {
-    let mut sum = curve_cost(&fit.curve);
-    let mut argmins = Vec::new();
-    let mut used = 1usize;
+) -> (Vec<f64>, Vec<Vec<f64>>) {
+    let mut sum = dev_curve(&fit.curve);
+    let mut curves = Vec::new();
     let sigma2 =
         data.sse(|x| fit.curve.eval(x)) / (data.total().saturating_sub(fit.k).max(1)) as f64;
     for _ in 0..replicates {
@@ -370,17 +395,17 @@ fn bootstrap_cost(
             _ => curves::refit(&fit.curve, &d),
         };
         let Some(rc) = replicate else { continue };
-        let costs = curve_cost(&rc);
-        argmins.push(argmin(&costs));
-        for (s, v) in sum.iter_mut().zip(costs) {
+        let devs = dev_curve(&rc);
+        for (s, v) in sum.iter_mut().zip(&devs) {
             *s += v;
         }
-        used += 1;
+        curves.push(devs);
     }
+    let used = (curves.len() + 1) as f64;
     for s in sum.iter_mut() {
-        *s /= used as f64;
+        *s /= used;
     }
-    (sum, argmins)
+    (sum, curves)
 }
 
 fn argmin(v: &[f64]) -> usize {

@@ -6,9 +6,11 @@
 //! parametric saturating models ([`curves`]) are fitted by Levenberg-Marquardt;
 //! a shape-constrained fit ([`shape`]: monotone, S-shaped, bounded; a
 //! constrained least-squares problem solved with clarabel) checks them without
-//! assuming a formula. The choice ([`choose`]) minimises the objective's
-//! expected cost over a bootstrap of the selected model, which keeps it away
-//! from the steep side of the curve when the data cannot pin the knee down.
+//! assuming a formula. The choice ([`choose`]) decides on the expected
+//! |deviation| over a parametric bootstrap of each model, averaged over the
+//! models with Akaike weights: a decision under the fit's uncertainty, which
+//! keeps it off the steep side of the curve when the data cannot pin the knee
+//! down, rather than a decision on one best-fit curve.
 
 pub mod choose;
 pub mod curves;
@@ -77,7 +79,8 @@ impl Data {
 }
 
 /// Corrected Akaike information criterion for a least-squares fit with `k`
-/// parameters to `n` observations.
+/// parameters to `n` observations; the plain AIC where the correction is
+/// undefined (n ≤ k + 1), so that tiny designs still compare their models.
 pub fn aicc(sse: f64, n: usize, k: usize) -> f64 {
     let n_f = n as f64;
     let k_f = k as f64;
@@ -85,6 +88,6 @@ pub fn aicc(sse: f64, n: usize, k: usize) -> f64 {
     if n > k + 1 {
         base + 2.0 * k_f * (k_f + 1.0) / (n_f - k_f - 1.0)
     } else {
-        f64::INFINITY
+        base
     }
 }

@@ -1,0 +1,65 @@
+//! Command-line arguments.
+
+use clap::{Args, Parser, Subcommand};
+use std::ffi::OsString;
+use std::path::PathBuf;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "planrun",
+    version,
+    about = "Run declarative experiment plans on a CFRP tape bending cell"
+)]
+#[command(
+    after_help = "`planrun PLAN` is short for `planrun run PLAN`.\n\nExit codes: 0 done; 2 bad usage; 3 invalid plan or cell file; 4 the run was aborted by a cell fault; 5 a file could not be read or written; 130 interrupted."
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run a plan: bend, measure and cut every specimen, record, fit and choose.
+    Run(RunArgs),
+    /// Check a plan (and its cell's limits) without running it.
+    Validate(PlanArgs),
+    /// Print the expanded schedule: every cycle, the specimen count, the tape and the cell time.
+    Show(PlanArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct PlanArgs {
+    /// The plan file (YAML).
+    pub plan: PathBuf,
+    /// Cell file to use instead of the plan's `cell:` (`sim` for the embedded simulated cell).
+    #[arg(long, value_name = "FILE")]
+    pub cell: Option<String>,
+    /// Seed (for `show`: of the randomised order).
+    #[arg(long)]
+    pub seed: Option<u64>,
+}
+
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub plan: PlanArgs,
+    /// Folder the run's folder is made in.
+    #[arg(long, value_name = "DIR", default_value = "runs")]
+    pub out: PathBuf,
+    /// Print one JSON object at the end (run id, folder, specimens, status, choice).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `planrun PLAN ...` means `planrun run PLAN ...`.
+pub fn with_default_subcommand(args: impl Iterator<Item = OsString>) -> Vec<OsString> {
+    let mut args: Vec<OsString> = args.collect();
+    if let Some(first) = args.get(1).and_then(|a| a.to_str()) {
+        let known = ["run", "validate", "show", "help"];
+        if !first.starts_with('-') && !known.contains(&first) {
+            args.insert(1, "run".into());
+        }
+    }
+    args
+}

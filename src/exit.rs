@@ -1,0 +1,48 @@
+//! Outcomes to exit codes, in one place; the codes are listed in `--help`.
+
+use std::process::ExitCode;
+
+pub const INVALID: u8 = 3;
+pub const ABORTED: u8 = 4;
+pub const IO: u8 = 5;
+pub const INTERRUPTED: u8 = 130;
+
+/// A run that ended but did not complete.
+#[derive(Debug, thiserror::Error)]
+#[error("{message}")]
+pub struct RunEnded {
+    pub code: u8,
+    pub message: String,
+}
+
+pub fn finish(result: anyhow::Result<()>) -> ExitCode {
+    let Err(e) = result else {
+        return ExitCode::SUCCESS;
+    };
+    if let Some(ended) = e.downcast_ref::<RunEnded>() {
+        eprintln!("planrun: {}", ended.message);
+        return ExitCode::from(ended.code);
+    }
+    eprintln!("planrun: {e:#}");
+    ExitCode::from(code_of(&e))
+}
+
+fn code_of(e: &anyhow::Error) -> u8 {
+    for cause in e.chain() {
+        if cause.downcast_ref::<engine::Error>().is_some() {
+            return INVALID;
+        }
+        if let Some(d) = cause.downcast_ref::<drivers::Error>() {
+            return match d {
+                drivers::Error::Read { .. } => IO,
+                drivers::Error::CellFile(_) => INVALID,
+            };
+        }
+        if cause.downcast_ref::<results::Error>().is_some()
+            || cause.downcast_ref::<std::io::Error>().is_some()
+        {
+            return IO;
+        }
+    }
+    1
+}

@@ -1,0 +1,242 @@
+//! What the command prints: the dry run's schedule, the end-of-run summary
+//! table, and the `--json` object.
+
+use drivers::CellFile;
+use engine::design::{Estimate, Schedule};
+use engine::fit::{ChoiceReport, Chosen};
+use engine::interpreter::RunSummary;
+use engine::plan::Plan;
+use engine::record::CycleRecord;
+use results::{Manifest, RunDir};
+use serde_json::json;
+use std::fmt::Write;
+
+pub fn schedule(plan: &Plan, cell: &CellFile, s: &Schedule, e: &Estimate) -> String {
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "plan {} on cell `{}` ({})",
+        plan.name, cell.name, plan.source.file
+    );
+    let _ = writeln!(
+        o,
+        "{:>6} {:>6} {:>4} {:>10} {:>10} {:>9} {:>9}",
+        "cycle", "point", "rep", "preheat_s", "heating_s", "target_β", "cmd_β"
+    );
+    let timing = &cell.timing;
+    for (i, c) in s.cycles().iter().enumerate() {
+        let _ = writeln!(
+            o,
+            "{:>6} {:>6} {:>4} {:>10.3} {:>10.3} {:>9.2} {:>9.2}",
+            i, c.point, c.replicate, c.preheat_s, c.heating_s, c.beta_target_deg, c.beta_target_deg
+        );
+    }
+    let _ = timing;
+    let _ = writeln!(
+        o,
+        "{} specimens ({} design points × {} replicates), {:.2} m of tape, estimated cell time {}",
+        e.cycles,
+        e.points,
+        plan.design.replicates,
+        e.tape_mm / 1000.0,
+        duration(e.cell_time_s)
+    );
+    o
+}
+
+fn duration(s: f64) -> String {
+    let s = s.round() as u64;
+    match s {
+        0..=59 => format!("{s} s"),
+        60..=3599 => format!("{} min {} s", s / 60, s % 60),
+        _ => format!("{} h {} min", s / 3600, (s % 3600) / 60),
+    }
+}
+
+/// Per design point: n, mean and sd of measured β, mean error.
+pub fn summary(
+    plan: &Plan,
+    dir: &RunDir,
+    summary: &RunSummary,
+    cycles: &[CycleRecord],
+    report: Option<&ChoiceReport>,
+    manifest: &Manifest,
+) -> String {
+    let mut o = String::new();
+    let _ = writeln!(o, "run {} ({})", dir.id, summary.status.as_str());
+    let _ = writeln!(
+        o,
+        "{:>6} {:>10} {:>10} {:>9} {:>4} {:>10} {:>7} {:>9} {:>7}",
+        "point", "preheat_s", "heating_s", "target_β", "n", "mean_β", "sd_β", "error", "failed"
+    );
+    let mut points: Vec<u32> = cycles.iter().map(|c| c.point).collect();
+    points.sort_unstable();
+    points.dedup();
+    // Long runs print their first and last points only.
+    let shown: Vec<u32> = if points.len() > 40 {
+        points[..20]
+            .iter()
+            .chain(&points[points.len() - 20..])
+            .cloned()
+            .collect()
+    } else {
+        points.clone()
+    };
+    for (k, p) in shown.iter().enumerate() {
+        if points.len() > 40 && k == 20 {
+            let _ = writeln!(o, "{:>6}", "...");
+        }
+        let of: Vec<&CycleRecord> = cycles.iter().filter(|c| c.point == *p).collect();
+        let betas: Vec<f64> = of.iter().filter_map(|c| c.measured_beta_deg).collect();
+        let n = betas.len();
+        let mean = betas.iter().sum::<f64>() / n.max(1) as f64;
+        let sd = if n > 1 {
+            (betas.iter().map(|b| (b - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+        } else {
+            f64::NAN
+        };
+        let first = of[0];
+        let _ = writeln!(
+            o,
+            "{:>6} {:>10.3} {:>10.3} {:>9.2} {:>4} {:>10} {:>7} {:>9} {:>7}",
+            p,
+            first.preheat_s,
+            first.heating_s,
+            first.beta_target_deg,
+            n,
+            num(mean, n > 0),
+            num(sd, n > 1),
+            num(mean - first.beta_target_deg, n > 0),
+            of.len() - n
+        );
+    }
+    let _ = writeln!(
+        o,
+        "{} specimens: {} measured, {} failed",
+        summary.cycles, summary.measured, summary.failed
+    );
+    if let Some(r) = report {
+        for g in &r.groups {
+            let fits: Vec<String> = g
+                .models
+                .iter()
+                .map(|m| {
+                    format!(
+                        "{} rmse {:.2}° aicc {:.1}",
+                        m.model.as_str(),
+                        m.rmse_deg,
+                        m.aicc
+                    )
+                })
+                .collect();
+            let _ = writeln!(
+                o,
+                "fit β={}° {}={}: {}{}",
+                g.beta_target_deg,
+                g.other.0,
+                g.other.1,
+                if fits.is_empty() {
+                    "no fit".to_string()
+                } else {
+                    fits.join("; ")
+                },
+                g.note
+                    .as_ref()
+                    .map(|n| format!(" ({n})"))
+                    .unwrap_or_default()
+            );
+        }
+        for c in &r.choices {
+            let _ = writeln!(o, "{}", choice_line(c));
+        }
+        if r.choices.is_empty() {
+            let _ = writeln!(o, "no choice: the data could not be fitted");
+        }
+    } else if plan.choose.is_some() {
+        let _ = writeln!(o, "no choice: nothing was measured");
+    }
+    match &manifest.params_written {
+        Some(p) => {
+            let _ = writeln!(o, "parameter-file updated: {p}");
+        }
+        None => {
+            if let Some(w) = plan.choose.as_ref().and_then(|c| c.write.as_ref()) {
+                let _ = writeln!(
+                    o,
+                    "parameter-file {w} left unchanged (the run did not complete with a feasible choice)"
+                );
+            }
+        }
+    }
+    let _ = writeln!(o, "results: {}", dir.path.display());
+    o
+}
+
+fn num(x: f64, ok: bool) -> String {
+    if ok && x.is_finite() {
+        format!("{x:.2}")
+    } else {
+        "-".into()
+    }
+}
+
+fn choice_line(c: &Chosen) -> String {
+    format!(
+        "chosen for β={}°: {} = {:.3} s (95% interval {:.3}..{:.3}), preheat {:.3} s + heating {:.3} s; expected β {:.2}° (deviation {:+.2}°), cost {:.3}{}",
+        c.beta_target_deg,
+        c.parameter,
+        c.value,
+        c.interval[0],
+        c.interval[1],
+        c.preheat_s,
+        c.heating_s,
+        c.expected_beta_deg,
+        c.expected_deviation_deg,
+        c.cost,
+        if c.feasible {
+            ""
+        } else {
+            " — NOT within the tolerance"
+        }
+    )
+}
+
+fn choice_json(c: &Chosen) -> serde_json::Value {
+    json!({
+        "parameter": c.parameter.key(),
+        "value": c.value,
+        "preheat_s": c.preheat_s,
+        "heating_s": c.heating_s,
+        "beta_target_deg": c.beta_target_deg,
+        "expected_beta_deg": c.expected_beta_deg,
+        "expected_deviation_deg": c.expected_deviation_deg,
+        "interval": c.interval,
+        "cost": c.cost,
+        "feasible": c.feasible,
+    })
+}
+
+pub fn json_summary(
+    dir: &RunDir,
+    s: &RunSummary,
+    report: Option<&ChoiceReport>,
+    m: &Manifest,
+) -> String {
+    let choices: Vec<serde_json::Value> = report
+        .map(|r| r.choices.iter().map(choice_json).collect())
+        .unwrap_or_default();
+    json!({
+        "run_id": dir.id,
+        "run_dir": dir.path.display().to_string(),
+        "specimens": s.cycles,
+        "measured": s.measured,
+        "failed": s.failed,
+        "status": s.status.as_str(),
+        "reason": m.reason,
+        "seed": m.seed,
+        "choice": choices.first(),
+        "choices": choices,
+        "params_written": m.params_written,
+    })
+    .to_string()
+}

@@ -1,0 +1,253 @@
+//! The commands that load a plan: `run`, `validate` and `show`.
+
+use crate::cli::{PlanArgs, RunArgs};
+use crate::exit::{ABORTED, INTERRUPTED, IO, RunEnded};
+use crate::output;
+use anyhow::Context;
+use drivers::{CellFile, SimCell, load_cell};
+use engine::design::{DesignState, Schedule};
+use engine::interpreter::{self, RunHooks, RunStatus};
+use engine::params::ParamEntry;
+use engine::plan::{self, CellRef, Plan};
+use engine::record::CycleRecord;
+use indicatif::{ProgressBar, ProgressStyle};
+use results::{Journal, Manifest, RunColumns, RunDir, SyncPolicy, rundir};
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// A plan with the cell it runs on, both validated.
+struct Loaded {
+    plan: Plan,
+    cell: CellFile,
+}
+
+fn load(args: &PlanArgs) -> anyhow::Result<Loaded> {
+    let file = args.plan.display().to_string();
+    let text = std::fs::read_to_string(&args.plan).map_err(|e| results::Error::Io {
+        path: file.clone(),
+        source: e,
+    })?;
+    let plan = plan::parse(&file, &text)?;
+    let cell_ref = match (&args.cell, &plan.cell) {
+        (Some(c), _) => c.clone(),
+        (None, CellRef::Sim) => "sim".to_string(),
+        (None, CellRef::File(p)) => p.clone(),
+    };
+    let cell = load_cell(&cell_ref)?;
+    plan::check_against_cell(&plan, &cell.limits)?;
+    Ok(Loaded { plan, cell })
+}
+
+pub fn validate(args: &PlanArgs) -> anyhow::Result<()> {
+    let l = load(args)?;
+    let d = &l.plan.design;
+    println!(
+        "{}: ok ({} design points × {} replicates = {} cycles on cell `{}`)",
+        args.plan.display(),
+        d.points(),
+        d.replicates,
+        d.cycles(),
+        l.cell.name
+    );
+    Ok(())
+}
+
+pub fn show(args: &PlanArgs) -> anyhow::Result<()> {
+    let l = load(args)?;
+    let seed = args.seed.or(l.plan.seed).unwrap_or(0);
+    let schedule = Schedule::new(&l.plan, seed);
+    let estimate = schedule.estimate(&l.plan, &l.cell.timing);
+    print!(
+        "{}",
+        output::schedule(&l.plan, &l.cell, &schedule, &estimate)
+    );
+    Ok(())
+}
+
+struct Hooks {
+    bar: ProgressBar,
+    stop: Arc<AtomicBool>,
+}
+
+impl RunHooks for Hooks {
+    fn cycle_done(&mut self, _cycle: &CycleRecord) {
+        self.bar.inc(1);
+    }
+
+    fn should_stop(&mut self) -> bool {
+        self.stop.load(Ordering::Relaxed)
+    }
+}
+
+pub fn run(args: &RunArgs) -> anyhow::Result<()> {
+    let Loaded { plan, cell } = load(&args.plan)?;
+    let seed = args.plan.seed.or(plan.seed).unwrap_or_else(clock_seed);
+    let started = time::OffsetDateTime::now_utc();
+    let dir = RunDir::create(&args.out, started, &plan.name, seed)?;
+    let mut manifest = Manifest {
+        run_id: dir.id.clone(),
+        program_version: VERSION.into(),
+        plan_name: plan.name.clone(),
+        plan_file: plan.source.file.clone(),
+        plan_hash: plan.source.hash.clone(),
+        plan_text: plan.source.text.clone(),
+        cell_name: cell.name.clone(),
+        cell_kind: "sim".into(),
+        cell_file: cell.path.clone(),
+        cell_text: cell.source.clone(),
+        material: plan.material.clone(),
+        tape_batch: plan.tape_batch.clone(),
+        seed,
+        started_at: results::rfc3339(started),
+        ended_at: None,
+        status: "running".into(),
+        reason: None,
+        planned_cycles: Some(plan.design.cycles()),
+        cycles: 0,
+        measured: 0,
+        failed: 0,
+        params_written: None,
+    };
+    manifest.write(&dir.file(rundir::MANIFEST))?;
+
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        // A second signal while stopping is left to the default handler only
+        // if installing ours failed; then Ctrl-C simply ends the process.
+        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
+    }
+    let mut schedule = Schedule::new(&plan, seed);
+    let bar = if args.json {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(schedule.planned().unwrap_or(0) as u64)
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} {msg} [{bar:30}] {pos}/{len} specimens, {elapsed} elapsed, eta {eta}",
+        )
+        .expect("static template")
+        .progress_chars("=> "),
+    );
+    bar.set_message(plan.name.clone());
+    let mut hooks = Hooks { bar, stop };
+
+    // The simulated cell groups journal syncs; every cycle is still written
+    // as it ends, and the journal is synced when the run ends.
+    let mut journal = Journal::create(&dir.file(rundir::JOURNAL), SyncPolicy::Grouped(1000))?;
+    let mut sim = SimCell::new(cell.clone(), seed);
+    let summary = interpreter::run(&plan, &mut schedule, &mut sim, &mut journal, &mut hooks);
+    hooks.bar.finish_and_clear();
+    let cycles = journal.finish()?;
+
+    let columns = RunColumns {
+        run_id: dir.id.clone(),
+        plan_name: plan.name.clone(),
+        plan_hash: plan.source.hash.clone(),
+        program_version: VERSION.into(),
+        cell: cell.name.clone(),
+        material: plan.material.clone(),
+        tape_batch: plan.tape_batch.clone(),
+        started_at_ms: (started.unix_timestamp_nanos() / 1_000_000) as i64,
+    };
+    results::write_cycles(&dir.file(rundir::CYCLES), &columns, &cycles)?;
+
+    let report = match &plan.choose {
+        Some(_) if summary.measured > 0 => {
+            let r = engine::fit::choose(&plan, &cycles, seed)?;
+            let mut text = serde_json::to_vec_pretty(&r).context("serialising the fits")?;
+            text.push(b'\n');
+            rundir::write_atomic(&dir.file(rundir::CHOICE), &text)?;
+            Some(r)
+        }
+        _ => None,
+    };
+
+    // Only a completed run may touch the parameter-file.
+    let ended = time::OffsetDateTime::now_utc();
+    if summary.status == RunStatus::Completed
+        && let (Some(c), Some(r)) = (&plan.choose, &report)
+        && let Some(target) = &c.write
+    {
+        let entries: Vec<ParamEntry> = r
+            .choices
+            .iter()
+            .filter(|ch| ch.feasible)
+            .map(|ch| ParamEntry {
+                beta_deg: ch.beta_target_deg,
+                preheat_s: round_ms(ch.preheat_s),
+                heating_s: round_ms(ch.heating_s),
+                run_id: dir.id.clone(),
+                updated_at: results::rfc3339(ended),
+                expected_beta_deg: Some((ch.expected_beta_deg * 100.0).round() / 100.0),
+            })
+            .collect();
+        if !entries.is_empty() {
+            let up = results::params::update(Path::new(target), &plan.material, entries, &dir.id)?;
+            manifest.params_written = Some(up.path.display().to_string());
+        }
+    }
+
+    manifest.ended_at = Some(results::rfc3339(ended));
+    manifest.status = summary.status.as_str().into();
+    manifest.reason = match &summary.status {
+        RunStatus::Aborted(r) | RunStatus::RecordFailed(r) => Some(r.clone()),
+        _ => None,
+    };
+    manifest.cycles = summary.cycles;
+    manifest.measured = summary.measured;
+    manifest.failed = summary.failed;
+    manifest.write(&dir.file(rundir::MANIFEST))?;
+
+    if args.json {
+        println!(
+            "{}",
+            output::json_summary(&dir, &summary, report.as_ref(), &manifest)
+        );
+    } else {
+        print!(
+            "{}",
+            output::summary(&plan, &dir, &summary, &cycles, report.as_ref(), &manifest)
+        );
+    }
+    match summary.status {
+        RunStatus::Completed => Ok(()),
+        RunStatus::Aborted(r) => Err(RunEnded {
+            code: ABORTED,
+            message: format!("run {} aborted: {r}", dir.id),
+        }
+        .into()),
+        RunStatus::Interrupted => Err(RunEnded {
+            code: INTERRUPTED,
+            message: format!(
+                "run {} interrupted after {} specimens; the cell was left safe (lamp off). Its cycles are in {}",
+                dir.id,
+                summary.cycles,
+                dir.path.display()
+            ),
+        }
+        .into()),
+        RunStatus::RecordFailed(r) => Err(RunEnded {
+            code: IO,
+            message: format!("run {} stopped: {r}", dir.id),
+        }
+        .into()),
+    }
+}
+
+fn round_ms(x: f64) -> f64 {
+    (x * 1000.0).round() / 1000.0
+}
+
+/// A seed for runs that name none; it is recorded in the manifest, so the run
+/// can still be repeated with `--seed`.
+fn clock_seed() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64 % 1_000_000)
+        .unwrap_or(0)
+}
