@@ -59,11 +59,32 @@ fn best_on_grid(cost: impl Fn(f64) -> f64) -> f64 {
 fn compromise_optimum_of_a_known_curve() {
     let want = best_on_grid(|h| (truth(h) + 45.0).abs() + 0.5 * (3.0 + h));
     for model in ["threshold_exp", "auto"] {
-        let r = choose(&plan("{compromise: {per_deg: 1.0, per_s: 0.5}}", model), &cycles(), 1).unwrap();
+        let r = choose(
+            &plan("{compromise: {per_deg: 1.0, per_s: 0.5}}", model),
+            &cycles(),
+            1,
+        )
+        .unwrap();
         let c = &r.choices[0];
-        assert!((c.value - want).abs() < 0.02, "{model}: chose {} want {want}", c.value);
-        assert!((c.expected_beta_deg - truth(c.value)).abs() < 0.05, "{model}");
-        assert_eq!(r.groups[0].models.iter().find(|m| m.model.as_str() == "threshold_exp").unwrap().rmse_deg < 1e-4, true);
+        assert!(
+            (c.value - want).abs() < 0.02,
+            "{model}: chose {} want {want}",
+            c.value
+        );
+        assert!(
+            (c.expected_beta_deg - truth(c.value)).abs() < 0.05,
+            "{model}"
+        );
+        assert_eq!(
+            r.groups[0]
+                .models
+                .iter()
+                .find(|m| m.model.as_str() == "threshold_exp")
+                .unwrap()
+                .rmse_deg
+                < 1e-4,
+            true
+        );
     }
 }
 
@@ -77,20 +98,43 @@ fn least_deviation_takes_the_saturated_end() {
 fn fastest_within_tolerance() {
     // |β + 45| ≤ 3 first holds where 43·(1 − e^{−(h+0.6)/0.5}) ≥ 42.
     let want = -0.6 - 0.5 * (1.0f64 / 43.0).ln();
-    let r = choose(&plan("{fastest_within: {tolerance_deg: 3.0}}", "threshold_exp"), &cycles(), 1).unwrap();
+    let r = choose(
+        &plan("{fastest_within: {tolerance_deg: 3.0}}", "threshold_exp"),
+        &cycles(),
+        1,
+    )
+    .unwrap();
     let c = &r.choices[0];
     assert!(c.feasible);
-    assert!((c.value - want).abs() < 0.01, "chose {} want {want}", c.value);
+    assert!(
+        (c.value - want).abs() < 0.01,
+        "chose {} want {want}",
+        c.value
+    );
     // A tolerance nothing meets is reported as infeasible, at least deviation.
-    let r = choose(&plan("{fastest_within: {tolerance_deg: 0.5}}", "threshold_exp"), &cycles(), 1).unwrap();
+    let r = choose(
+        &plan("{fastest_within: {tolerance_deg: 0.5}}", "threshold_exp"),
+        &cycles(),
+        1,
+    )
+    .unwrap();
     assert!(!r.choices[0].feasible);
     assert!((r.choices[0].value - 2.5).abs() < 1e-9);
 }
 
 #[test]
 fn the_shape_fit_stays_monotone_and_the_choice_uses_it_when_asked() {
-    let r = choose(&plan("{compromise: {per_deg: 1.0, per_s: 0.5}}", "shape"), &cycles(), 1).unwrap();
+    let r = choose(
+        &plan("{compromise: {per_deg: 1.0, per_s: 0.5}}", "shape"),
+        &cycles(),
+        1,
+    )
+    .unwrap();
     let want = best_on_grid(|h| (truth(h) + 45.0).abs() + 0.5 * (3.0 + h));
     // Piecewise-linear: the choice lands on a knot next to the optimum.
-    assert!((r.choices[0].value - want).abs() <= 0.25 + 1e-9, "{}", r.choices[0].value);
+    assert!(
+        (r.choices[0].value - want).abs() <= 0.25 + 1e-9,
+        "{}",
+        r.choices[0].value
+    );
 }

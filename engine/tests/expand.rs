@@ -12,7 +12,13 @@ fn render(file: &str) -> String {
     let plan = parse(file, &text).unwrap();
     let schedule = Schedule::new(&plan, 1);
     let mut out = String::new();
-    writeln!(out, "points {} cycles {}", plan.design.points(), plan.design.cycles()).unwrap();
+    writeln!(
+        out,
+        "points {} cycles {}",
+        plan.design.points(),
+        plan.design.cycles()
+    )
+    .unwrap();
     writeln!(out, "seq point rep preheat_s heating_s beta_deg").unwrap();
     for (i, c) in schedule.cycles().iter().enumerate() {
         writeln!(
@@ -43,7 +49,10 @@ fn schedules_match_their_snapshots() {
 /// Properties every static design keeps, whatever its order.
 #[test]
 fn expansion_is_complete_balanced_and_reproducible() {
-    let file = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/cases/factorial_randomised.yaml");
+    let file = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/cases/factorial_randomised.yaml"
+    );
     let plan = parse(file, &std::fs::read_to_string(file).unwrap()).unwrap();
     let pts = points(&plan);
     assert_eq!(pts.len(), 2 * 4 * 2);
@@ -51,7 +60,11 @@ fn expansion_is_complete_balanced_and_reproducible() {
     assert_eq!(a.len(), plan.design.cycles());
     // Each point appears exactly `replicates` times, once per replicate index.
     for p in &pts {
-        let mut reps: Vec<u32> = a.iter().filter(|c| c.point == p.point).map(|c| c.replicate).collect();
+        let mut reps: Vec<u32> = a
+            .iter()
+            .filter(|c| c.point == p.point)
+            .map(|c| c.replicate)
+            .collect();
         reps.sort();
         assert_eq!(reps, vec![0, 1]);
     }

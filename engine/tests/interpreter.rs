@@ -3,7 +3,10 @@
 //! always brought to a safe state; a failed recorder stops the run; a stop
 //! request ends it between cycles.
 
-use engine::cell::{BendCommand, BendReport, Cell, CellFault, CellInfo, CellLimits, Measurement, RecordError, Recorder, Timing};
+use engine::cell::{
+    BendCommand, BendReport, Cell, CellFault, CellInfo, CellLimits, Measurement, RecordError,
+    Recorder, Timing,
+};
 use engine::design::Schedule;
 use engine::interpreter::{NoHooks, RunHooks, RunStatus, run};
 use engine::plan::{Plan, parse};
@@ -112,7 +115,13 @@ fn plan(on_fault: &str) -> Plan {
 
 fn go(plan: &Plan, cell: &mut Scripted) -> (engine::interpreter::RunSummary, Vec<CycleRecord>) {
     let mut rec = Vec::new();
-    let s = run(plan, &mut Schedule::new(plan, 0), cell, &mut rec, &mut NoHooks);
+    let s = run(
+        plan,
+        &mut Schedule::new(plan, 0),
+        cell,
+        &mut rec,
+        &mut NoHooks,
+    );
     (s, rec)
 }
 
@@ -121,14 +130,27 @@ fn a_fault_aborts_when_the_policy_says_so() {
     let mut cell = Scripted::new();
     cell.fail_bend_at = Some(1);
     let (s, rec) = go(&plan("abort"), &mut cell);
-    assert!(matches!(s.status, RunStatus::Aborted(ref r) if r.contains("axis 3")), "{:?}", s.status);
+    assert!(
+        matches!(s.status, RunStatus::Aborted(ref r) if r.contains("axis 3")),
+        "{:?}",
+        s.status
+    );
     assert_eq!(rec.len(), 2);
     assert_eq!(rec[1].status, CycleStatus::Fault);
     assert_eq!(rec[1].phase, Phase::Preheated);
-    assert!(rec[1].reason.as_deref().unwrap().contains("robot: axis 3 following error"));
+    assert!(
+        rec[1]
+            .reason
+            .as_deref()
+            .unwrap()
+            .contains("robot: axis 3 following error")
+    );
     assert!(rec[1].measured_beta_deg.is_none());
     assert!(!cell.lamp_on, "the lamp must be off after a fault");
-    assert!(cell.safe_stops >= 2, "safe stop after the fault and at the end");
+    assert!(
+        cell.safe_stops >= 2,
+        "safe stop after the fault and at the end"
+    );
 }
 
 #[test]
@@ -138,7 +160,12 @@ fn a_fault_is_recorded_and_the_run_goes_on_when_allowed() {
     let (s, rec) = go(&plan("continue"), &mut cell);
     assert_eq!(s.status, RunStatus::Completed);
     assert_eq!((s.cycles, s.measured, s.failed), (4, 3, 1));
-    assert_eq!(rec.iter().filter(|r| r.status == CycleStatus::Fault).count(), 1);
+    assert_eq!(
+        rec.iter()
+            .filter(|r| r.status == CycleStatus::Fault)
+            .count(),
+        1
+    );
 }
 
 #[test]
@@ -146,7 +173,11 @@ fn a_failed_measurement_is_recorded_without_a_number() {
     let mut cell = Scripted::new();
     cell.fail_measure_at = Some(2);
     let (s, rec) = go(&plan("abort"), &mut cell);
-    assert_eq!(s.status, RunStatus::Completed, "a measurement failure is data, not a cell fault");
+    assert_eq!(
+        s.status,
+        RunStatus::Completed,
+        "a measurement failure is data, not a cell fault"
+    );
     assert_eq!(rec[2].status, CycleStatus::MeasurementFailed);
     assert_eq!(rec[2].reason.as_deref(), Some("no bend found"));
     assert!(rec[2].measured_beta_deg.is_none() && rec[2].beta_error_deg.is_none());
@@ -158,7 +189,11 @@ struct FailingRecorder(usize);
 impl Recorder for FailingRecorder {
     fn record(&mut self, _: &CycleRecord) -> Result<(), RecordError> {
         self.0 += 1;
-        if self.0 == 2 { Err(RecordError("disk full".into())) } else { Ok(()) }
+        if self.0 == 2 {
+            Err(RecordError("disk full".into()))
+        } else {
+            Ok(())
+        }
     }
 }
 
@@ -167,7 +202,13 @@ fn a_recorder_failure_stops_the_run() {
     let plan = plan("continue");
     let mut cell = Scripted::new();
     let mut rec = FailingRecorder(0);
-    let s = run(&plan, &mut Schedule::new(&plan, 0), &mut cell, &mut rec, &mut NoHooks);
+    let s = run(
+        &plan,
+        &mut Schedule::new(&plan, 0),
+        &mut cell,
+        &mut rec,
+        &mut NoHooks,
+    );
     assert!(matches!(s.status, RunStatus::RecordFailed(ref r) if r.contains("disk full")));
     assert_eq!(s.cycles, 2);
     assert!(!cell.lamp_on);
@@ -188,10 +229,19 @@ fn a_stop_request_ends_the_run_between_cycles() {
     let plan = plan("abort");
     let mut cell = Scripted::new();
     let mut rec: Vec<CycleRecord> = Vec::new();
-    let s = run(&plan, &mut Schedule::new(&plan, 0), &mut cell, &mut rec, &mut StopAfter(2, 0));
+    let s = run(
+        &plan,
+        &mut Schedule::new(&plan, 0),
+        &mut cell,
+        &mut rec,
+        &mut StopAfter(2, 0),
+    );
     assert_eq!(s.status, RunStatus::Interrupted);
     assert_eq!(rec.len(), 2);
-    assert!(rec.iter().all(|r| r.phase == Phase::Cut), "no cycle is cut short");
+    assert!(
+        rec.iter().all(|r| r.phase == Phase::Cut),
+        "no cycle is cut short"
+    );
 }
 
 #[test]
@@ -204,5 +254,8 @@ fn cycles_carry_the_cell_clock_and_commands() {
         assert_eq!(r.beta_cmd_deg, -45.0);
         assert_eq!(r.preheat_s, 3.0);
     }
-    assert_eq!(rec.iter().map(|r| r.heating_s).collect::<Vec<_>>(), vec![0.0, 1.0, 2.0, 3.0]);
+    assert_eq!(
+        rec.iter().map(|r| r.heating_s).collect::<Vec<_>>(),
+        vec![0.0, 1.0, 2.0, 3.0]
+    );
 }

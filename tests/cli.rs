@@ -1,0 +1,246 @@
+//! End-to-end tests of the `planrun` command: the example plans run on the
+//! simulated cell and leave their results; bad plans are refused with their
+//! position and the right exit code; the parameter-file is only written by a
+//! completed run; analysts' tools read the tables with one glob.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("planrun-e2e-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn planrun(cwd: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_planrun"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("planrun runs")
+}
+
+fn plan(name: &str) -> String {
+    repo().join("plans").join(name).display().to_string()
+}
+
+fn json(out: &Output) -> Value {
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("one JSON object on stdout")
+}
+
+#[test]
+fn heat_sweep_runs_records_chooses_and_writes_the_parameter_file() {
+    let dir = scratch("heat");
+    let out = planrun(
+        &dir,
+        &[
+            &plan("heat_sweep.yaml"),
+            "--seed",
+            "5",
+            "--out",
+            "runs",
+            "--json",
+        ],
+    );
+    let j = json(&out);
+    assert_eq!(j["status"], "completed");
+    assert_eq!(j["specimens"], 12);
+    assert_eq!(j["seed"], 5);
+    let choice = &j["choice"];
+    assert_eq!(choice["parameter"], "heating_s");
+    let h = choice["value"].as_f64().unwrap();
+    assert!((0.0..=2.5).contains(&h));
+    let iv = choice["interval"].as_array().unwrap();
+    assert!(iv[0].as_f64().unwrap() <= h && h <= iv[1].as_f64().unwrap());
+    assert!(choice["expected_beta_deg"].as_f64().unwrap() < -40.0);
+
+    let run_dir = dir.join(j["run_dir"].as_str().unwrap());
+    for f in [
+        "manifest.json",
+        "journal.jsonl",
+        "cycles.parquet",
+        "choice.json",
+    ] {
+        assert!(run_dir.join(f).is_file(), "{f} missing");
+    }
+    let manifest: Value =
+        serde_json::from_str(&std::fs::read_to_string(run_dir.join("manifest.json")).unwrap())
+            .unwrap();
+    assert_eq!(manifest["status"], "completed");
+    assert_eq!(manifest["seed"], 5);
+    assert!(
+        manifest["plan_text"]
+            .as_str()
+            .unwrap()
+            .contains("heat_sweep")
+    );
+    assert!(manifest["cell_text"].as_str().unwrap().contains("e50_s"));
+    assert!(manifest["ended_at"].is_string());
+    assert_eq!(
+        std::fs::read_to_string(run_dir.join("journal.jsonl"))
+            .unwrap()
+            .lines()
+            .count(),
+        12
+    );
+
+    let params = std::fs::read_to_string(dir.join("params/TC960.yaml")).unwrap();
+    assert!(params.contains(j["run_id"].as_str().unwrap()), "{params}");
+    assert!(params.contains("heating_s: "));
+    assert_eq!(j["params_written"], "params/TC960.yaml");
+
+    // A second run keeps the first version.
+    let again = json(&planrun(
+        &dir,
+        &[&plan("heat_sweep.yaml"), "--seed", "6", "--json"],
+    ));
+    assert_eq!(again["status"], "completed");
+    let history: Vec<_> = std::fs::read_dir(dir.join("params/TC960.yaml.history"))
+        .unwrap()
+        .collect();
+    assert_eq!(history.len(), 1);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn the_same_seed_gives_the_same_specimens() {
+    let dir = scratch("seed");
+    let a = json(&planrun(
+        &dir,
+        &["run", &plan("heat_sweep.yaml"), "--seed", "9", "--json"],
+    ));
+    let b = json(&planrun(
+        &dir,
+        &["run", &plan("heat_sweep.yaml"), "--seed", "9", "--json"],
+    ));
+    assert_ne!(a["run_id"], b["run_id"], "every run gets its own folder");
+    assert_eq!(a["choice"], b["choice"]);
+    let strip = |v: &Value| {
+        let p = dir
+            .join(v["run_dir"].as_str().unwrap())
+            .join("journal.jsonl");
+        std::fs::read_to_string(p).unwrap()
+    };
+    assert_eq!(strip(&a), strip(&b));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn every_example_plan_runs_and_python_reads_all_runs_with_one_glob() {
+    let dir = scratch("all");
+    let mut rows = 0;
+    let mut runs = 0;
+    for p in ["heat_sweep.yaml", "factorial.yaml", "heating_curve.yaml"] {
+        let j = json(&planrun(&dir, &[&plan(p), "--seed", "2", "--json"]));
+        assert_eq!(j["status"], "completed", "{p}");
+        assert!(
+            !j["choices"].as_array().unwrap().is_empty(),
+            "{p} made no choice"
+        );
+        rows += j["specimens"].as_u64().unwrap();
+        runs += 1;
+    }
+    assert_eq!(rows, 12 + 24 + 8);
+    // factorial.yaml chooses for both of its targets.
+    let out = Command::new("python3")
+        .arg(repo().join("tests/read_runs.py"))
+        .arg(dir.join("runs"))
+        .arg(rows.to_string())
+        .arg(runs.to_string())
+        .output()
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "python reader failed (the test command installs polars, pyarrow, duckdb):\n{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    eprintln!("{}", String::from_utf8_lossy(&out.stdout));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_bad_plan_is_refused_with_its_position_and_nothing_runs() {
+    let dir = scratch("bad");
+    let text = std::fs::read_to_string(plan("heat_sweep.yaml")).unwrap();
+    let bad = dir.join("bad.yaml");
+    std::fs::write(&bad, text.replace("step: 0.5", "step: 0")).unwrap();
+    let out = planrun(&dir, &[bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(3));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("bad.yaml:11:") && err.contains("design.sweep.heating_s.step"),
+        "{err}"
+    );
+    assert!(
+        !dir.join("runs").exists(),
+        "a refused plan must not start a run"
+    );
+
+    std::fs::write(
+        &bad,
+        text.replace(
+            "fixed: {preheat_s: 3.0}",
+            "fixed: {preheat_s: 3.0}\nrepliactes: 2",
+        ),
+    )
+    .unwrap();
+    let out = planrun(&dir, &["validate", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(3));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("unknown field `repliactes`") && err.contains("bad.yaml:10:"),
+        "{err}"
+    );
+
+    // Over the lamp limit of the cell given on the command line.
+    let cell = dir.join("small_lamp.yaml");
+    std::fs::write(&cell, "version: 1\nname: small\nkind: sim\nlimits:\n  max_lamp_on_s: 4.0\n  beta_deg: {min: -90, max: 90}\n  alpha_deg: {min: -45, max: 45}\n  l_mm: {min: 20, max: 250}\n  length_mm: {min: 40, max: 300}\n").unwrap();
+    let out = planrun(
+        &dir,
+        &[&plan("heat_sweep.yaml"), "--cell", cell.to_str().unwrap()],
+    );
+    assert_eq!(out.status.code(), Some(3));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("lamp limit is 4 s"));
+    assert!(!dir.join("runs").exists() && !dir.join("params").exists());
+
+    let out = planrun(&dir, &["missing.yaml"]);
+    assert_eq!(out.status.code(), Some(5));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn validate_and_show_describe_the_plan_without_running_it() {
+    let dir = scratch("show");
+    let out = planrun(&dir, &["validate", &plan("factorial.yaml")]);
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stdout).contains("24 cycles"));
+    let out = planrun(&dir, &["show", &plan("heat_sweep.yaml")]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        text.lines()
+            .filter(|l| l.trim_start().starts_with(char::is_numeric) && !l.contains("specimens"))
+            .count(),
+        12
+    );
+    assert!(
+        text.contains("12 specimens")
+            && text.contains("1.44 m of tape")
+            && text.contains("estimated cell time"),
+        "{text}"
+    );
+    assert!(!dir.join("runs").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
