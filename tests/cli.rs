@@ -153,7 +153,8 @@ fn every_example_plan_runs_and_python_reads_all_runs_with_one_glob() {
     }
     assert_eq!(rows, 12 + 24 + 8);
     // factorial.yaml chooses for both of its targets.
-    let out = Command::new("python3")
+    let python = std::env::var("PLANRUN_PYTHON").unwrap_or_else(|_| "python3".into());
+    let out = Command::new(python)
         .arg(repo().join("tests/read_runs.py"))
         .arg(dir.join("runs"))
         .arg(rows.to_string())

@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# Installs what planrun's build and tests need and is missing, on Debian 12
+# (or any apt-based system) with Rust already installed. Safe to run again:
+# it only installs what is absent.
+#
+#   scripts/setup.sh          build dependencies (a C compiler for zstd, ring)
+#   scripts/setup.sh --test   also Python with Polars, pyarrow and DuckDB in a
+#                             virtual environment, for the analysts' tests
+#
+# The virtual environment is $PLANRUN_VENV (default ~/.cache/planrun/venv);
+# the test script points the tests at its python.
+set -euo pipefail
+
+want_test=0
+[ "${1:-}" = "--test" ] && want_test=1
+
+need_apt=()
+command -v cc >/dev/null 2>&1 || need_apt+=(build-essential)
+command -v pkg-config >/dev/null 2>&1 || need_apt+=(pkg-config)
+if [ "$want_test" = 1 ]; then
+  command -v python3 >/dev/null 2>&1 || need_apt+=(python3)
+  python3 -m venv --help >/dev/null 2>&1 || need_apt+=(python3-venv)
+fi
+
+if [ ${#need_apt[@]} -gt 0 ]; then
+  sudo=""
+  [ "$(id -u)" = 0 ] || sudo="sudo"
+  echo "setup: installing ${need_apt[*]}" >&2
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${need_apt[@]}" >/dev/null
+fi
+
+if ! command -v cargo >/dev/null 2>&1; then
+  echo "setup: cargo not found; install Rust (https://rustup.rs) first" >&2
+  exit 1
+fi
+
+if [ "$want_test" = 1 ]; then
+  venv="${PLANRUN_VENV:-$HOME/.cache/planrun/venv}"
+  if [ ! -x "$venv/bin/python" ]; then
+    echo "setup: creating the Python environment $venv" >&2
+    python3 -m venv "$venv"
+  fi
+  if ! "$venv/bin/python" -c "import polars, pyarrow, duckdb" >/dev/null 2>&1; then
+    echo "setup: installing polars, pyarrow, duckdb into $venv" >&2
+    "$venv/bin/python" -m pip install -q --disable-pip-version-check polars pyarrow duckdb
+  fi
+fi

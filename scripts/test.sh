@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# The whole test suite: formatting, lints, and every test of the workspace
+# (engine unit and data-driven tests, whole runs on the simulated cell, the
+# command end to end, and Python Polars / pyarrow / DuckDB reading the runs).
+# Installs what is missing first (scripts/setup.sh --test).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+scripts/setup.sh --test
+export PLANRUN_PYTHON="${PLANRUN_VENV:-$HOME/.cache/planrun/venv}/bin/python"
+
+cargo fmt --all -- --check
+cargo clippy --workspace --all-targets --quiet -- -D warnings
+cargo test --workspace
