@@ -38,7 +38,12 @@ fn main() {
             tape_batch: None,
             started_at_ms: 0,
         };
-        write_cycles(&dir.join(format!("cycles-{rep}.parquet")), &columns, &cycles).unwrap();
+        write_cycles(
+            &dir.join(format!("cycles-{rep}.parquet")),
+            &columns,
+            &cycles,
+        )
+        .unwrap();
         let total = t0.elapsed();
         assert_eq!(summary.status, RunStatus::Completed);
         assert_eq!(cycles.len(), 100_000);

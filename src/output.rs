@@ -23,7 +23,6 @@ pub fn schedule(plan: &Plan, cell: &CellFile, s: &Schedule, e: &Estimate) -> Str
         "{:>6} {:>6} {:>4} {:>10} {:>10} {:>9} {:>9}",
         "cycle", "point", "rep", "preheat_s", "heating_s", "target_β", "cmd_β"
     );
-    let timing = &cell.timing;
     for (i, c) in s.cycles().iter().enumerate() {
         let _ = writeln!(
             o,
@@ -31,7 +30,6 @@ pub fn schedule(plan: &Plan, cell: &CellFile, s: &Schedule, e: &Estimate) -> Str
             i, c.point, c.replicate, c.preheat_s, c.heating_s, c.beta_target_deg, c.beta_target_deg
         );
     }
-    let _ = timing;
     let _ = writeln!(
         o,
         "{} specimens ({} design points × {} replicates), {:.2} m of tape, estimated cell time {}",

@@ -75,15 +75,15 @@ fn compromise_optimum_of_a_known_curve() {
             (c.expected_beta_deg - truth(c.value)).abs() < 0.05,
             "{model}"
         );
-        assert_eq!(
-            r.groups[0]
-                .models
-                .iter()
-                .find(|m| m.model.as_str() == "threshold_exp")
-                .unwrap()
-                .rmse_deg
-                < 1e-4,
-            true
+        let exact = r.groups[0]
+            .models
+            .iter()
+            .find(|m| m.model.as_str() == "threshold_exp")
+            .unwrap();
+        assert!(
+            exact.rmse_deg < 1e-4,
+            "the true model family fits exactly: {}",
+            exact.rmse_deg
         );
     }
 }
