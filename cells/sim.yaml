@@ -60,3 +60,10 @@ measurement:
   beta_noise_deg: 0.5
   alpha_noise_deg: 0.3
   l_noise_mm: 0.3
+
+# Deterministic fault injection, for testing how plans handle faults: the
+# specimens (0-based, in run order) at which the robot faults during the bend,
+# or the measurement fails.
+faults:
+  robot_at_specimens: []
+  measurement_at_specimens: []

@@ -245,3 +245,55 @@ fn validate_and_show_describe_the_plan_without_running_it() {
     assert!(!dir.join("runs").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_run_aborted_by_a_fault_records_it_and_leaves_the_parameter_file_alone() {
+    let dir = scratch("fault");
+    let cell = dir.join("faulty.yaml");
+    std::fs::write(&cell, "version: 1\nname: faulty\nkind: sim\nfaults: {robot_at_specimens: [4], measurement_at_specimens: [1]}\n").unwrap();
+    let out = planrun(
+        &dir,
+        &[
+            &plan("heat_sweep.yaml"),
+            "--cell",
+            cell.to_str().unwrap(),
+            "--seed",
+            "1",
+            "--json",
+        ],
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(4),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(j["status"], "aborted");
+    assert_eq!(j["specimens"], 5);
+    assert_eq!(j["failed"], 2);
+    assert!(
+        j["reason"].as_str().unwrap().contains("cycle 4"),
+        "{}",
+        j["reason"]
+    );
+    assert!(j["params_written"].is_null());
+    assert!(
+        !dir.join("params").exists(),
+        "an aborted run must not touch the parameter-file"
+    );
+    let run_dir = dir.join(j["run_dir"].as_str().unwrap());
+    let manifest = std::fs::read_to_string(run_dir.join("manifest.json")).unwrap();
+    assert!(manifest.contains("\"status\": \"aborted\""));
+    let journal = std::fs::read_to_string(run_dir.join("journal.jsonl")).unwrap();
+    let last: Value = serde_json::from_str(journal.lines().last().unwrap()).unwrap();
+    assert_eq!(last["status"], "fault");
+    assert_eq!(last["phase"], "preheated");
+    let second: Value = serde_json::from_str(journal.lines().nth(1).unwrap()).unwrap();
+    assert_eq!(second["status"], "measurement_failed");
+    assert!(
+        run_dir.join("cycles.parquet").is_file(),
+        "the cycles of an aborted run are kept"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -30,6 +30,8 @@ pub struct CellFile {
     pub batches: Vec<Batch>,
     #[serde(default)]
     pub measurement: MeasurementConfig,
+    #[serde(default)]
+    pub faults: Faults,
     /// The file's text, kept with every run.
     #[serde(skip)]
     pub source: String,
@@ -110,6 +112,17 @@ impl Default for Environment {
 pub struct Batch {
     pub after_specimens: u64,
     pub e50_offset_s: f64,
+}
+
+/// Deterministic fault injection: the specimens (0-based, in run order) at
+/// which a part of the simulated cell fails, for testing fault handling.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Faults {
+    /// The robot faults during the bend (the lamp goes off, nothing is measured).
+    pub robot_at_specimens: Vec<u64>,
+    /// The measurement finds no reliable result.
+    pub measurement_at_specimens: Vec<u64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]

@@ -167,6 +167,19 @@ impl Cell for SimCell {
                 "lamp-on time beyond the lamp limit refused",
             ));
         }
+        if self
+            .cfg
+            .faults
+            .robot_at_specimens
+            .contains(&self.specimens.saturating_sub(1))
+        {
+            self.lamp_on = false;
+            self.advance(self.info.timing.bend_s(cmd.bend.beta_deg, cmd.heating_s) / 2.0);
+            return Err(Self::fault(
+                "robot",
+                "injected fault: motion stopped during the bend",
+            ));
+        }
         if cmd.trajectory.poses.len() < 2 {
             self.lamp_on = false;
             return Err(Self::fault("robot", "empty hinge trajectory"));
@@ -204,6 +217,16 @@ impl Cell for SimCell {
         let m = self.cfg.measurement.clone();
         let (zb, za, zl) = (self.normal(), self.normal(), self.normal());
         self.advance(self.info.timing.measure_s);
+        if self
+            .cfg
+            .faults
+            .measurement_at_specimens
+            .contains(&self.specimens.saturating_sub(1))
+        {
+            return Ok(Measurement::Failed {
+                reason: "injected failure: no reliable bend found".into(),
+            });
+        }
         Ok(Measurement::Measured {
             l_mm: b.l_mm + m.l_noise_mm * zl,
             alpha_deg: b.alpha_deg + m.alpha_noise_deg * za,
