@@ -6,7 +6,7 @@
 use crate::Error;
 use engine::cell::{CellLimits, Timing};
 use engine::error::Issue;
-use engine::plan::locate::{locate, nearest};
+use engine::plan::locate::locate;
 use serde::Deserialize;
 
 /// The embedded default simulated cell.
@@ -166,22 +166,7 @@ pub fn load_cell(path: &str) -> Result<CellFile, Error> {
 
 /// Parses and validates cell-file `text` read from `file`.
 pub fn parse(file: &str, text: &str) -> Result<CellFile, Error> {
-    let mut cell: CellFile = engine::yaml::from_str(text).map_err(|e| {
-        let suggestion = e.message.split_once("expected").and_then(|(head, tail)| {
-            let unknown = head.split('`').nth(1)?;
-            nearest(unknown, tail.split('`').skip(1).step_by(2)).map(str::to_string)
-        });
-        engine::Error::Syntax {
-            file: file.to_string(),
-            issues: vec![Issue {
-                path: String::new(),
-                line: e.line,
-                column: e.column,
-                message: e.message,
-                suggestion,
-            }],
-        }
-    })?;
+    let mut cell: CellFile = engine::yaml::parse_file(file, text)?;
     cell.source = text.to_string();
     cell.path = file.to_string();
     let issues = check(&cell, text);

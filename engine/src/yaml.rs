@@ -28,6 +28,33 @@ pub fn from_str<T: DeserializeOwned>(text: &str) -> Result<T, YamlError> {
     })
 }
 
+/// Parses the text of `file` into `T`, as an [`crate::Error::Syntax`] with the
+/// position and, for a misspelt key or variant, the nearest valid one.
+pub fn parse_file<T: DeserializeOwned>(file: &str, text: &str) -> Result<T, crate::Error> {
+    from_str(text).map_err(|e| {
+        let suggestion = suggest(&e.message);
+        crate::Error::Syntax {
+            file: file.to_string(),
+            issues: vec![crate::Issue {
+                path: String::new(),
+                line: e.line,
+                column: e.column,
+                message: e.message,
+                suggestion,
+            }],
+        }
+    })
+}
+
+/// The nearest valid name for an unknown field or variant, from serde's
+/// "unknown field `x`, expected one of `a`, `b`" message.
+fn suggest(message: &str) -> Option<String> {
+    let (head, tail) = message.split_once("expected")?;
+    let unknown = head.split('`').nth(1)?;
+    let candidates: Vec<&str> = tail.split('`').skip(1).step_by(2).collect();
+    crate::plan::locate::nearest(unknown, candidates).map(str::to_string)
+}
+
 /// Serialises `value` as YAML text.
 pub fn to_string<T: Serialize>(value: &T) -> Result<String, YamlError> {
     serde_yaml::to_string(value).map_err(|e| YamlError {

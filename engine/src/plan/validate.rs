@@ -17,19 +17,7 @@ pub const MAX_CYCLES: usize = 10_000_000;
 
 /// Parses and validates plan `text` read from `file`.
 pub fn parse(file: &str, text: &str) -> Result<Plan, Error> {
-    let raw: RawPlan = yaml::from_str(text).map_err(|e| {
-        let suggestion = suggest(&e.message);
-        Error::Syntax {
-            file: file.to_string(),
-            issues: vec![Issue {
-                path: String::new(),
-                line: e.line,
-                column: e.column,
-                message: e.message,
-                suggestion,
-            }],
-        }
-    })?;
+    let raw: RawPlan = yaml::parse_file(file, text)?;
     let mut v = Validator::new(file, text);
     let plan = v.plan(raw);
     match plan {
@@ -134,15 +122,6 @@ pub fn check_against_cell(plan: &Plan, limits: &CellLimits) -> Result<(), Error>
     } else {
         Err(v.into_error())
     }
-}
-
-/// The nearest valid name for an unknown field or variant, from serde's
-/// "unknown field `x`, expected one of `a`, `b`" message.
-fn suggest(message: &str) -> Option<String> {
-    let (head, tail) = message.split_once("expected")?;
-    let unknown = head.split('`').nth(1)?;
-    let candidates: Vec<&str> = tail.split('`').skip(1).step_by(2).collect();
-    nearest(unknown, candidates).map(str::to_string)
 }
 
 struct Validator<'a> {
