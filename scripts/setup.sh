@@ -19,7 +19,8 @@ command -v cc >/dev/null 2>&1 || need_apt+=(build-essential)
 command -v pkg-config >/dev/null 2>&1 || need_apt+=(pkg-config)
 if [ "$want_test" = 1 ]; then
   command -v python3 >/dev/null 2>&1 || need_apt+=(python3)
-  python3 -m venv --help >/dev/null 2>&1 || need_apt+=(python3-venv)
+  # Debian ships venv without ensurepip; python3-venv brings it.
+  python3 -c "import ensurepip, venv" >/dev/null 2>&1 || need_apt+=(python3-venv)
 fi
 
 if [ ${#need_apt[@]} -gt 0 ]; then
