@@ -95,7 +95,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         plan_hash: plan.source.hash.clone(),
         plan_text: plan.source.text.clone(),
         cell_name: cell.name.clone(),
-        cell_kind: "sim".into(),
+        cell_kind: cell.kind.as_str().into(),
         cell_file: cell.path.clone(),
         cell_text: cell.source.clone(),
         material: plan.material.clone(),

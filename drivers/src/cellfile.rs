@@ -45,6 +45,14 @@ pub enum CellKind {
     Sim,
 }
 
+impl CellKind {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            CellKind::Sim => "sim",
+        }
+    }
+}
+
 /// The process model's parameters (PROCESS_MODEL.md, keys under `process:`).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]

@@ -36,8 +36,11 @@ pub(crate) fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> Error
     }
 }
 
-/// Current time as RFC 3339 UTC, for records.
+/// A time as RFC 3339 UTC to the millisecond, for records.
 pub fn rfc3339(t: time::OffsetDateTime) -> String {
+    let t = t
+        .replace_nanosecond(t.millisecond() as u32 * 1_000_000)
+        .expect("a whole number of milliseconds is a valid nanosecond");
     t.format(&time::format_description::well_known::Rfc3339)
         .expect("an OffsetDateTime always formats as RFC 3339")
 }

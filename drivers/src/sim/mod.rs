@@ -39,7 +39,7 @@ impl SimCell {
         SimCell {
             info: CellInfo {
                 name: cfg.name.clone(),
-                kind: "sim".into(),
+                kind: cfg.kind.as_str().into(),
                 limits: cfg.limits.clone(),
                 timing: cfg.timing.clone(),
             },
