@@ -26,6 +26,18 @@ pub enum Command {
     Validate(PlanArgs),
     /// Print the expanded schedule: every cycle, the specimen count, the tape and the cell time.
     Show(PlanArgs),
+    /// List the runs: id, plan, start, specimens, status, choice.
+    Runs(RunsArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct RunsArgs {
+    /// Folder the runs are in.
+    #[arg(long, value_name = "DIR", default_value = "runs")]
+    pub out: PathBuf,
+    /// One JSON object per run, a line each.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -56,7 +68,7 @@ pub struct RunArgs {
 pub fn with_default_subcommand(args: impl Iterator<Item = OsString>) -> Vec<OsString> {
     let mut args: Vec<OsString> = args.collect();
     if let Some(first) = args.get(1).and_then(|a| a.to_str()) {
-        let known = ["run", "validate", "show", "help"];
+        let known = ["run", "validate", "show", "runs", "help"];
         if !first.starts_with('-') && !known.contains(&first) {
             args.insert(1, "run".into());
         }

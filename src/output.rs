@@ -238,3 +238,84 @@ pub fn json_summary(
     })
     .to_string()
 }
+
+/// The choices of a run's choice.json, as `heating_s=1.540 (β -45°)`.
+fn choices_text(report: &serde_json::Value) -> Vec<String> {
+    report["choices"]
+        .as_array()
+        .map(|cs| {
+            cs.iter()
+                .filter_map(|c| {
+                    Some(format!(
+                        "{}={:.3} (β {}°)",
+                        c["parameter"].as_str()?,
+                        c["value"].as_f64()?,
+                        c["beta_target_deg"].as_f64()?
+                    ))
+                })
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+pub fn runs(
+    runs: &[(RunDir, Manifest)],
+    choices: &[Option<serde_json::Value>],
+    as_json: bool,
+) -> String {
+    let mut o = String::new();
+    if as_json {
+        for ((dir, m), c) in runs.iter().zip(choices) {
+            let line = json!({
+                "run_id": m.run_id,
+                "run_dir": dir.path.display().to_string(),
+                "plan": m.plan_name,
+                "started_at": m.started_at,
+                "specimens": m.cycles,
+                "status": m.status,
+                "choices": c.as_ref().map(|c| c["choices"].clone()),
+            });
+            let _ = writeln!(o, "{line}");
+        }
+        return o;
+    }
+    if runs.is_empty() {
+        let _ = writeln!(o, "no runs");
+        return o;
+    }
+    let width = runs
+        .iter()
+        .map(|(d, _)| d.id.len())
+        .max()
+        .unwrap_or(6)
+        .max(6);
+    let _ = writeln!(
+        o,
+        "{:<width$}  {:<16} {:<20} {:>9}  {:<11} choice",
+        "run", "plan", "started", "specimens", "status"
+    );
+    for ((dir, m), c) in runs.iter().zip(choices) {
+        let choice = c.as_ref().map(choices_text).unwrap_or_default().join(", ");
+        let started: String = m
+            .started_at
+            .chars()
+            .take(19)
+            .collect::<String>()
+            .replace('T', " ");
+        let _ = writeln!(
+            o,
+            "{:<width$}  {:<16} {:<20} {:>9}  {:<11} {}",
+            dir.id,
+            m.plan_name,
+            started,
+            m.cycles,
+            m.status,
+            if choice.is_empty() {
+                "-".to_string()
+            } else {
+                choice
+            }
+        );
+    }
+    o
+}

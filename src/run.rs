@@ -1,6 +1,6 @@
 //! The commands that load a plan: `run`, `validate` and `show`.
 
-use crate::cli::{PlanArgs, RunArgs};
+use crate::cli::{PlanArgs, RunArgs, RunsArgs};
 use crate::exit::{ABORTED, INTERRUPTED, IO, RunEnded};
 use crate::output;
 use anyhow::Context;
@@ -250,4 +250,18 @@ fn clock_seed() -> u64 {
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_nanos() as u64 % 1_000_000)
         .unwrap_or(0)
+}
+
+pub fn runs(args: &RunsArgs) -> anyhow::Result<()> {
+    let runs = rundir::list(&args.out)?;
+    // A run without a readable choice.json simply shows no choice.
+    let choices: Vec<Option<serde_json::Value>> = runs
+        .iter()
+        .map(|(dir, _)| {
+            let text = std::fs::read_to_string(dir.file(rundir::CHOICE)).ok()?;
+            serde_json::from_str(&text).ok()
+        })
+        .collect();
+    print!("{}", output::runs(&runs, &choices, args.json));
+    Ok(())
 }

@@ -152,6 +152,22 @@ fn every_example_plan_runs_and_python_reads_all_runs_with_one_glob() {
         runs += 1;
     }
     assert_eq!(rows, 12 + 24 + 8);
+    let listed = planrun(&dir, &["runs"]);
+    assert!(listed.status.success());
+    let text = String::from_utf8_lossy(&listed.stdout);
+    assert_eq!(text.lines().count(), 1 + 3, "{text}");
+    assert!(
+        text.contains("heat_sweep") && text.contains("heating_s=") && text.contains("completed"),
+        "{text}"
+    );
+    let listed = planrun(&dir, &["runs", "--json"]);
+    let lines: Vec<Value> = String::from_utf8_lossy(&listed.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 3);
+    assert_eq!(lines[1]["plan"], "factorial");
+    assert_eq!(lines[1]["choices"].as_array().unwrap().len(), 2);
     // factorial.yaml chooses for both of its targets.
     let python = std::env::var("PLANRUN_PYTHON").unwrap_or_else(|_| "python3".into());
     let out = Command::new(python)

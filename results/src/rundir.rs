@@ -59,6 +59,33 @@ impl RunDir {
     }
 }
 
+/// The runs under `out` with their manifests, oldest first. Folders without a
+/// readable manifest are not runs and are skipped.
+pub fn list(out: &Path) -> Result<Vec<(RunDir, crate::Manifest)>, Error> {
+    let entries = match std::fs::read_dir(out) {
+        Ok(e) => e,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(io(out)(e)),
+    };
+    let mut runs = Vec::new();
+    for entry in entries {
+        let entry = entry.map_err(io(out))?;
+        let path = entry.path();
+        let Ok(m) = crate::Manifest::read(&path.join(MANIFEST)) else {
+            continue;
+        };
+        runs.push((
+            RunDir {
+                id: m.run_id.clone(),
+                path,
+            },
+            m,
+        ));
+    }
+    runs.sort_by(|a, b| (&a.1.started_at, &a.0.id).cmp(&(&b.1.started_at, &b.0.id)));
+    Ok(runs)
+}
+
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder,
 /// synced, then renamed over `path`, and the folder synced, so that a crash
 /// leaves either the old file or the new one, never a torn one.
