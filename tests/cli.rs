@@ -184,6 +184,15 @@ fn every_example_plan_runs_and_python_reads_all_runs_with_one_glob() {
         String::from_utf8_lossy(&out.stderr)
     );
     eprintln!("{}", String::from_utf8_lossy(&out.stdout));
+    // The shipped example analysis runs over the same runs.
+    let python = std::env::var("PLANRUN_PYTHON").unwrap_or_else(|_| "python3".into());
+    let out = Command::new(python)
+        .arg(repo().join("examples/analysis.py"))
+        .arg(dir.join("runs"))
+        .output()
+        .expect("python3 runs");
+    assert!(out.status.success(), "examples/analysis.py failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("44 specimens in 3 runs"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
