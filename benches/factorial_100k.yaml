@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/plan.schema.json
 # The interpreter benchmark's plan: a 100,000-cycle full factorial
 # (10 preheat × 10 heating × 10 target angles × 100 replicates) on the
 # simulated cell with ideal measurement. `cargo bench --bench cycles` runs it.

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/cell.schema.json
 # planrun cell file: the simulated cell (digital twin).
 # This is the embedded default (`cell: sim` in a plan); copy it and change any
 # key to simulate another cell, then name the copy in a plan's `cell:` or with

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/plan.schema.json
 # Combined variation of preheating and heating time for two target angles:
 # the source paper's Table 5 (3 preheat × 4 heating × 2 targets).
 version: 1

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/plan.schema.json
 # Heating time for a -45° bend at 3.0 s preheat: the source paper's Table 4.
 # Run it with `planrun plans/heat_sweep.yaml`; `planrun show` prints the cycles.
 version: 1

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/plan.schema.json
 # The bend angle against the overall heating time (preheat only): the source
 # paper's Table 1. No parameter-file is written: this plan characterises.
 version: 1

@@ -42,8 +42,8 @@ if [ "$want_test" = 1 ]; then
     echo "setup: creating the Python environment $venv" >&2
     python3 -m venv "$venv"
   fi
-  if ! "$venv/bin/python" -c "import polars, pyarrow, duckdb" >/dev/null 2>&1; then
-    echo "setup: installing polars, pyarrow, duckdb into $venv" >&2
-    "$venv/bin/python" -m pip install -q --disable-pip-version-check polars pyarrow duckdb
+  if ! "$venv/bin/python" -c "import polars, pyarrow, duckdb, jsonschema, yaml" >/dev/null 2>&1; then
+    echo "setup: installing polars, pyarrow, duckdb, jsonschema, pyyaml into $venv" >&2
+    "$venv/bin/python" -m pip install -q --disable-pip-version-check polars pyarrow duckdb jsonschema pyyaml
   fi
 fi

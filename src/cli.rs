@@ -28,6 +28,17 @@ pub enum Command {
     Show(PlanArgs),
     /// List the runs: id, plan, start, specimens, status, choice.
     Runs(RunsArgs),
+    /// Print the JSON Schema of plan files or cell files (as shipped in schema/).
+    Schema {
+        #[arg(value_enum)]
+        kind: SchemaKind,
+    },
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum SchemaKind {
+    Plan,
+    Cell,
 }
 
 #[derive(Debug, Args)]
@@ -68,7 +79,7 @@ pub struct RunArgs {
 pub fn with_default_subcommand(args: impl Iterator<Item = OsString>) -> Vec<OsString> {
     let mut args: Vec<OsString> = args.collect();
     if let Some(first) = args.get(1).and_then(|a| a.to_str()) {
-        let known = ["run", "validate", "show", "runs", "help"];
+        let known = ["run", "validate", "show", "runs", "schema", "help"];
         if !first.starts_with('-') && !known.contains(&first) {
             args.insert(1, "run".into());
         }

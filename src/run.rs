@@ -265,3 +265,12 @@ pub fn runs(args: &RunsArgs) -> anyhow::Result<()> {
     print!("{}", output::runs(&runs, &choices, args.json));
     Ok(())
 }
+
+pub fn schema(kind: crate::cli::SchemaKind) -> anyhow::Result<()> {
+    let schema = match kind {
+        crate::cli::SchemaKind::Plan => engine::plan::raw::schema(),
+        crate::cli::SchemaKind::Cell => drivers::cellfile::schema(),
+    };
+    println!("{}", serde_json::to_string_pretty(&schema)?);
+    Ok(())
+}

@@ -7,14 +7,20 @@ use crate::Error;
 use engine::cell::{CellLimits, Timing};
 use engine::error::Issue;
 use engine::plan::locate::locate;
+use schemars::JsonSchema;
 use serde::Deserialize;
 
 /// The embedded default simulated cell.
 pub const DEFAULT_SIM: &str = include_str!("../../cells/sim.yaml");
 
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(
+    title = "planrun cell file",
+    description = "A cell for planrun: its limits, timing and, for the simulated cell, its process model."
+)]
 pub struct CellFile {
+    #[schemars(range(min = 1, max = 1))]
     pub version: u32,
     pub name: String,
     pub kind: CellKind,
@@ -39,7 +45,7 @@ pub struct CellFile {
     pub path: String,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum CellKind {
     Sim,
@@ -54,7 +60,7 @@ impl CellKind {
 }
 
 /// The process model's parameters (PROCESS_MODEL.md, keys under `process:`).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Process {
     pub heating_weight: f64,
@@ -94,7 +100,7 @@ impl Default for Process {
     }
 }
 
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Environment {
     pub ambient_c: f64,
@@ -115,7 +121,7 @@ impl Default for Environment {
     }
 }
 
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Batch {
     pub after_specimens: u64,
@@ -124,7 +130,7 @@ pub struct Batch {
 
 /// Deterministic fault injection: the specimens (0-based, in run order) at
 /// which a part of the simulated cell fails, for testing fault handling.
-#[derive(Debug, Clone, Default, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Eq, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Faults {
     /// The robot faults during the bend (the lamp goes off, nothing is measured).
@@ -133,14 +139,14 @@ pub struct Faults {
     pub measurement_at_specimens: Vec<u64>,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum MeasurementMode {
     Ideal,
     Stereo,
 }
 
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct MeasurementConfig {
     pub mode: MeasurementMode,
@@ -158,6 +164,11 @@ impl Default for MeasurementConfig {
             l_noise_mm: 0.3,
         }
     }
+}
+
+/// The cell files' JSON Schema, generated from these types.
+pub fn schema() -> schemars::Schema {
+    schemars::schema_for!(CellFile)
 }
 
 /// Reads and validates the cell file at `path`; `sim` names the embedded default.

@@ -5,10 +5,11 @@
 
 use crate::kinematics::{Bend, HingeTrajectory};
 use crate::record::CycleRecord;
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 /// A closed interval.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Interval {
     pub min: f64,
@@ -23,7 +24,7 @@ impl Interval {
 
 /// What the cell can safely do; plans are checked against these before the
 /// first cycle.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct CellLimits {
     /// Longest the lamp may be on for one bend (preheat + heating), s.
@@ -60,7 +61,7 @@ impl Default for CellLimits {
 
 /// Durations of the standard cycle's motions, used by the simulated cell's
 /// clock and by the dry run's time estimate.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Timing {
     pub feed_speed_mm_s: f64,

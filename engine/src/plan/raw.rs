@@ -2,18 +2,26 @@
 //! refuse unknown keys. Nothing here is checked beyond types; `validate` turns
 //! a raw plan into a [`super::Plan`] whose types carry the invariants.
 
+use schemars::JsonSchema;
 use serde::Deserialize;
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(
+    title = "planrun plan",
+    description = "An experiment plan for the CFRP tape bending cell (planrun)."
+)]
 pub struct RawPlan {
+    #[schemars(range(min = 1, max = 1))]
     pub version: u32,
+    #[schemars(extend("pattern" = "^[A-Za-z0-9_.-]+$"))]
     pub name: String,
     #[serde(default)]
     pub description: Option<String>,
     /// `sim` for the embedded simulated cell, or a path to a cell file.
     #[serde(default)]
     pub cell: Option<String>,
+    #[schemars(length(min = 1))]
     pub material: String,
     #[serde(default)]
     pub tape_batch: Option<String>,
@@ -31,10 +39,12 @@ pub struct RawPlan {
     pub choose: Option<RawChoose>,
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RawSpecimen {
+    #[schemars(extend("exclusiveMinimum" = 0))]
     pub length_mm: f64,
+    #[schemars(extend("exclusiveMinimum" = 0))]
     pub l_mm: f64,
     #[serde(default)]
     pub alpha_deg: f64,
@@ -43,10 +53,14 @@ pub struct RawSpecimen {
 
 /// The parameters a plan may fix or vary; one field per factor so that serde
 /// refuses (and names the valid alternatives for) anything else.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, bound(deserialize = "T: Deserialize<'de>"))]
 pub struct RawFactors<T> {
+    // A minimum constrains numbers only: it applies to fixed times and leaves
+    // the ranges (objects) of a design alone.
+    #[schemars(range(min = 0))]
     pub preheat_s: Option<T>,
+    #[schemars(range(min = 0))]
     pub heating_s: Option<T>,
     pub beta_deg: Option<T>,
 }
@@ -61,34 +75,43 @@ impl<T> Default for RawFactors<T> {
     }
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(extend("oneOf" = [{"required": ["sweep"]}, {"required": ["factorial"]}]))]
 pub struct RawDesign {
+    /// One parameter varied.
     #[serde(default)]
+    #[schemars(extend("minProperties" = 1, "maxProperties" = 1))]
     pub sweep: Option<RawFactors<RawRange>>,
+    /// Several parameters varied, every combination.
     #[serde(default)]
+    #[schemars(extend("minProperties" = 1))]
     pub factorial: Option<RawFactors<RawRange>>,
     #[serde(default)]
+    #[schemars(range(min = 1))]
     pub replicates: Option<u32>,
     #[serde(default)]
     pub order: Option<RawOrder>,
 }
 
 /// A factor's levels: either `values: [...]` or `from`/`to`/`step`.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(extend("oneOf" = [{"required": ["values"]}, {"required": ["from", "to", "step"]}]))]
 pub struct RawRange {
     #[serde(default)]
+    #[schemars(length(min = 1))]
     pub values: Option<Vec<f64>>,
     #[serde(default)]
     pub from: Option<f64>,
     #[serde(default)]
     pub to: Option<f64>,
     #[serde(default)]
+    #[schemars(extend("not" = {"const": 0}))]
     pub step: Option<f64>,
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RawOrder {
     #[serde(default)]
@@ -97,7 +120,7 @@ pub struct RawOrder {
     pub seed: Option<u64>,
 }
 
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum RawFaultPolicy {
     /// Record the failed cycle and go on with the next.
@@ -106,12 +129,14 @@ pub enum RawFaultPolicy {
     Abort,
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RawChoose {
+    #[schemars(extend("enum" = ["preheat_s", "heating_s"]))]
     pub parameter: String,
     pub objective: RawObjective,
     #[serde(default)]
+    #[schemars(extend("enum" = ["auto", "logistic", "threshold_exp", "threshold_hyp", "shape", null]))]
     pub model: Option<String>,
     /// Bootstrap resamples for the interval (default 200; 0 turns it off).
     #[serde(default)]
@@ -132,6 +157,26 @@ pub enum RawObjective {
 }
 
 const OBJECTIVES: &[&str] = &["least_deviation", "compromise", "fastest_within"];
+
+impl JsonSchema for RawObjective {
+    fn schema_name() -> std::borrow::Cow<'static, str> {
+        "Objective".into()
+    }
+
+    fn json_schema(g: &mut schemars::SchemaGenerator) -> schemars::Schema {
+        let compromise = g.subschema_for::<RawCompromise>();
+        let fastest = g.subschema_for::<RawFastest>();
+        schemars::json_schema!({
+            "description": "What the choice minimises.",
+            "oneOf": [
+                {"const": "least_deviation"},
+                {"type": "object", "properties": {"compromise": compromise}, "required": ["compromise"], "additionalProperties": false},
+                {"type": "object", "properties": {"fastest_within": fastest}, "required": ["fastest_within"], "additionalProperties": false},
+                {"type": "object", "properties": {"least_deviation": {}}, "required": ["least_deviation"], "additionalProperties": false}
+            ]
+        })
+    }
+}
 
 impl<'de> Deserialize<'de> for RawObjective {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
@@ -177,15 +222,25 @@ impl<'de> Deserialize<'de> for RawObjective {
     }
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RawCompromise {
+    /// Cost per degree of |expected deviation|.
+    #[schemars(extend("exclusiveMinimum" = 0))]
     pub per_deg: f64,
+    /// Cost per second of process time (preheat + heating).
+    #[schemars(range(min = 0))]
     pub per_s: f64,
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RawFastest {
+    #[schemars(extend("exclusiveMinimum" = 0))]
     pub tolerance_deg: f64,
+}
+
+/// The plan files' JSON Schema, generated from these types.
+pub fn schema() -> schemars::Schema {
+    schemars::schema_for!(RawPlan)
 }
