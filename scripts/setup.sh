@@ -4,8 +4,10 @@
 # it only installs what is absent.
 #
 #   scripts/setup.sh          build dependencies (a C compiler for zstd, ring)
-#   scripts/setup.sh --test   also Python with Polars, pyarrow and DuckDB in a
-#                             virtual environment, for the analysts' tests
+#   scripts/setup.sh --test   also Chromium (Debian's), and Python with Polars,
+#                             pyarrow, DuckDB, jsonschema, PyYAML and Playwright
+#                             (driving that Chromium; it downloads no browser)
+#                             in a virtual environment, for the tests
 #
 # The virtual environment is $PLANRUN_VENV (default ~/.cache/planrun/venv);
 # the test script points the tests at its python.
@@ -21,6 +23,8 @@ if [ "$want_test" = 1 ]; then
   command -v python3 >/dev/null 2>&1 || need_apt+=(python3)
   # Debian ships venv without ensurepip; python3-venv brings it.
   python3 -c "import ensurepip, venv" >/dev/null 2>&1 || need_apt+=(python3-venv)
+  # The report tests render pages in Debian's Chromium.
+  [ -x /usr/bin/chromium ] || need_apt+=(chromium)
 fi
 
 if [ ${#need_apt[@]} -gt 0 ]; then
@@ -42,8 +46,8 @@ if [ "$want_test" = 1 ]; then
     echo "setup: creating the Python environment $venv" >&2
     python3 -m venv "$venv"
   fi
-  if ! "$venv/bin/python" -c "import polars, pyarrow, duckdb, jsonschema, yaml" >/dev/null 2>&1; then
-    echo "setup: installing polars, pyarrow, duckdb, jsonschema, pyyaml into $venv" >&2
-    "$venv/bin/python" -m pip install -q --disable-pip-version-check polars pyarrow duckdb jsonschema pyyaml
+  if ! "$venv/bin/python" -c "import polars, pyarrow, duckdb, jsonschema, yaml, playwright" >/dev/null 2>&1; then
+    echo "setup: installing polars, pyarrow, duckdb, jsonschema, pyyaml, playwright into $venv" >&2
+    "$venv/bin/python" -m pip install -q --disable-pip-version-check polars pyarrow duckdb jsonschema pyyaml playwright
   fi
 fi

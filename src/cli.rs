@@ -28,11 +28,29 @@ pub enum Command {
     Show(PlanArgs),
     /// List the runs: id, plan, start, specimens, status, choice.
     Runs(RunsArgs),
+    /// Write a run's HTML report (or, with --history, the history of all runs).
+    Report(ReportArgs),
     /// Print the JSON Schema of plan files or cell files (as shipped in schema/).
     Schema {
         #[arg(value_enum)]
         kind: SchemaKind,
     },
+}
+
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// The run: its folder, or its id under --out.
+    #[arg(required_unless_present = "history")]
+    pub run: Option<PathBuf>,
+    /// The history of all runs under --out: choices over time with control limits, parameter changes.
+    #[arg(long, conflicts_with = "run")]
+    pub history: bool,
+    /// Folder the runs are in.
+    #[arg(long, value_name = "DIR", default_value = "runs")]
+    pub out: PathBuf,
+    /// Open the report in the desktop's browser.
+    #[arg(long)]
+    pub open: bool,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -79,7 +97,9 @@ pub struct RunArgs {
 pub fn with_default_subcommand(args: impl Iterator<Item = OsString>) -> Vec<OsString> {
     let mut args: Vec<OsString> = args.collect();
     if let Some(first) = args.get(1).and_then(|a| a.to_str()) {
-        let known = ["run", "validate", "show", "runs", "schema", "help"];
+        let known = [
+            "run", "validate", "show", "runs", "report", "schema", "help",
+        ];
         if !first.starts_with('-') && !known.contains(&first) {
             args.insert(1, "run".into());
         }

@@ -16,6 +16,7 @@ fn main() -> std::process::ExitCode {
         cli::Command::Validate(a) => run::validate(&a),
         cli::Command::Show(a) => run::show(&a),
         cli::Command::Runs(a) => run::runs(&a),
+        cli::Command::Report(a) => run::report(&a),
         cli::Command::Schema { kind } => run::schema(kind),
     };
     exit::finish(result)

@@ -166,7 +166,12 @@ pub fn summary(
             }
         }
     }
-    let _ = writeln!(o, "results: {}", dir.path.display());
+    let _ = writeln!(
+        o,
+        "results: {} (report: {})",
+        dir.path.display(),
+        dir.file(results::report::REPORT).display()
+    );
     o
 }
 

@@ -1,6 +1,6 @@
 //! The commands that load a plan: `run`, `validate` and `show`.
 
-use crate::cli::{PlanArgs, RunArgs, RunsArgs};
+use crate::cli::{PlanArgs, ReportArgs, RunArgs, RunsArgs};
 use crate::exit::{ABORTED, INTERRUPTED, IO, RunEnded};
 use crate::output;
 use anyhow::Context;
@@ -67,14 +67,25 @@ pub fn show(args: &PlanArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// How often a running run's report is refreshed.
+const REPORT_EVERY: std::time::Duration = std::time::Duration::from_secs(10);
+
 struct Hooks {
     bar: ProgressBar,
     stop: Arc<AtomicBool>,
+    run_dir: std::path::PathBuf,
+    last_report: std::time::Instant,
 }
 
 impl RunHooks for Hooks {
     fn cycle_done(&mut self, _cycle: &CycleRecord) {
         self.bar.inc(1);
+        // A long run keeps its report current, so it can be watched while it
+        // runs; a report that cannot be written now is not worth stopping for.
+        if self.last_report.elapsed() >= REPORT_EVERY {
+            let _ = results::report::write(&self.run_dir);
+            self.last_report = std::time::Instant::now();
+        }
     }
 
     fn should_stop(&mut self) -> bool {
@@ -134,7 +145,12 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         .progress_chars("=> "),
     );
     bar.set_message(plan.name.clone());
-    let mut hooks = Hooks { bar, stop };
+    let mut hooks = Hooks {
+        bar,
+        stop,
+        run_dir: dir.path.clone(),
+        last_report: std::time::Instant::now(),
+    };
 
     // The simulated cell groups journal syncs; every cycle is still written
     // as it ends, and the journal is synced when the run ends.
@@ -202,6 +218,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     manifest.measured = summary.measured;
     manifest.failed = summary.failed;
     manifest.write(&dir.file(rundir::MANIFEST))?;
+    results::report::write(&dir.path)?;
 
     if args.json {
         println!(
@@ -272,5 +289,42 @@ pub fn schema(kind: crate::cli::SchemaKind) -> anyhow::Result<()> {
         crate::cli::SchemaKind::Cell => drivers::cellfile::schema(),
     };
     println!("{}", serde_json::to_string_pretty(&schema)?);
+    Ok(())
+}
+
+pub fn report(args: &ReportArgs) -> anyhow::Result<()> {
+    let path = if args.history {
+        results::report::write_history(&args.out)?
+    } else {
+        let run = args
+            .run
+            .as_ref()
+            .expect("clap requires RUN without --history");
+        let dir = if run.join(rundir::MANIFEST).is_file() {
+            run.clone()
+        } else {
+            args.out.join(run)
+        };
+        if !dir.join(rundir::MANIFEST).is_file() {
+            anyhow::bail!(results::Error::Format {
+                path: run.display().to_string(),
+                message: format!(
+                    "not a run folder, nor the id of a run in {}",
+                    args.out.display()
+                ),
+            });
+        }
+        results::report::write(&dir)?
+    };
+    println!("{}", path.display());
+    if args.open {
+        // The desktop's opener; without one the path printed above is enough.
+        if let Err(e) = std::process::Command::new("xdg-open").arg(&path).status() {
+            eprintln!(
+                "planrun: cannot open a browser ({e}); open {} yourself",
+                path.display()
+            );
+        }
+    }
     Ok(())
 }

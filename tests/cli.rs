@@ -26,6 +26,12 @@ fn planrun(cwd: &Path, args: &[&str]) -> Output {
         .expect("planrun runs")
 }
 
+/// The Python with Polars, pyarrow, DuckDB, jsonschema and playwright that
+/// the test script sets up.
+fn python() -> String {
+    std::env::var("PLANRUN_PYTHON").unwrap_or_else(|_| "python3".into())
+}
+
 fn plan(name: &str) -> String {
     repo().join("plans").join(name).display().to_string()
 }
@@ -141,7 +147,13 @@ fn every_example_plan_runs_and_python_reads_all_runs_with_one_glob() {
     let dir = scratch("all");
     let mut rows = 0;
     let mut runs = 0;
-    for p in ["heat_sweep.yaml", "factorial.yaml", "heating_curve.yaml"] {
+    let mut reports = Vec::new();
+    // (plan, plots its report must show: response curves, heat maps, errors)
+    for (p, plots) in [
+        ("heat_sweep.yaml", 2),
+        ("factorial.yaml", 6 + 2 + 1),
+        ("heating_curve.yaml", 2),
+    ] {
         let j = json(&planrun(&dir, &[&plan(p), "--seed", "2", "--json"]));
         assert_eq!(j["status"], "completed", "{p}");
         assert!(
@@ -150,7 +162,50 @@ fn every_example_plan_runs_and_python_reads_all_runs_with_one_glob() {
         );
         rows += j["specimens"].as_u64().unwrap();
         runs += 1;
+        // `planrun report` rewrites the report the run wrote.
+        let run_dir = dir.join(j["run_dir"].as_str().unwrap());
+        let out = planrun(&dir, &["report", j["run_id"].as_str().unwrap()]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert_eq!(
+            String::from_utf8_lossy(&out.stdout).trim(),
+            "runs/".to_string() + j["run_id"].as_str().unwrap() + "/report.html"
+        );
+        reports.push(format!(
+            "{}:{plots}:{}",
+            run_dir.join("report.html").display(),
+            j["specimens"]
+        ));
     }
+    let out = planrun(&dir, &["report", "--history"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let history = std::fs::read_to_string(dir.join("runs/history.html")).unwrap();
+    assert!(
+        history.contains("heat_sweep: chosen heating_s") && history.contains("params/TC960.yaml"),
+        "the history page lacks the choices or the parameter change"
+    );
+    reports.push(format!("{}:1:0", dir.join("runs/history.html").display()));
+
+    // The reports as a browser shows them: headless Chromium, no network.
+    let out = Command::new(python())
+        .arg(repo().join("tests/report_check.py"))
+        .args(&reports)
+        .output()
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "reports failed in Chromium (the test command installs chromium and playwright):\n{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    eprintln!("{}", String::from_utf8_lossy(&out.stdout));
     assert_eq!(rows, 12 + 24 + 8);
     let listed = planrun(&dir, &["runs"]);
     assert!(listed.status.success());
@@ -169,8 +224,7 @@ fn every_example_plan_runs_and_python_reads_all_runs_with_one_glob() {
     assert_eq!(lines[1]["plan"], "factorial");
     assert_eq!(lines[1]["choices"].as_array().unwrap().len(), 2);
     // factorial.yaml chooses for both of its targets.
-    let python = std::env::var("PLANRUN_PYTHON").unwrap_or_else(|_| "python3".into());
-    let out = Command::new(python)
+    let out = Command::new(python())
         .arg(repo().join("tests/read_runs.py"))
         .arg(dir.join("runs"))
         .arg(rows.to_string())
@@ -185,8 +239,7 @@ fn every_example_plan_runs_and_python_reads_all_runs_with_one_glob() {
     );
     eprintln!("{}", String::from_utf8_lossy(&out.stdout));
     // The shipped example analysis runs over the same runs.
-    let python = std::env::var("PLANRUN_PYTHON").unwrap_or_else(|_| "python3".into());
-    let out = Command::new(python)
+    let out = Command::new(python())
         .arg(repo().join("examples/analysis.py"))
         .arg(dir.join("runs"))
         .output()
@@ -359,8 +412,7 @@ fn the_json_schema_rejects_what_validate_rejects() {
         .collect();
     assert!(good.len() >= 6 && bad.len() >= 15);
 
-    let python = std::env::var("PLANRUN_PYTHON").unwrap_or_else(|_| "python3".into());
-    let out = Command::new(python)
+    let out = Command::new(python())
         .arg(repo().join("tests/schema_check.py"))
         .arg(repo().join("schema/plan.schema.json"))
         .args(good.iter().chain(&bad))

@@ -1,12 +1,15 @@
 //! planrun's recording layer: the run folder and its manifest, the journal the
 //! interpreter writes each cycle to as it ends, the cycle table's schema and
-//! its parquet file, the fits, and the atomic update of the parameter-file.
+//! its parquet file, the fits, the atomic update of the parameter-file, and
+//! the HTML reports.
 //! It knows files and formats; it makes no decisions about the run.
 
 pub mod journal;
 pub mod manifest;
 pub mod params;
+pub mod report;
 pub mod rundir;
+pub mod svg;
 pub mod table;
 
 pub use journal::{Journal, SyncPolicy};

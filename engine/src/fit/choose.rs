@@ -177,6 +177,10 @@ fn fit_group(
     if let Some(s) = shape::fit(&data, u_max) {
         fits.push(s);
     }
+    let (lo, hi) = (data.x[0], data.x[data.x.len() - 1]);
+    for f in fits.iter_mut() {
+        f.sample(lo, hi, sign, 101);
+    }
     // The ensemble the choice averages over, with its weights.
     let ensemble: Vec<(ModelFit, f64)> = match c.model {
         ModelSelect::Auto => {

@@ -154,11 +154,23 @@ pub struct ModelFit {
     /// Number of parameters and of observations.
     pub k: usize,
     pub n: usize,
+    /// The fitted β (not u) sampled over the data's range, for plots.
+    pub samples: Vec<[f64; 2]>,
     #[serde(skip)]
     pub curve: Curve,
 }
 
 impl ModelFit {
+    /// Samples the curve as β = sign·u at `points` values over [lo, hi].
+    pub fn sample(&mut self, lo: f64, hi: f64, sign: f64, points: usize) {
+        self.samples = (0..points)
+            .map(|i| {
+                let x = lo + (hi - lo) * i as f64 / (points - 1).max(1) as f64;
+                [x, sign * self.curve.eval(x)]
+            })
+            .collect();
+    }
+
     pub fn new(curve: Curve, data: &Data, k: usize) -> ModelFit {
         let sse = data.sse(|x| curve.eval(x));
         let n = data.total();
@@ -169,6 +181,7 @@ impl ModelFit {
             aicc: aicc(sse, n, k),
             k,
             n,
+            samples: Vec::new(),
             curve,
         }
     }
