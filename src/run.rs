@@ -5,7 +5,7 @@ use crate::exit::{ABORTED, INTERRUPTED, IO, RunEnded};
 use crate::output;
 use anyhow::Context;
 use drivers::{CellFile, SimCell, load_cell};
-use engine::design::{DesignState, Schedule};
+use engine::design::{DesignState, PlanDesign, Schedule};
 use engine::interpreter::{self, RunHooks, RunStatus};
 use engine::params::ParamEntry;
 use engine::plan::{self, CellRef, Plan};
@@ -131,7 +131,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         // if installing ours failed; then Ctrl-C simply ends the process.
         let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
     }
-    let mut schedule = Schedule::new(&plan, seed);
+    let mut schedule = PlanDesign::new(&plan, seed);
     let bar = if args.json {
         ProgressBar::hidden()
     } else {
@@ -183,8 +183,23 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         _ => None,
     };
 
-    // Only a completed run may touch the parameter-file.
+    // Only a completed run may touch the parameter-file or the offset table.
     let ended = time::OffsetDateTime::now_utc();
+    if let PlanDesign::Offset(search) = &schedule {
+        let table = search.table(&plan.material, &dir.id, &results::rfc3339(ended));
+        let record = serde_json::json!({"table": table, "rounds": search.rounds()});
+        let mut text =
+            serde_json::to_vec_pretty(&record).context("serialising the offset table")?;
+        text.push(b'\n');
+        rundir::write_atomic(&dir.file(rundir::OFFSETS), &text)?;
+        if summary.status == RunStatus::Completed
+            && search.finished()
+            && let Some(target) = plan.design.offset.as_ref().and_then(|o| o.write.as_ref())
+        {
+            let up = results::params::write_offsets(Path::new(target), &table, &dir.id)?;
+            manifest.params_written = Some(up.path.display().to_string());
+        }
+    }
     if summary.status == RunStatus::Completed
         && let (Some(c), Some(r)) = (&plan.choose, &report)
         && let Some(target) = &c.write

@@ -19,6 +19,8 @@ pub struct CyclePoint {
     pub preheat_s: f64,
     pub heating_s: f64,
     pub beta_target_deg: f64,
+    /// β to command: the target, or the target corrected by an offset table.
+    pub beta_cmd_deg: f64,
 }
 
 /// A design the interpreter can drive.
@@ -53,6 +55,7 @@ pub fn points(plan: &Plan) -> Vec<CyclePoint> {
             preheat_s: level(Factor::PreheatS),
             heating_s: level(Factor::HeatingS),
             beta_target_deg: level(Factor::BetaDeg),
+            beta_cmd_deg: level(Factor::BetaDeg),
         });
         for (k, l) in d.factors.iter().enumerate().rev() {
             idx[k] += 1;
@@ -108,7 +111,7 @@ impl Schedule {
             cell_time_s: self
                 .cycles
                 .iter()
-                .map(|c| timing.cycle_s(s.length_mm, c.preheat_s, c.heating_s, c.beta_target_deg))
+                .map(|c| timing.cycle_s(s.length_mm, c.preheat_s, c.heating_s, c.beta_cmd_deg))
                 .sum(),
         }
     }
@@ -135,4 +138,55 @@ pub struct Estimate {
     pub points: usize,
     pub tape_mm: f64,
     pub cell_time_s: f64,
+}
+
+/// The design a plan runs: its static schedule or its adaptive search.
+pub enum PlanDesign {
+    Schedule(Schedule),
+    Offset(Box<crate::offset::OffsetSearch>),
+}
+
+impl PlanDesign {
+    pub fn new(plan: &Plan, run_seed: u64) -> Self {
+        match &plan.design.offset {
+            Some(spec) => {
+                let (randomise, seed) = match plan.design.order {
+                    Order::Randomised { seed } => (true, seed.unwrap_or(run_seed)),
+                    Order::AsWritten => (false, run_seed),
+                };
+                PlanDesign::Offset(Box::new(crate::offset::OffsetSearch::new(
+                    spec.clone(),
+                    plan.fixed_preheat_s.unwrap_or(0.0),
+                    plan.fixed_heating_s.unwrap_or(0.0),
+                    randomise,
+                    seed,
+                )))
+            }
+            None => PlanDesign::Schedule(Schedule::new(plan, run_seed)),
+        }
+    }
+
+    fn inner(&mut self) -> &mut dyn DesignState {
+        match self {
+            PlanDesign::Schedule(s) => s,
+            PlanDesign::Offset(o) => o.as_mut(),
+        }
+    }
+}
+
+impl DesignState for PlanDesign {
+    fn next_point(&mut self) -> Option<CyclePoint> {
+        self.inner().next_point()
+    }
+
+    fn observe(&mut self, cycle: &CycleRecord) {
+        self.inner().observe(cycle)
+    }
+
+    fn planned(&self) -> Option<usize> {
+        match self {
+            PlanDesign::Schedule(s) => s.planned(),
+            PlanDesign::Offset(o) => o.planned(),
+        }
+    }
 }

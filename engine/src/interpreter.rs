@@ -113,7 +113,7 @@ pub fn run_cycle(plan: &Plan, seq: u32, point: &CyclePoint, cell: &mut dyn Cell)
     let bend = Bend {
         l_mm: s.l_mm,
         alpha_deg: s.alpha_deg,
-        beta_deg: point.beta_target_deg,
+        beta_deg: point.beta_cmd_deg,
     };
     let mut rec = CycleRecord {
         seq,

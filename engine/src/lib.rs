@@ -12,6 +12,7 @@ pub mod error;
 pub mod fit;
 pub mod interpreter;
 pub mod kinematics;
+pub mod offset;
 pub mod params;
 pub mod plan;
 pub mod record;

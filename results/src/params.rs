@@ -51,24 +51,61 @@ pub fn update(
     for e in entries {
         file.upsert(e);
     }
-    let previous = match old_text {
+    replace(path, old_text.as_deref(), &file.to_yaml(), stamp)
+}
+
+/// Replaces `path` (whose current text is `old`) by `new` atomically, keeping
+/// the old text as `<name>.history/<stamp>.yaml`.
+fn replace(path: &Path, old: Option<&str>, new: &str, stamp: &str) -> Result<Updated, Error> {
+    let previous = match old {
         Some(t) => {
             let name = path
                 .file_name()
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default();
-            let dir = path.with_file_name(format!("{name}.history"));
-            let keep = dir.join(format!("{stamp}.yaml"));
+            let keep = path
+                .with_file_name(format!("{name}.history"))
+                .join(format!("{stamp}.yaml"));
             write_atomic(&keep, t.as_bytes())?;
             Some(keep)
         }
         None => None,
     };
-    write_atomic(path, file.to_yaml().as_bytes())?;
+    write_atomic(path, new.as_bytes())?;
     Ok(Updated {
         path: path.to_path_buf(),
         previous,
     })
+}
+
+/// Writes an offset table to `path`, keeping the previous version; refuses to
+/// replace a file that is not an offset table of the same material.
+pub fn write_offsets(
+    path: &Path,
+    table: &engine::offset::OffsetTable,
+    stamp: &str,
+) -> Result<Updated, Error> {
+    let old = match std::fs::read_to_string(path) {
+        Ok(t) => Some(t),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+        Err(e) => return Err(io(path)(e)),
+    };
+    if let Some(t) = &old {
+        let current = engine::offset::OffsetTable::parse(t).map_err(|e| Error::Format {
+            path: path.display().to_string(),
+            message: format!("not an offset table ({}); not overwritten", e.message),
+        })?;
+        if current.material != table.material {
+            return Err(Error::Format {
+                path: path.display().to_string(),
+                message: format!(
+                    "is the offset table of {}, not of {}; not overwritten",
+                    current.material, table.material
+                ),
+            });
+        }
+    }
+    replace(path, old.as_deref(), &table.to_yaml(), stamp)
 }
 
 #[cfg(test)]

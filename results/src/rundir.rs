@@ -14,6 +14,7 @@ pub const MANIFEST: &str = "manifest.json";
 pub const JOURNAL: &str = "journal.jsonl";
 pub const CYCLES: &str = "cycles.parquet";
 pub const CHOICE: &str = "choice.json";
+pub const OFFSETS: &str = "offsets.json";
 
 impl RunDir {
     /// Creates a new, empty run folder under `out`. The id is

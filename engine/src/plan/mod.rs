@@ -79,6 +79,7 @@ pub struct FactorLevels {
 pub enum DesignKind {
     Sweep,
     Factorial,
+    OffsetTable,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -100,15 +101,24 @@ pub struct Design {
     pub factors: Vec<FactorLevels>,
     pub replicates: u32,
     pub order: Order,
+    /// The offset-table search, for `DesignKind::OffsetTable`.
+    pub offset: Option<crate::offset::OffsetSpec>,
 }
 
 impl Design {
     pub fn points(&self) -> usize {
-        self.factors.iter().map(|f| f.levels.len()).product()
+        match &self.offset {
+            Some(o) => o.fulcrums_deg.len(),
+            None => self.factors.iter().map(|f| f.levels.len()).product(),
+        }
     }
 
+    /// Cycles of a static design; the most an adaptive one may use.
     pub fn cycles(&self) -> usize {
-        self.points() * self.replicates as usize
+        match &self.offset {
+            Some(o) => o.max_cycles(),
+            None => self.points() * self.replicates as usize,
+        }
     }
 
     pub fn varies(&self, f: Factor) -> bool {

@@ -48,7 +48,9 @@ pub struct RawSpecimen {
     pub l_mm: f64,
     #[serde(default)]
     pub alpha_deg: f64,
-    pub beta_deg: f64,
+    /// The target β; needed unless the design varies it or builds an offset table.
+    #[serde(default)]
+    pub beta_deg: Option<f64>,
 }
 
 /// The parameters a plan may fix or vary; one field per factor so that serde
@@ -77,7 +79,7 @@ impl<T> Default for RawFactors<T> {
 
 #[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
-#[schemars(extend("oneOf" = [{"required": ["sweep"]}, {"required": ["factorial"]}]))]
+#[schemars(extend("oneOf" = [{"required": ["sweep"]}, {"required": ["factorial"]}, {"required": ["offset_table"]}]))]
 pub struct RawDesign {
     /// One parameter varied.
     #[serde(default)]
@@ -87,11 +89,71 @@ pub struct RawDesign {
     #[serde(default)]
     #[schemars(extend("minProperties" = 1))]
     pub factorial: Option<RawFactors<RawRange>>,
+    /// An offset table over target angles (springback correction).
+    #[serde(default)]
+    pub offset_table: Option<RawOffsetTable>,
     #[serde(default)]
     #[schemars(range(min = 1))]
     pub replicates: Option<u32>,
     #[serde(default)]
     pub order: Option<RawOrder>,
+}
+
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawOffsetTable {
+    /// The target angles measured and corrected; between them the correction
+    /// is interpolated.
+    #[schemars(length(min = 1))]
+    pub fulcrums_deg: Vec<f64>,
+    /// Specimens per fulcrum in the first (uncorrected) round.
+    #[serde(default)]
+    #[schemars(range(min = 1))]
+    pub replicates: Option<u32>,
+    /// `fit` (pooled gain fit, damped validation rounds, roll-back) or
+    /// `paper` (correct by the mean error where it exceeds `threshold_deg`).
+    #[serde(default)]
+    pub rule: Option<RawRule>,
+    /// For `rule: paper` (default 1.5°).
+    #[serde(default)]
+    #[schemars(range(min = 0))]
+    pub threshold_deg: Option<f64>,
+    #[serde(default)]
+    pub validation: Option<RawValidation>,
+    /// The offset-table file to write when the run completes.
+    #[serde(default)]
+    pub write: Option<String>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum RawRule {
+    Fit,
+    Paper,
+}
+
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawValidation {
+    /// Specimens per angle in each validation round (default 3).
+    #[serde(default)]
+    #[schemars(range(min = 1))]
+    pub replicates: Option<u32>,
+    /// Most validation rounds (default 3).
+    #[serde(default)]
+    #[schemars(range(min = 1))]
+    pub rounds: Option<u32>,
+    /// Fraction of each proposed change applied, in (0, 1] (default 1).
+    #[serde(default)]
+    #[schemars(extend("exclusiveMinimum" = 0, "maximum" = 1))]
+    pub damping: Option<f64>,
+    /// Stop when every fulcrum's mean error is within this (default 0.3°).
+    #[serde(default)]
+    #[schemars(extend("exclusiveMinimum" = 0))]
+    pub tolerance_deg: Option<f64>,
+    /// Also validate half-way between neighbouring fulcrums (default true).
+    #[serde(default)]
+    pub midpoints: Option<bool>,
 }
 
 /// A factor's levels: either `values: [...]` or `from`/`to`/`step`.

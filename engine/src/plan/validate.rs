@@ -35,6 +35,7 @@ pub fn check_against_cell(plan: &Plan, limits: &CellLimits) -> Result<(), Error>
         let kind = match d.kind {
             DesignKind::Sweep => "sweep",
             DesignKind::Factorial => "factorial",
+            DesignKind::OffsetTable => "offset_table",
         };
         format!("design.{kind}.{}", f.key())
     };
@@ -47,7 +48,9 @@ pub fn check_against_cell(plan: &Plan, limits: &CellLimits) -> Result<(), Error>
             .unwrap_or_default()
     };
     let path_of = |f: Factor| {
-        if d.varies(f) {
+        if f == Factor::BetaDeg && d.offset.is_some() {
+            "design.offset_table.fulcrums_deg".to_string()
+        } else if d.varies(f) {
             level_path(f)
         } else if f == Factor::BetaDeg {
             "specimen.beta_deg".to_string()
@@ -56,7 +59,10 @@ pub fn check_against_cell(plan: &Plan, limits: &CellLimits) -> Result<(), Error>
         }
     };
 
-    let betas = levels(Factor::BetaDeg);
+    let betas = match &d.offset {
+        Some(o) => o.fulcrums_deg.clone(),
+        None => levels(Factor::BetaDeg),
+    };
     for b in &betas {
         if !limits.beta_deg.contains(*b) {
             v.issue(
@@ -219,7 +225,9 @@ impl<'a> Validator<'a> {
         self.positive("specimen.length_mm", s.length_mm, " mm");
         self.positive("specimen.l_mm", s.l_mm, " mm");
         self.finite("specimen.alpha_deg", s.alpha_deg);
-        self.finite("specimen.beta_deg", s.beta_deg);
+        if let Some(b) = s.beta_deg {
+            self.finite("specimen.beta_deg", b);
+        }
         if s.l_mm >= s.length_mm {
             self.issue(
                 "specimen.l_mm",
@@ -233,7 +241,7 @@ impl<'a> Validator<'a> {
             length_mm: s.length_mm,
             l_mm: s.l_mm,
             alpha_deg: s.alpha_deg,
-            beta_deg: s.beta_deg,
+            beta_deg: s.beta_deg.unwrap_or(0.0),
         };
 
         if raw.fixed.beta_deg.is_some() {
@@ -250,6 +258,18 @@ impl<'a> Validator<'a> {
         }
 
         let design = self.design(&raw.design)?;
+        if raw.specimen.beta_deg.is_none()
+            && design.offset.is_none()
+            && !design.varies(Factor::BetaDeg)
+        {
+            self.issue(
+                "specimen",
+                "give the target `beta_deg` (or vary `beta_deg` in the design)",
+            );
+        }
+        if design.offset.is_some() && design.varies(Factor::BetaDeg) {
+            self.issue("design", "an offset table sets its own target angles");
+        }
         for f in [Factor::PreheatS, Factor::HeatingS] {
             let fixed = match f {
                 Factor::PreheatS => raw.fixed.preheat_s,
@@ -303,6 +323,33 @@ impl<'a> Validator<'a> {
     }
 
     fn design(&mut self, raw: &RawDesign) -> Option<Design> {
+        if let Some(o) = &raw.offset_table {
+            if raw.sweep.is_some() || raw.factorial.is_some() {
+                self.issue(
+                    "design",
+                    "give one of `sweep`, `factorial` or `offset_table`",
+                );
+                return None;
+            }
+            if raw.replicates.is_some() {
+                self.issue(
+                    "design.replicates",
+                    "an offset table has its own `replicates`",
+                );
+            }
+            let spec = self.offset(o)?;
+            let order = match &raw.order {
+                Some(o) if o.randomise => Order::Randomised { seed: o.seed },
+                _ => Order::AsWritten,
+            };
+            return Some(Design {
+                kind: DesignKind::OffsetTable,
+                factors: Vec::new(),
+                replicates: spec.replicates,
+                order,
+                offset: Some(spec),
+            });
+        }
         let (kind, factors, key) = match (&raw.sweep, &raw.factorial) {
             (Some(s), None) => (DesignKind::Sweep, s, "design.sweep"),
             (None, Some(f)) => (DesignKind::Factorial, f, "design.factorial"),
@@ -313,7 +360,7 @@ impl<'a> Validator<'a> {
             (None, None) => {
                 self.issue(
                     "design",
-                    "no design: give `sweep` (one parameter) or `factorial` (several)",
+                    "no design: give `sweep` (one parameter), `factorial` (several) or `offset_table`",
                 );
                 return None;
             }
@@ -375,6 +422,7 @@ impl<'a> Validator<'a> {
             factors: levels,
             replicates,
             order,
+            offset: None,
         };
         if design.cycles() > MAX_CYCLES {
             self.issue(
@@ -386,6 +434,101 @@ impl<'a> Validator<'a> {
             );
         }
         Some(design)
+    }
+
+    fn offset(&mut self, o: &RawOffsetTable) -> Option<crate::offset::OffsetSpec> {
+        let key = "design.offset_table";
+        let mut ok = true;
+        if o.fulcrums_deg.is_empty() {
+            self.issue(
+                &format!("{key}.fulcrums_deg"),
+                "is empty: give at least one angle",
+            );
+            return None;
+        }
+        let mut sorted = o.fulcrums_deg.clone();
+        sorted.sort_by(f64::total_cmp);
+        for (i, t) in o.fulcrums_deg.iter().enumerate() {
+            let p = format!("{key}.fulcrums_deg[{i}]");
+            if !self.finite(&p, *t) {
+                ok = false;
+            } else if t.abs() < 3.0 {
+                self.issue(
+                    &format!("{key}.fulcrums_deg"),
+                    format!("{t}° is too small a bend to correct (|β| ≥ 3°)"),
+                );
+                ok = false;
+            }
+        }
+        if sorted.windows(2).any(|w| w[0] == w[1]) {
+            self.issue(&format!("{key}.fulcrums_deg"), "lists an angle twice");
+            ok = false;
+        }
+        let replicates = o.replicates.unwrap_or(3);
+        if replicates == 0 {
+            self.issue(&format!("{key}.replicates"), "must be at least 1");
+            ok = false;
+        }
+        let v = o.validation.clone().unwrap_or(RawValidation {
+            replicates: None,
+            rounds: None,
+            damping: None,
+            tolerance_deg: None,
+            midpoints: None,
+        });
+        let damping = v.damping.unwrap_or(1.0);
+        if !(damping > 0.0 && damping <= 1.0) {
+            self.issue(
+                &format!("{key}.validation.damping"),
+                format!("must be in (0, 1] (got {damping})"),
+            );
+            ok = false;
+        }
+        for (k, x) in [("replicates", v.replicates), ("rounds", v.rounds)] {
+            if x == Some(0) {
+                self.issue(&format!("{key}.validation.{k}"), "must be at least 1");
+                ok = false;
+            }
+        }
+        let tolerance = v.tolerance_deg.unwrap_or(0.3);
+        if !(tolerance.is_finite() && tolerance > 0.0) {
+            self.issue(
+                &format!("{key}.validation.tolerance_deg"),
+                "must be greater than zero",
+            );
+            ok = false;
+        }
+        let rule = match (o.rule.unwrap_or(RawRule::Fit), o.threshold_deg) {
+            (RawRule::Fit, Some(_)) => {
+                self.issue(
+                    &format!("{key}.threshold_deg"),
+                    "applies to `rule: paper` only",
+                );
+                ok = false;
+                crate::offset::Rule::Fit
+            }
+            (RawRule::Fit, None) => crate::offset::Rule::Fit,
+            (RawRule::Paper, t) => crate::offset::Rule::Threshold {
+                threshold_deg: t.unwrap_or(1.5),
+            },
+        };
+        if let Some(w) = &o.write
+            && w.trim().is_empty()
+        {
+            self.issue(&format!("{key}.write"), "must be a file path");
+            ok = false;
+        }
+        ok.then(|| crate::offset::OffsetSpec {
+            fulcrums_deg: sorted,
+            replicates,
+            rule,
+            validation_replicates: v.replicates.unwrap_or(3),
+            rounds: v.rounds.unwrap_or(3),
+            damping,
+            tolerance_deg: tolerance,
+            midpoints: v.midpoints.unwrap_or(true),
+            write: o.write.clone(),
+        })
     }
 
     fn levels(&mut self, path: &str, f: Factor, r: &RawRange) -> Option<Vec<f64>> {

@@ -1,0 +1,614 @@
+//! Offset tables: the correction added to a target β so that the bend lands
+//! on target despite springback, and the adaptive search that builds one.
+//!
+//! The search bends each fulcrum angle a few times as commanded, then runs
+//! validation rounds with the corrected command. Every observation at a
+//! fulcrum, whatever it was commanded, estimates that fulcrum's local gain
+//! (achieved ≈ s·commanded, the springback being a fraction of the bend), so
+//! all rounds pool into one least-squares estimate and the needed command is
+//! target/s. Updates are damped; a correction that made a fulcrum measurably
+//! worse is rolled back. Between fulcrums the correction is interpolated
+//! linearly, sides (β < 0, β > 0) separately, and kept monotone so that a
+//! larger target never commands a smaller bend.
+
+use crate::design::{CyclePoint, DesignState};
+use crate::record::CycleRecord;
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// One fulcrum of a table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Fulcrum {
+    pub target_deg: f64,
+    /// Added to the target to give the command.
+    pub correction_deg: f64,
+    /// Specimens bent at this fulcrum.
+    pub specimens: usize,
+    /// Standard error of the correction, degrees.
+    pub se_deg: f64,
+    /// Mean error (measured − target) commanded uncorrected.
+    pub error_before_deg: Option<f64>,
+    /// Mean error in the last validation round.
+    pub error_after_deg: Option<f64>,
+}
+
+/// An offset table, as written to the offset-table file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OffsetTable {
+    pub version: u32,
+    pub material: String,
+    /// The run that built it.
+    pub run_id: String,
+    pub created_at: String,
+    /// The heating times it was built at.
+    pub preheat_s: f64,
+    pub heating_s: f64,
+    /// Sorted by target.
+    pub fulcrums: Vec<Fulcrum>,
+}
+
+impl OffsetTable {
+    /// The correction for `target_deg`: interpolated between the fulcrums on
+    /// its side, proportional to the angle outside them (and zero at 0°).
+    pub fn correction(&self, target_deg: f64) -> f64 {
+        correction(
+            &self
+                .fulcrums
+                .iter()
+                .map(|f| (f.target_deg, f.correction_deg))
+                .collect::<Vec<_>>(),
+            target_deg,
+        )
+    }
+
+    pub fn command(&self, target_deg: f64) -> f64 {
+        target_deg + self.correction(target_deg)
+    }
+
+    pub fn parse(text: &str) -> Result<Self, crate::yaml::YamlError> {
+        crate::yaml::from_str(text)
+    }
+
+    pub fn to_yaml(&self) -> String {
+        let body = crate::yaml::to_string(self).expect("an offset table always serialises");
+        format!(
+            "# planrun offset table: correction added to each target β; written by planrun, do not edit by hand\n{body}"
+        )
+    }
+}
+
+/// Correction at `t` from (target, correction) pairs.
+pub fn correction(points: &[(f64, f64)], t: f64) -> f64 {
+    if t == 0.0 {
+        return 0.0;
+    }
+    let mut side: Vec<(f64, f64)> = points
+        .iter()
+        .cloned()
+        .filter(|(f, _)| f.signum() == t.signum() && *f != 0.0)
+        .collect();
+    if side.is_empty() {
+        return 0.0;
+    }
+    side.sort_by(|a, b| a.0.abs().total_cmp(&b.0.abs()));
+    let a = t.abs();
+    let first = side[0];
+    let last = side[side.len() - 1];
+    if a <= first.0.abs() {
+        return first.1 * a / first.0.abs();
+    }
+    if a >= last.0.abs() {
+        return last.1 * a / last.0.abs();
+    }
+    for w in side.windows(2) {
+        let (x0, x1) = (w[0].0.abs(), w[1].0.abs());
+        if a <= x1 {
+            let u = (a - x0) / (x1 - x0);
+            return w[0].1 + u * (w[1].1 - w[0].1);
+        }
+    }
+    last.1
+}
+
+/// How corrections are derived.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Rule {
+    /// Pooled gain fit with damped, rolled-back validation rounds.
+    Fit,
+    /// The source paper's rule: after the first round, correct by the mean
+    /// error only where it exceeds the threshold; one validation round.
+    Threshold { threshold_deg: f64 },
+}
+
+/// A validated offset-table design.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct OffsetSpec {
+    pub fulcrums_deg: Vec<f64>,
+    pub replicates: u32,
+    pub rule: Rule,
+    pub validation_replicates: u32,
+    pub rounds: u32,
+    /// Fraction of each proposed change applied (1 = undamped).
+    pub damping: f64,
+    /// Validation stops early when every fulcrum's mean error is within this.
+    pub tolerance_deg: f64,
+    /// Also validate half-way between neighbouring fulcrums.
+    pub midpoints: bool,
+    pub write: Option<String>,
+}
+
+impl OffsetSpec {
+    /// Most specimens the search can use.
+    pub fn max_cycles(&self) -> usize {
+        let f = self.fulcrums_deg.len();
+        let mids = if self.midpoints {
+            self.midpoints_deg().len()
+        } else {
+            0
+        };
+        f * self.replicates as usize
+            + self.rounds as usize * (f + mids) * self.validation_replicates as usize
+    }
+
+    pub fn midpoints_deg(&self) -> Vec<f64> {
+        let mut f = self.fulcrums_deg.clone();
+        f.sort_by(f64::total_cmp);
+        f.windows(2)
+            .filter(|w| w[0].signum() == w[1].signum())
+            .map(|w| (w[0] + w[1]) / 2.0)
+            .collect()
+    }
+}
+
+/// What one round measured.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Round {
+    pub index: u32,
+    /// (target, commanded, mean error, specimens) per angle bent.
+    pub angles: Vec<(f64, f64, f64, usize)>,
+    /// Fulcrums whose correction was rolled back after this round.
+    pub rolled_back: Vec<f64>,
+}
+
+#[derive(Debug, Clone, Default)]
+struct FulcrumState {
+    /// (commanded, achieved) of every specimen.
+    obs: Vec<(f64, f64)>,
+    correction: f64,
+    previous: Option<f64>,
+    before: Option<f64>,
+    last_error: Option<(f64, f64)>, // (mean error, se)
+}
+
+/// The search as a state machine over rounds.
+pub struct OffsetSearch {
+    spec: OffsetSpec,
+    preheat_s: f64,
+    heating_s: f64,
+    rng: ChaCha8Rng,
+    randomise: bool,
+    fulcrums: Vec<(f64, FulcrumState)>,
+    queue: Vec<CyclePoint>,
+    pending: usize,
+    round: u32,
+    /// Observations of the round in progress: (target, commanded, achieved).
+    this_round: Vec<(f64, f64, f64)>,
+    rounds: Vec<Round>,
+    done: bool,
+    /// Measurement noise estimate from replicate scatter.
+    sigma: f64,
+}
+
+impl OffsetSearch {
+    pub fn new(
+        spec: OffsetSpec,
+        preheat_s: f64,
+        heating_s: f64,
+        randomise: bool,
+        seed: u64,
+    ) -> Self {
+        let mut f: Vec<(f64, FulcrumState)> = spec
+            .fulcrums_deg
+            .iter()
+            .map(|t| (*t, FulcrumState::default()))
+            .collect();
+        f.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut s = OffsetSearch {
+            spec,
+            preheat_s,
+            heating_s,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            randomise,
+            fulcrums: f,
+            queue: Vec::new(),
+            pending: 0,
+            round: 0,
+            this_round: Vec::new(),
+            rounds: Vec::new(),
+            done: false,
+            sigma: 1.0,
+        };
+        s.plan_round();
+        s
+    }
+
+    fn table_points(&self) -> Vec<(f64, f64)> {
+        self.fulcrums
+            .iter()
+            .map(|(t, s)| (*t, s.correction))
+            .collect()
+    }
+
+    fn plan_round(&mut self) {
+        let reps = if self.round == 0 {
+            self.spec.replicates
+        } else {
+            self.spec.validation_replicates
+        };
+        let mut angles: Vec<f64> = self.fulcrums.iter().map(|f| f.0).collect();
+        if self.round > 0 && self.spec.midpoints {
+            angles.extend(self.spec.midpoints_deg());
+        }
+        let table = self.table_points();
+        let mut q = Vec::new();
+        for (i, t) in angles.iter().enumerate() {
+            let cmd = if self.round == 0 {
+                *t
+            } else {
+                t + correction(&table, *t)
+            };
+            for r in 0..reps {
+                q.push(CyclePoint {
+                    point: i as u32,
+                    replicate: r,
+                    preheat_s: self.preheat_s,
+                    heating_s: self.heating_s,
+                    beta_target_deg: *t,
+                    beta_cmd_deg: (cmd * 1e6).round() / 1e6,
+                });
+            }
+        }
+        if self.randomise {
+            q.shuffle(&mut self.rng);
+        }
+        q.reverse(); // popped from the end
+        self.pending = q.len();
+        self.queue = q;
+        self.this_round.clear();
+    }
+
+    /// Ends a round: records it, updates the corrections, plans the next.
+    fn finish_round(&mut self) {
+        let mut angles: Vec<(f64, f64, f64, usize)> = Vec::new();
+        for (t, cmd, ach) in &self.this_round {
+            match angles.iter_mut().find(|a| a.0 == *t) {
+                Some(a) => {
+                    a.2 += ach - t;
+                    a.3 += 1;
+                }
+                None => angles.push((*t, *cmd, ach - t, 1)),
+            }
+        }
+        for a in angles.iter_mut() {
+            a.2 /= a.3 as f64;
+        }
+        angles.sort_by(|a, b| a.0.total_cmp(&b.0));
+        // Pooled replicate scatter: the noise a difference is judged against.
+        let (mut ss, mut dof) = (0.0, 0usize);
+        for a in &angles {
+            let errs: Vec<f64> = self
+                .this_round
+                .iter()
+                .filter(|o| o.0 == a.0)
+                .map(|o| o.2 - o.0)
+                .collect();
+            ss += errs.iter().map(|e| (e - a.2).powi(2)).sum::<f64>();
+            dof += errs.len().saturating_sub(1);
+        }
+        if dof > 0 {
+            self.sigma = (ss / dof as f64).sqrt().max(0.05);
+        }
+        let mut rolled_back = Vec::new();
+        let validating = self.round > 0;
+        let gains = pooled_gains(&self.fulcrums, self.sigma);
+        for ((t, st), gain) in self.fulcrums.iter_mut().zip(gains) {
+            let Some(a) = angles.iter().find(|a| a.0 == *t) else {
+                continue;
+            };
+            let se = self.sigma / (a.3 as f64).sqrt();
+            if !validating {
+                st.before = Some(a.2);
+            }
+            // Worse than with the previous correction, beyond the noise: back.
+            if validating
+                && let (Some((prev_err, prev_se)), Some(prev)) = (st.last_error, st.previous)
+                && a.2.abs() > prev_err.abs() + 2.0 * (se * se + prev_se * prev_se).sqrt()
+            {
+                st.correction = prev;
+                rolled_back.push(*t);
+                st.last_error = Some((prev_err, prev_se));
+                continue;
+            }
+            st.last_error = Some((a.2, se));
+            st.previous = Some(st.correction);
+            let proposal = match self.spec.rule {
+                Rule::Fit => match gain {
+                    Some(g) if g > 0.2 => *t / g - *t,
+                    _ => st.correction,
+                },
+                Rule::Threshold { threshold_deg } => {
+                    if validating {
+                        st.correction
+                    } else if a.2.abs() > threshold_deg {
+                        -a.2
+                    } else {
+                        0.0
+                    }
+                }
+            };
+            st.correction += self.spec.damping * (proposal - st.correction);
+        }
+        enforce_monotone(&mut self.fulcrums);
+        self.rounds.push(Round {
+            index: self.round,
+            angles,
+            rolled_back,
+        });
+        // Within tolerance, or indistinguishable from no error at this noise:
+        // more rounds would spend specimens to chase the noise.
+        let within = self.fulcrums.iter().all(|(_, s)| {
+            s.last_error
+                .is_some_and(|(e, se)| e.abs() <= self.spec.tolerance_deg.max(2.0 * se))
+        });
+        let last = match self.spec.rule {
+            Rule::Threshold { .. } => 1,
+            Rule::Fit => self.spec.rounds,
+        };
+        self.round += 1;
+        if self.round > last || (validating && within) {
+            self.done = true;
+        } else {
+            self.plan_round();
+        }
+    }
+
+    pub fn rounds(&self) -> &[Round] {
+        &self.rounds
+    }
+
+    pub fn finished(&self) -> bool {
+        self.done
+    }
+
+    /// The table as it stands.
+    pub fn table(&self, material: &str, run_id: &str, created_at: &str) -> OffsetTable {
+        OffsetTable {
+            version: 1,
+            material: material.into(),
+            run_id: run_id.into(),
+            created_at: created_at.into(),
+            preheat_s: self.preheat_s,
+            heating_s: self.heating_s,
+            fulcrums: self
+                .fulcrums
+                .iter()
+                .map(|(t, s)| {
+                    let sxx: f64 = s.obs.iter().map(|o| o.0 * o.0).sum();
+                    Fulcrum {
+                        target_deg: *t,
+                        correction_deg: (s.correction * 1e4).round() / 1e4,
+                        specimens: s.obs.len(),
+                        // Of target/gain, by the delta method.
+                        se_deg: if sxx > 0.0 {
+                            self.sigma * t.abs() / sxx.sqrt()
+                        } else {
+                            f64::NAN
+                        },
+                        error_before_deg: s.before,
+                        error_after_deg: if self.round > 1 {
+                            s.last_error.map(|e| e.0)
+                        } else {
+                            None
+                        },
+                    }
+                })
+                .collect(),
+        }
+    }
+}
+
+/// Each fulcrum's gain (achieved / commanded): its own least-squares estimate
+/// from every specimen bent at it, shrunk towards the linear trend of the
+/// gains over |angle| on its side by how uncertain it is against how much the
+/// fulcrums really differ from the trend (an empirical-Bayes estimate). Where
+/// the trend explains the fulcrums, noise is averaged over the side; where it
+/// does not, each fulcrum keeps its own value.
+fn pooled_gains(f: &[(f64, FulcrumState)], sigma: f64) -> Vec<Option<f64>> {
+    let own: Vec<Option<(f64, f64)>> = f
+        .iter()
+        .map(|(_, s)| {
+            let sxx: f64 = s.obs.iter().map(|o| o.0 * o.0).sum();
+            let sxy: f64 = s.obs.iter().map(|o| o.0 * o.1).sum();
+            (sxx > 0.0).then(|| (sxy / sxx, sigma * sigma / sxx))
+        })
+        .collect();
+    let mut out: Vec<Option<f64>> = own.iter().map(|o| o.map(|g| g.0)).collect();
+    for sign in [-1.0, 1.0] {
+        let idx: Vec<usize> = (0..f.len())
+            .filter(|i| f[*i].0.signum() == sign && own[*i].is_some())
+            .collect();
+        if idx.len() < 3 {
+            continue;
+        }
+        // Weighted linear trend g = a + b·|t|.
+        let w: Vec<f64> = idx.iter().map(|i| 1.0 / own[*i].unwrap().1).collect();
+        let x: Vec<f64> = idx.iter().map(|i| f[*i].0.abs()).collect();
+        let y: Vec<f64> = idx.iter().map(|i| own[*i].unwrap().0).collect();
+        let sw: f64 = w.iter().sum();
+        let mx = w.iter().zip(&x).map(|(w, x)| w * x).sum::<f64>() / sw;
+        let my = w.iter().zip(&y).map(|(w, y)| w * y).sum::<f64>() / sw;
+        let sxx: f64 = w.iter().zip(&x).map(|(w, x)| w * (x - mx).powi(2)).sum();
+        let sxy: f64 = w
+            .iter()
+            .zip(&x)
+            .zip(&y)
+            .map(|((w, x), y)| w * (x - mx) * (y - my))
+            .sum();
+        let b = if sxx > 0.0 { sxy / sxx } else { 0.0 };
+        let trend = |x: f64| my + b * (x - mx);
+        // Between-fulcrum variance beyond the noise (method of moments).
+        let q: f64 = idx
+            .iter()
+            .zip(&w)
+            .map(|(i, w)| w * (own[*i].unwrap().0 - trend(f[*i].0.abs())).powi(2))
+            .sum();
+        let tau2 = ((q - (idx.len() - 2) as f64)
+            / (sw - w.iter().map(|w| w * w).sum::<f64>() / sw))
+            .max(0.0);
+        for i in idx {
+            let (g, v) = own[i].unwrap();
+            let t = trend(f[i].0.abs());
+            out[i] = Some(t + tau2 / (tau2 + v) * (g - t));
+        }
+    }
+    out
+}
+
+/// Keeps target + correction increasing in |target| on each side.
+fn enforce_monotone(f: &mut [(f64, FulcrumState)]) {
+    for sign in [-1.0, 1.0] {
+        let mut idx: Vec<usize> = (0..f.len()).filter(|i| f[*i].0.signum() == sign).collect();
+        idx.sort_by(|a, b| f[*a].0.abs().total_cmp(&f[*b].0.abs()));
+        let mut floor = 0.0;
+        for i in idx {
+            let mag = (f[i].0 + f[i].1.correction).abs();
+            if mag <= floor {
+                f[i].1.correction = sign * (floor + 1e-3) - f[i].0;
+            }
+            floor = (f[i].0 + f[i].1.correction).abs();
+        }
+    }
+}
+
+impl DesignState for OffsetSearch {
+    fn next_point(&mut self) -> Option<CyclePoint> {
+        if self.done {
+            return None;
+        }
+        self.queue.pop()
+    }
+
+    fn observe(&mut self, cycle: &CycleRecord) {
+        self.pending = self.pending.saturating_sub(1);
+        if let Some(b) = cycle.measured_beta_deg.filter(|_| cycle.status.measured()) {
+            self.this_round
+                .push((cycle.beta_target_deg, cycle.beta_cmd_deg, b));
+            if let Some((_, st)) = self
+                .fulcrums
+                .iter_mut()
+                .find(|(t, _)| *t == cycle.beta_target_deg)
+            {
+                st.obs.push((cycle.beta_cmd_deg, b));
+            }
+        }
+        if self.pending == 0 {
+            self.finish_round();
+        }
+    }
+
+    fn planned(&self) -> Option<usize> {
+        Some(self.spec.max_cycles())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn correction_interpolates_per_side_and_scales_outside() {
+        let pts = [(-60.0, -3.0), (-30.0, -1.2), (30.0, 1.0), (60.0, 2.5)];
+        assert_eq!(correction(&pts, 0.0), 0.0);
+        assert!((correction(&pts, -45.0) + 2.1).abs() < 1e-12);
+        assert!((correction(&pts, 45.0) - 1.75).abs() < 1e-12);
+        assert!(
+            (correction(&pts, -15.0) + 0.6).abs() < 1e-12,
+            "proportional towards 0"
+        );
+        assert!(
+            (correction(&pts, -70.0) + 3.5).abs() < 1e-12,
+            "proportional beyond"
+        );
+        assert_eq!(
+            correction(&[(30.0, 1.0)], -20.0),
+            0.0,
+            "no fulcrum on that side"
+        );
+    }
+
+    /// A noise-free cell with 5 % springback: the search converges on the
+    /// exact commands, and the table is monotone.
+    #[test]
+    fn converges_on_a_linear_springback() {
+        let spec = OffsetSpec {
+            fulcrums_deg: vec![-60.0, -30.0, 30.0, 60.0],
+            replicates: 2,
+            rule: Rule::Fit,
+            validation_replicates: 2,
+            rounds: 3,
+            damping: 1.0,
+            tolerance_deg: 0.05,
+            midpoints: true,
+            write: None,
+        };
+        let mut s = OffsetSearch::new(spec, 3.0, 1.7, true, 1);
+        let mut seq = 0;
+        while let Some(p) = s.next_point() {
+            let achieved = 0.95 * p.beta_cmd_deg;
+            let rec = crate::record::CycleRecord {
+                seq,
+                point: p.point,
+                replicate: p.replicate,
+                started_s: 0.0,
+                ended_s: 0.0,
+                preheat_s: p.preheat_s,
+                heating_s: p.heating_s,
+                length_mm: 120.0,
+                l_mm: 60.0,
+                alpha_deg: 0.0,
+                beta_target_deg: p.beta_target_deg,
+                beta_cmd_deg: p.beta_cmd_deg,
+                measured_l_mm: Some(60.0),
+                measured_alpha_deg: Some(0.0),
+                measured_beta_deg: Some(achieved),
+                beta_error_deg: Some(achieved - p.beta_target_deg),
+                ambient_c: None,
+                status: crate::record::CycleStatus::Ok,
+                phase: crate::record::Phase::Cut,
+                reason: None,
+            };
+            seq += 1;
+            s.observe(&rec);
+        }
+        assert!(s.finished());
+        let t = s.table("M", "r", "now");
+        for f in &t.fulcrums {
+            assert!(
+                (0.95 * (f.target_deg + f.correction_deg) - f.target_deg).abs() < 1e-3,
+                "{f:?}"
+            );
+            assert!(f.error_before_deg.unwrap().abs() > 1.0);
+        }
+        // One validation round sufficed: the first proposal is exact here.
+        assert_eq!(s.rounds().len(), 2);
+        assert!(
+            (t.command(-45.0) * 0.95 + 45.0).abs() < 1e-3,
+            "midpoints interpolate exactly for a linear error"
+        );
+    }
+}
