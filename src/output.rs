@@ -155,7 +155,12 @@ pub fn summary(
     }
     match &manifest.params_written {
         Some(p) => {
-            let _ = writeln!(o, "parameter-file updated: {p}");
+            let what = if plan.design.offset.is_some() {
+                "offset table written"
+            } else {
+                "parameter-file updated"
+            };
+            let _ = writeln!(o, "{what}: {p}");
         }
         None => {
             if let Some(w) = plan.choose.as_ref().and_then(|c| c.write.as_ref()) {

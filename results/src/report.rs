@@ -22,6 +22,8 @@ pub struct RunData {
     pub manifest: Manifest,
     pub cycles: Vec<CycleRecord>,
     pub choice: Option<Value>,
+    /// offsets.json of an offset-table run.
+    pub offsets: Option<Value>,
 }
 
 pub fn load(run: &Path) -> Result<RunData, Error> {
@@ -35,10 +37,14 @@ pub fn load(run: &Path) -> Result<RunData, Error> {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
         Err(e) => return Err(io(&run.join(rundir::CHOICE))(e)),
     };
+    let offsets = std::fs::read_to_string(run.join(rundir::OFFSETS))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok());
     Ok(RunData {
         manifest,
         cycles,
         choice,
+        offsets,
     })
 }
 
@@ -147,7 +153,9 @@ pub fn render(d: &RunData) -> String {
                 .find(|k| distinct(d.cycles.iter().map(|c| factor(c, k))).len() > 1)
                 .map(str::to_string)
         });
-    if let Some(p) = &parameter {
+    if let Some(off) = &d.offsets {
+        o.push_str(&offset_plots(off));
+    } else if let Some(p) = &parameter {
         for plot in response_plots(d, p) {
             o.push_str(&plot);
         }
@@ -322,6 +330,90 @@ fn response_plots(d: &RunData, parameter: &str) -> Vec<String> {
                 x_label: format!("{parameter} (s)"),
                 y_label: "measured β (°)".into(),
                 items,
+            }
+            .render(),
+        );
+    }
+    out
+}
+
+/// The offset table's plots: the error at each angle before correction and
+/// in the last validation round (the paper's Fig. 10), and the correction
+/// curve through its fulcrums.
+fn offset_plots(off: &Value) -> String {
+    let rounds = off["rounds"].as_array().cloned().unwrap_or_default();
+    let errors = |r: &Value| -> Vec<[f64; 2]> {
+        r["angles"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|a| Some([a[0].as_f64()?, a[2].as_f64()?]))
+            .collect()
+    };
+    let mut items = vec![Item::HLine {
+        y: 0.0,
+        color: "#777".into(),
+        dashed: true,
+        label: "no error".into(),
+    }];
+    if let Some(first) = rounds.first() {
+        items.push(Item::Line {
+            pts: errors(first),
+            color: PALETTE[1].into(),
+            dashed: true,
+            label: "before correction".into(),
+        });
+        items.push(Item::Points {
+            pts: errors(first),
+            color: PALETTE[1].into(),
+            label: "before (mean)".into(),
+        });
+    }
+    if rounds.len() > 1
+        && let Some(last) = rounds.last()
+    {
+        items.push(Item::Points {
+            pts: errors(last),
+            color: PALETTE[2].into(),
+            label: format!("after, round {}", rounds.len() - 1),
+        });
+    }
+    let mut out = Plot {
+        title: "error against target β, before and after correction".into(),
+        x_label: "target β (°)".into(),
+        y_label: "mean error (°)".into(),
+        items,
+    }
+    .render();
+    let fulcrums: Vec<(f64, f64)> = off["table"]["fulcrums"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|f| Some((f["target_deg"].as_f64()?, f["correction_deg"].as_f64()?)))
+        .collect();
+    if let (Some(lo), Some(hi)) = (fulcrums.first(), fulcrums.last()) {
+        let curve: Vec<[f64; 2]> = (0..=200)
+            .map(|i| lo.0 + (hi.0 - lo.0) * i as f64 / 200.0)
+            .map(|t| [t, engine::offset::correction(&fulcrums, t)])
+            .collect();
+        out.push_str(
+            &Plot {
+                title: "correction curve".into(),
+                x_label: "target β (°)".into(),
+                y_label: "correction added to the command (°)".into(),
+                items: vec![
+                    Item::Line {
+                        pts: curve,
+                        color: PALETTE[0].into(),
+                        dashed: false,
+                        label: "interpolated".into(),
+                    },
+                    Item::Points {
+                        pts: fulcrums.iter().map(|f| [f.0, f.1]).collect(),
+                        color: PALETTE[1].into(),
+                        label: "fulcrums".into(),
+                    },
+                ],
             }
             .render(),
         );
