@@ -190,3 +190,142 @@ fn cycle_steps(rec: &mut CycleRecord, bend: &Bend, cell: &mut dyn Cell) -> Resul
     rec.phase = Phase::Cut;
     Ok(())
 }
+
+/// Runs a production program: every bend of one preform in turn, each
+/// measured and recorded as it ends, then the tail fed and the preform cut.
+/// A fault ends the preform (it is scrap): the cell is made safe and the run
+/// aborted, whatever a plan's policy would say.
+pub fn run_program(
+    program: &crate::geometry::Program,
+    cell: &mut dyn Cell,
+    recorder: &mut dyn Recorder,
+    hooks: &mut dyn RunHooks,
+) -> RunSummary {
+    let mut summary = RunSummary {
+        status: RunStatus::Completed,
+        cycles: 0,
+        measured: 0,
+        failed: 0,
+    };
+    for step in &program.steps {
+        if hooks.should_stop() {
+            summary.status = RunStatus::Interrupted;
+            break;
+        }
+        let bend = Bend {
+            l_mm: step.l_mm,
+            alpha_deg: step.alpha_deg,
+            beta_deg: step.beta_cmd_deg,
+        };
+        let mut rec = CycleRecord {
+            seq: step.index as u32,
+            point: step.index as u32,
+            replicate: 0,
+            started_s: cell.clock_s(),
+            ended_s: 0.0,
+            preheat_s: step.preheat_s,
+            heating_s: step.heating_s,
+            length_mm: program.length_mm,
+            l_mm: step.l_mm,
+            alpha_deg: step.alpha_deg,
+            beta_target_deg: step.beta_target_deg,
+            beta_cmd_deg: step.beta_cmd_deg,
+            measured_l_mm: None,
+            measured_alpha_deg: None,
+            measured_beta_deg: None,
+            beta_error_deg: None,
+            ambient_c: None,
+            status: CycleStatus::Ok,
+            phase: Phase::Started,
+            reason: None,
+        };
+        let remaining = program.length_mm
+            - program.steps[..=step.index]
+                .iter()
+                .map(|s| s.l_mm)
+                .sum::<f64>();
+        if let Err(fault) = bend_steps(&mut rec, &bend, remaining, cell) {
+            cell.safe_stop();
+            rec.status = CycleStatus::Fault;
+            rec.reason = Some(format!("after phase {}: {fault}", rec.phase.as_str()));
+        }
+        rec.ended_s = cell.clock_s();
+        summary.cycles += 1;
+        if rec.status.measured() {
+            summary.measured += 1;
+        } else {
+            summary.failed += 1;
+        }
+        if let Err(e) = recorder.record(&rec) {
+            summary.status = RunStatus::RecordFailed(e.to_string());
+            break;
+        }
+        hooks.cycle_done(&rec);
+        if rec.status == CycleStatus::Fault {
+            summary.status = RunStatus::Aborted(format!(
+                "bend {}: {}",
+                step.index,
+                rec.reason.as_deref().unwrap_or("fault")
+            ));
+            break;
+        }
+    }
+    if summary.status == RunStatus::Completed
+        && let Err(fault) = cell.feed(program.tail_mm.max(1.0)).and_then(|_| cell.cut())
+    {
+        summary.status = RunStatus::Aborted(format!("cutting the preform: {fault}"));
+    }
+    cell.safe_stop();
+    summary
+}
+
+/// One bend of a program: the steps of a cycle without the cut. `free_mm`
+/// is the tape beyond this bend (for the gripper's hold on the free end).
+fn bend_steps(
+    rec: &mut CycleRecord,
+    bend: &Bend,
+    free_mm: f64,
+    cell: &mut dyn Cell,
+) -> Result<(), CellFault> {
+    cell.feed(rec.l_mm)?;
+    rec.phase = Phase::Fed;
+    cell.clamp()?;
+    rec.phase = Phase::Clamped;
+    cell.grip()?;
+    rec.phase = Phase::Gripped;
+    cell.preheat(rec.preheat_s)?;
+    rec.phase = Phase::Preheated;
+    let reach = (bend.l_mm + free_mm.max(0.0)).max(bend.l_mm + GRIP_INSET_MM);
+    let cmd = BendCommand {
+        bend: *bend,
+        heating_s: rec.heating_s,
+        trajectory: HingeTrajectory::standard(bend, reach, GRIP_INSET_MM),
+    };
+    let report = cell.bend(&cmd)?;
+    rec.phase = Phase::Bent;
+    rec.ambient_c = report.ambient_c;
+    cell.release()?;
+    rec.phase = Phase::Released;
+    match cell.measure()? {
+        Measurement::Measured {
+            l_mm,
+            alpha_deg,
+            beta_deg,
+        } => {
+            rec.measured_l_mm = Some(l_mm);
+            rec.measured_alpha_deg = Some(alpha_deg);
+            rec.measured_beta_deg = Some(beta_deg);
+            rec.beta_error_deg = Some(beta_deg - rec.beta_target_deg);
+            if report.overheated {
+                rec.status = CycleStatus::Overheated;
+                rec.reason = Some("dose above the overheat limit: matrix damage likely".into());
+            }
+        }
+        Measurement::Failed { reason } => {
+            rec.status = CycleStatus::MeasurementFailed;
+            rec.reason = Some(reason);
+        }
+    }
+    rec.phase = Phase::Measured;
+    Ok(())
+}

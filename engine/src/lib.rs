@@ -10,6 +10,7 @@ pub mod cell;
 pub mod design;
 pub mod error;
 pub mod fit;
+pub mod geometry;
 pub mod interpreter;
 pub mod kinematics;
 pub mod offset;

@@ -24,7 +24,8 @@ pub struct SimCell {
     cfg: CellFile,
     rng: ChaCha8Rng,
     clock_s: f64,
-    /// Specimens fed so far; the batch schedule counts these.
+    /// Specimens (pieces of tape) cut so far: the index of the one being
+    /// bent. The batch schedule and the fault injection count these.
     specimens: u64,
     /// The ambient random walk's current offset, °C.
     walk_c: f64,
@@ -32,6 +33,7 @@ pub struct SimCell {
     preheat_s: Option<f64>,
     bent: Option<Bent>,
     lamp_on: bool,
+    faulted: bool,
 }
 
 impl SimCell {
@@ -52,6 +54,7 @@ impl SimCell {
             preheat_s: None,
             bent: None,
             lamp_on: false,
+            faulted: false,
         }
     }
 
@@ -69,7 +72,7 @@ impl SimCell {
 
     /// The E50 offset of the batch the current specimen comes from.
     pub fn batch_offset_s(&self) -> f64 {
-        let current = self.specimens.saturating_sub(1);
+        let current = self.specimens;
         self.cfg
             .batches
             .iter()
@@ -127,7 +130,12 @@ impl Cell for SimCell {
         let z = self.normal();
         self.walk_c += self.cfg.environment.ambient_walk_c_per_sqrt_h * dt_h.sqrt() * z;
         self.walk_at_s = self.clock_s;
-        self.specimens += 1;
+        // A piece whose cycle faulted is scrapped, not cut: the next feed
+        // starts a new one.
+        if self.faulted {
+            self.faulted = false;
+            self.specimens += 1;
+        }
         self.bent = None;
         self.preheat_s = None;
         let t = self.info.timing.feed_s(length_mm);
@@ -167,13 +175,9 @@ impl Cell for SimCell {
                 "lamp-on time beyond the lamp limit refused",
             ));
         }
-        if self
-            .cfg
-            .faults
-            .robot_at_specimens
-            .contains(&self.specimens.saturating_sub(1))
-        {
+        if self.cfg.faults.robot_at_specimens.contains(&self.specimens) {
             self.lamp_on = false;
+            self.faulted = true;
             self.advance(self.info.timing.bend_s(cmd.bend.beta_deg, cmd.heating_s) / 2.0);
             return Err(Self::fault(
                 "robot",
@@ -221,7 +225,7 @@ impl Cell for SimCell {
             .cfg
             .faults
             .measurement_at_specimens
-            .contains(&self.specimens.saturating_sub(1))
+            .contains(&self.specimens)
         {
             return Ok(Measurement::Failed {
                 reason: "injected failure: no reliable bend found".into(),
@@ -236,6 +240,7 @@ impl Cell for SimCell {
 
     fn cut(&mut self) -> Result<(), CellFault> {
         self.bent = None;
+        self.specimens += 1;
         self.advance(self.info.timing.cut_s + self.info.timing.return_s);
         Ok(())
     }
