@@ -26,6 +26,8 @@ pub enum Command {
     Validate(PlanArgs),
     /// Print the expanded schedule: every cycle, the specimen count, the tape and the cell time.
     Show(PlanArgs),
+    /// The production bending program: bend a preform from a geometry-file.
+    Bend(BendArgs),
     /// List the runs: id, plan, start, specimens, status, choice.
     Runs(RunsArgs),
     /// Write a run's HTML report (or, with --history, the history of all runs).
@@ -57,6 +59,34 @@ pub struct ReportArgs {
 pub enum SchemaKind {
     Plan,
     Cell,
+    Geometry,
+}
+
+#[derive(Debug, Args)]
+pub struct BendArgs {
+    /// The geometry-file (YAML): bends in production order.
+    pub geometry: PathBuf,
+    /// Cell file (default: the embedded simulated cell).
+    #[arg(long, value_name = "FILE")]
+    pub cell: Option<String>,
+    /// Parameter-file (default: params/<material>.yaml).
+    #[arg(long, value_name = "FILE")]
+    pub params: Option<PathBuf>,
+    /// Offset table (default: params/<material>.offsets.yaml if it exists).
+    #[arg(long, value_name = "FILE")]
+    pub offsets: Option<PathBuf>,
+    /// Bend without offset corrections.
+    #[arg(long, conflicts_with = "offsets")]
+    pub no_offsets: bool,
+    /// Print the commanded program and bend nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+    #[arg(long)]
+    pub seed: Option<u64>,
+    #[arg(long, value_name = "DIR", default_value = "runs")]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -98,7 +128,7 @@ pub fn with_default_subcommand(args: impl Iterator<Item = OsString>) -> Vec<OsSt
     let mut args: Vec<OsString> = args.collect();
     if let Some(first) = args.get(1).and_then(|a| a.to_str()) {
         let known = [
-            "run", "validate", "show", "runs", "report", "schema", "help",
+            "run", "validate", "show", "bend", "runs", "report", "schema", "help",
         ];
         if !first.starts_with('-') && !known.contains(&first) {
             args.insert(1, "run".into());

@@ -1,12 +1,12 @@
 //! The commands that load a plan: `run`, `validate` and `show`.
 
-use crate::cli::{PlanArgs, ReportArgs, RunArgs, RunsArgs};
+use crate::cli::{BendArgs, PlanArgs, ReportArgs, RunArgs, RunsArgs};
 use crate::exit::{ABORTED, INTERRUPTED, IO, RunEnded};
 use crate::output;
 use anyhow::Context;
 use drivers::{CellFile, SimCell, load_cell};
-use engine::design::{DesignState, PlanDesign, Schedule};
-use engine::interpreter::{self, RunHooks, RunStatus};
+use engine::design::{PlanDesign, Schedule};
+use engine::interpreter::{self, RunHooks, RunStatus, RunSummary};
 use engine::params::ParamEntry;
 use engine::plan::{self, CellRef, Plan};
 use engine::record::CycleRecord;
@@ -93,84 +93,189 @@ impl RunHooks for Hooks {
     }
 }
 
+/// What a run records about its source: a plan or a geometry-file.
+struct Source<'a> {
+    name: &'a str,
+    file: &'a str,
+    hash: &'a str,
+    text: &'a str,
+    material: &'a str,
+    tape_batch: Option<&'a str>,
+    planned: Option<usize>,
+}
+
+/// A run in progress: its folder, manifest, journal and progress hooks.
+struct Session {
+    dir: RunDir,
+    manifest: Manifest,
+    started: time::OffsetDateTime,
+    journal: Journal,
+    hooks: Hooks,
+}
+
+impl Session {
+    fn start(
+        out: &Path,
+        src: &Source,
+        cell: &CellFile,
+        seed: u64,
+        json: bool,
+    ) -> anyhow::Result<Session> {
+        let started = time::OffsetDateTime::now_utc();
+        let dir = RunDir::create(out, started, src.name, seed)?;
+        let manifest = Manifest {
+            run_id: dir.id.clone(),
+            program_version: VERSION.into(),
+            plan_name: src.name.into(),
+            plan_file: src.file.into(),
+            plan_hash: src.hash.into(),
+            plan_text: src.text.into(),
+            cell_name: cell.name.clone(),
+            cell_kind: cell.kind.as_str().into(),
+            cell_file: cell.path.clone(),
+            cell_text: cell.source.clone(),
+            material: src.material.into(),
+            tape_batch: src.tape_batch.map(str::to_string),
+            seed,
+            started_at: results::rfc3339(started),
+            ended_at: None,
+            status: "running".into(),
+            reason: None,
+            planned_cycles: src.planned,
+            cycles: 0,
+            measured: 0,
+            failed: 0,
+            params_written: None,
+        };
+        manifest.write(&dir.file(rundir::MANIFEST))?;
+        let stop = Arc::new(AtomicBool::new(false));
+        {
+            let stop = stop.clone();
+            // If installing the handler fails, Ctrl-C simply ends the process.
+            let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
+        }
+        let bar = if json {
+            ProgressBar::hidden()
+        } else {
+            ProgressBar::new(src.planned.unwrap_or(0) as u64)
+        };
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{spinner} {msg} [{bar:30}] {pos}/{len} specimens, {elapsed} elapsed, eta {eta}",
+            )
+            .expect("static template")
+            .progress_chars("=> "),
+        );
+        bar.set_message(src.name.to_string());
+        // The simulated cell groups journal syncs; every cycle is still
+        // written as it ends, and the journal is synced when the run ends.
+        let journal = Journal::create(&dir.file(rundir::JOURNAL), SyncPolicy::Grouped(1000))?;
+        let hooks = Hooks {
+            bar,
+            stop,
+            run_dir: dir.path.clone(),
+            last_report: std::time::Instant::now(),
+        };
+        Ok(Session {
+            dir,
+            manifest,
+            started,
+            journal,
+            hooks,
+        })
+    }
+
+    /// Syncs the journal and writes the cycle table; the cycles.
+    fn record_cycles(self) -> anyhow::Result<(RunDir, Manifest, Vec<CycleRecord>)> {
+        self.hooks.bar.finish_and_clear();
+        let cycles = self.journal.finish()?;
+        let m = &self.manifest;
+        let columns = RunColumns {
+            run_id: self.dir.id.clone(),
+            plan_name: m.plan_name.clone(),
+            plan_hash: m.plan_hash.clone(),
+            program_version: VERSION.into(),
+            cell: m.cell_name.clone(),
+            material: m.material.clone(),
+            tape_batch: m.tape_batch.clone(),
+            started_at_ms: (self.started.unix_timestamp_nanos() / 1_000_000) as i64,
+        };
+        results::write_cycles(&self.dir.file(rundir::CYCLES), &columns, &cycles)?;
+        Ok((self.dir, self.manifest, cycles))
+    }
+}
+
+/// Writes the final manifest and the report.
+fn close(
+    dir: &RunDir,
+    manifest: &mut Manifest,
+    summary: &RunSummary,
+    ended: time::OffsetDateTime,
+) -> anyhow::Result<()> {
+    manifest.ended_at = Some(results::rfc3339(ended));
+    manifest.status = summary.status.as_str().into();
+    manifest.reason = match &summary.status {
+        RunStatus::Aborted(r) | RunStatus::RecordFailed(r) => Some(r.clone()),
+        _ => None,
+    };
+    manifest.cycles = summary.cycles;
+    manifest.measured = summary.measured;
+    manifest.failed = summary.failed;
+    manifest.write(&dir.file(rundir::MANIFEST))?;
+    results::report::write(&dir.path)?;
+    Ok(())
+}
+
+/// How the run ended, as the command's result.
+fn outcome(dir: &RunDir, summary: &RunSummary) -> anyhow::Result<()> {
+    match &summary.status {
+        RunStatus::Completed => Ok(()),
+        RunStatus::Aborted(r) => Err(RunEnded {
+            code: ABORTED,
+            message: format!("run {} aborted: {r}", dir.id),
+        }
+        .into()),
+        RunStatus::Interrupted => Err(RunEnded {
+            code: INTERRUPTED,
+            message: format!(
+                "run {} interrupted after {} specimens; the cell was left safe (lamp off). Its cycles are in {}",
+                dir.id,
+                summary.cycles,
+                dir.path.display()
+            ),
+        }
+        .into()),
+        RunStatus::RecordFailed(r) => Err(RunEnded {
+            code: IO,
+            message: format!("run {} stopped: {r}", dir.id),
+        }
+        .into()),
+    }
+}
+
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let Loaded { plan, cell } = load(&args.plan)?;
     let seed = args.plan.seed.or(plan.seed).unwrap_or_else(clock_seed);
-    let started = time::OffsetDateTime::now_utc();
-    let dir = RunDir::create(&args.out, started, &plan.name, seed)?;
-    let mut manifest = Manifest {
-        run_id: dir.id.clone(),
-        program_version: VERSION.into(),
-        plan_name: plan.name.clone(),
-        plan_file: plan.source.file.clone(),
-        plan_hash: plan.source.hash.clone(),
-        plan_text: plan.source.text.clone(),
-        cell_name: cell.name.clone(),
-        cell_kind: cell.kind.as_str().into(),
-        cell_file: cell.path.clone(),
-        cell_text: cell.source.clone(),
-        material: plan.material.clone(),
-        tape_batch: plan.tape_batch.clone(),
-        seed,
-        started_at: results::rfc3339(started),
-        ended_at: None,
-        status: "running".into(),
-        reason: None,
-        planned_cycles: Some(plan.design.cycles()),
-        cycles: 0,
-        measured: 0,
-        failed: 0,
-        params_written: None,
+    let src = Source {
+        name: &plan.name,
+        file: &plan.source.file,
+        hash: &plan.source.hash,
+        text: &plan.source.text,
+        material: &plan.material,
+        tape_batch: plan.tape_batch.as_deref(),
+        planned: Some(plan.design.cycles()),
     };
-    manifest.write(&dir.file(rundir::MANIFEST))?;
-
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        // A second signal while stopping is left to the default handler only
-        // if installing ours failed; then Ctrl-C simply ends the process.
-        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
-    }
+    let mut session = Session::start(&args.out, &src, &cell, seed, args.json)?;
     let mut schedule = PlanDesign::new(&plan, seed);
-    let bar = if args.json {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(schedule.planned().unwrap_or(0) as u64)
-    };
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} {msg} [{bar:30}] {pos}/{len} specimens, {elapsed} elapsed, eta {eta}",
-        )
-        .expect("static template")
-        .progress_chars("=> "),
-    );
-    bar.set_message(plan.name.clone());
-    let mut hooks = Hooks {
-        bar,
-        stop,
-        run_dir: dir.path.clone(),
-        last_report: std::time::Instant::now(),
-    };
-
-    // The simulated cell groups journal syncs; every cycle is still written
-    // as it ends, and the journal is synced when the run ends.
-    let mut journal = Journal::create(&dir.file(rundir::JOURNAL), SyncPolicy::Grouped(1000))?;
     let mut sim = SimCell::new(cell.clone(), seed);
-    let summary = interpreter::run(&plan, &mut schedule, &mut sim, &mut journal, &mut hooks);
-    hooks.bar.finish_and_clear();
-    let cycles = journal.finish()?;
-
-    let columns = RunColumns {
-        run_id: dir.id.clone(),
-        plan_name: plan.name.clone(),
-        plan_hash: plan.source.hash.clone(),
-        program_version: VERSION.into(),
-        cell: cell.name.clone(),
-        material: plan.material.clone(),
-        tape_batch: plan.tape_batch.clone(),
-        started_at_ms: (started.unix_timestamp_nanos() / 1_000_000) as i64,
-    };
-    results::write_cycles(&dir.file(rundir::CYCLES), &columns, &cycles)?;
+    let summary = interpreter::run(
+        &plan,
+        &mut schedule,
+        &mut sim,
+        &mut session.journal,
+        &mut session.hooks,
+    );
+    let (dir, mut manifest, cycles) = session.record_cycles()?;
 
     let report = match &plan.choose {
         Some(_) if summary.measured > 0 => {
@@ -222,18 +327,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             manifest.params_written = Some(up.path.display().to_string());
         }
     }
-
-    manifest.ended_at = Some(results::rfc3339(ended));
-    manifest.status = summary.status.as_str().into();
-    manifest.reason = match &summary.status {
-        RunStatus::Aborted(r) | RunStatus::RecordFailed(r) => Some(r.clone()),
-        _ => None,
-    };
-    manifest.cycles = summary.cycles;
-    manifest.measured = summary.measured;
-    manifest.failed = summary.failed;
-    manifest.write(&dir.file(rundir::MANIFEST))?;
-    results::report::write(&dir.path)?;
+    close(&dir, &mut manifest, &summary, ended)?;
 
     if args.json {
         println!(
@@ -246,29 +340,91 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             output::summary(&plan, &dir, &summary, &cycles, report.as_ref(), &manifest)
         );
     }
-    match summary.status {
-        RunStatus::Completed => Ok(()),
-        RunStatus::Aborted(r) => Err(RunEnded {
-            code: ABORTED,
-            message: format!("run {} aborted: {r}", dir.id),
+    outcome(&dir, &summary)
+}
+
+pub fn bend(args: &BendArgs) -> anyhow::Result<()> {
+    let file = args.geometry.display().to_string();
+    let text = std::fs::read_to_string(&args.geometry).map_err(|e| results::Error::Io {
+        path: file.clone(),
+        source: e,
+    })?;
+    let geometry = engine::geometry::parse(&file, &text)?;
+    let cell = load_cell(args.cell.as_deref().unwrap_or("sim"))?;
+    let read = |path: &Path| -> anyhow::Result<String> {
+        Ok(
+            std::fs::read_to_string(path).map_err(|e| results::Error::Io {
+                path: path.display().to_string(),
+                source: e,
+            })?,
+        )
+    };
+    let params_path = args
+        .params
+        .clone()
+        .unwrap_or_else(|| format!("params/{}.yaml", geometry.material).into());
+    let params = engine::params::ParamFile::parse(&read(&params_path)?).map_err(|e| {
+        results::Error::Format {
+            path: params_path.display().to_string(),
+            message: format!("not a parameter-file: {}", e.message),
         }
-        .into()),
-        RunStatus::Interrupted => Err(RunEnded {
-            code: INTERRUPTED,
-            message: format!(
-                "run {} interrupted after {} specimens; the cell was left safe (lamp off). Its cycles are in {}",
-                dir.id,
-                summary.cycles,
-                dir.path.display()
-            ),
+    })?;
+    let offsets_path = args.offsets.clone().or_else(|| {
+        Some(format!("params/{}.offsets.yaml", geometry.material).into())
+            .filter(|p: &std::path::PathBuf| p.is_file())
+    });
+    let offsets = match &offsets_path {
+        Some(p) if !args.no_offsets => {
+            Some(engine::offset::OffsetTable::parse(&read(p)?).map_err(|e| {
+                results::Error::Format {
+                    path: p.display().to_string(),
+                    message: format!("not an offset table: {}", e.message),
+                }
+            })?)
         }
-        .into()),
-        RunStatus::RecordFailed(r) => Err(RunEnded {
-            code: IO,
-            message: format!("run {} stopped: {r}", dir.id),
-        }
-        .into()),
+        _ => None,
+    };
+    let program = engine::geometry::program(&geometry, &params, offsets.as_ref(), &cell.limits)?;
+    if args.dry_run {
+        print!(
+            "{}",
+            output::program(
+                &geometry,
+                &program,
+                &params_path,
+                offsets_path.as_deref().filter(|_| offsets.is_some())
+            )
+        );
+        return Ok(());
     }
+    let seed = args.seed.unwrap_or_else(clock_seed);
+    let hash = engine::plan::sha256_hex(&text);
+    let src = Source {
+        name: &geometry.name,
+        file: &file,
+        hash: &hash,
+        text: &text,
+        material: &geometry.material,
+        tape_batch: None,
+        planned: Some(program.steps.len()),
+    };
+    let mut session = Session::start(&args.out, &src, &cell, seed, args.json)?;
+    let mut sim = SimCell::new(cell.clone(), seed);
+    let summary =
+        interpreter::run_program(&program, &mut sim, &mut session.journal, &mut session.hooks);
+    let (dir, mut manifest, cycles) = session.record_cycles()?;
+    close(
+        &dir,
+        &mut manifest,
+        &summary,
+        time::OffsetDateTime::now_utc(),
+    )?;
+    if args.json {
+        println!("{}", output::json_summary(&dir, &summary, None, &manifest));
+    } else {
+        print!("{}", output::bends(&dir, &summary, &cycles));
+    }
+    outcome(&dir, &summary)
 }
 
 fn round_ms(x: f64) -> f64 {
@@ -302,6 +458,7 @@ pub fn schema(kind: crate::cli::SchemaKind) -> anyhow::Result<()> {
     let schema = match kind {
         crate::cli::SchemaKind::Plan => engine::plan::raw::schema(),
         crate::cli::SchemaKind::Cell => drivers::cellfile::schema(),
+        crate::cli::SchemaKind::Geometry => engine::geometry::schema(),
     };
     println!("{}", serde_json::to_string_pretty(&schema)?);
     Ok(())

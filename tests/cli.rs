@@ -382,7 +382,7 @@ fn a_run_aborted_by_a_fault_records_it_and_leaves_the_parameter_file_alone() {
 
 #[test]
 fn the_shipped_json_schemas_are_the_generated_ones() {
-    for kind in ["plan", "cell"] {
+    for kind in ["plan", "cell", "geometry"] {
         let out = planrun(&repo(), &["schema", kind]);
         assert!(out.status.success());
         let shipped =
@@ -444,4 +444,150 @@ fn the_json_schema_rejects_what_validate_rejects() {
         "\n{}\n{verdicts}",
         disagreements.join("\n")
     );
+}
+
+/// A parameter-file covering ±45° (reaching ±25..65°) at the heating time
+/// heat_sweep finds, as production would have it.
+fn write_params(dir: &Path) {
+    std::fs::create_dir_all(dir.join("params")).unwrap();
+    let entry = |b: f64| {
+        format!(
+            "- beta_deg: {b}\n  preheat_s: 3.0\n  heating_s: 1.7\n  run_id: test\n  updated_at: now\n"
+        )
+    };
+    std::fs::write(
+        dir.join("params/TC960.yaml"),
+        format!(
+            "version: 1\nmaterial: TC960\nentries:\n{}{}",
+            entry(-45.0),
+            entry(45.0)
+        ),
+    )
+    .unwrap();
+}
+
+#[test]
+fn bend_runs_the_example_preforms_within_a_degree() {
+    let dir = scratch("bend");
+    write_params(&dir);
+    // The offset table first, as production would.
+    let j = json(&planrun(
+        &dir,
+        &[&plan("offset_table.yaml"), "--seed", "1", "--json"],
+    ));
+    assert_eq!(j["status"], "completed");
+    assert_eq!(j["params_written"], "params/TC960.offsets.yaml");
+    for geometry in ["zigzag.yaml", "skewed.yaml"] {
+        let g = repo().join("plans/geometry").join(geometry);
+        let dry = planrun(&dir, &["bend", g.to_str().unwrap(), "--dry-run"]);
+        assert!(
+            dry.status.success(),
+            "{}",
+            String::from_utf8_lossy(&dry.stderr)
+        );
+        let text = String::from_utf8_lossy(&dry.stdout);
+        assert!(
+            text.contains("offsets from params/TC960.offsets.yaml") && text.contains("then feed"),
+            "{text}"
+        );
+        let mut errors: Vec<Vec<f64>> = Vec::new();
+        for seed in 1..=3 {
+            let j = json(&planrun(
+                &dir,
+                &[
+                    "bend",
+                    g.to_str().unwrap(),
+                    "--seed",
+                    &seed.to_string(),
+                    "--json",
+                ],
+            ));
+            assert_eq!(j["status"], "completed");
+            let journal = std::fs::read_to_string(
+                dir.join(j["run_dir"].as_str().unwrap())
+                    .join("journal.jsonl"),
+            )
+            .unwrap();
+            errors.push(
+                journal
+                    .lines()
+                    .map(|l| {
+                        serde_json::from_str::<Value>(l).unwrap()["beta_error_deg"]
+                            .as_f64()
+                            .unwrap()
+                    })
+                    .collect(),
+            );
+        }
+        let bends = errors[0].len();
+        for b in 0..bends {
+            let mean = errors.iter().map(|e| e[b]).sum::<f64>() / errors.len() as f64;
+            assert!(
+                mean.abs() <= 1.0,
+                "{geometry} bend {b}: mean error {mean:.2}°"
+            );
+        }
+        for run in &errors {
+            let mean_abs = run.iter().map(|e| e.abs()).sum::<f64>() / run.len() as f64;
+            assert!(
+                mean_abs <= 1.0,
+                "{geometry}: mean |error| of a run {mean_abs:.2}°"
+            );
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bend_refuses_what_it_cannot_bend_before_anything_moves() {
+    let dir = scratch("bend-bad");
+    write_params(&dir);
+    let g = dir.join("g.yaml");
+    let cases = [
+        (
+            "beta_deg: -120",
+            "bend 1: beta_deg -120° (commanded -120.00°) is outside the cell's limits",
+        ),
+        (
+            "beta_deg: 10",
+            "bend 1: no parameter-file entry covers beta_deg 10°",
+        ),
+        (
+            "alpha_deg: 80, beta_deg: -45",
+            "bend 1: alpha_deg 80° is outside",
+        ),
+    ];
+    for (bend, message) in cases {
+        std::fs::write(&g, format!("version: 1\nname: g\nmaterial: TC960\nbends:\n  - {{l_mm: 50, beta_deg: -45}}\n  - {{l_mm: 50, {bend}}}\n")).unwrap();
+        let out = planrun(&dir, &["bend", g.to_str().unwrap()]);
+        assert_eq!(out.status.code(), Some(3), "{bend}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains(message) && err.contains("bends[1]"),
+            "{bend}: {err}"
+        );
+    }
+    std::fs::write(
+        &g,
+        "version: 1\nname: g\nmaterial: TC960\nbends:\n  - {l_mm: 50, beta_deg: -45}\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("other.offsets.yaml"),
+        "version: 1\nmaterial: PA6\nrun_id: r\ncreated_at: now\npreheat_s: 3\nheating_s: 1.7\nfulcrums: []\n",
+    )
+    .unwrap();
+    let out = planrun(
+        &dir,
+        &[
+            "bend",
+            g.to_str().unwrap(),
+            "--offsets",
+            "other.offsets.yaml",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(3));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("the offset table is for PA6"));
+    assert!(!dir.join("runs").exists(), "nothing may run");
+    std::fs::remove_dir_all(&dir).unwrap();
 }

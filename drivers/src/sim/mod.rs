@@ -120,10 +120,10 @@ impl Cell for SimCell {
     }
 
     fn feed(&mut self, length_mm: f64) -> Result<(), CellFault> {
-        if !self.info.limits.length_mm.contains(length_mm) {
+        if !(length_mm > 0.0 && length_mm <= self.info.limits.length_mm.max) {
             return Err(Self::fault(
                 "supply",
-                format!("strip length {length_mm} mm outside the feed's range"),
+                format!("a feed of {length_mm} mm is outside the feed's range"),
             ));
         }
         let dt_h = (self.clock_s - self.walk_at_s) / 3600.0;

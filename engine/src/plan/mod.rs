@@ -187,6 +187,15 @@ pub struct Source {
     pub hash: String,
 }
 
+/// SHA-256 of a file's text, hex: how runs name the exact plan they ran.
+pub fn sha256_hex(text: &str) -> String {
+    use sha2::{Digest, Sha256};
+    Sha256::digest(text.as_bytes())
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
 /// A validated plan.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Plan {

@@ -9,7 +9,6 @@ use super::*;
 use crate::cell::CellLimits;
 use crate::error::{Error, Issue};
 use crate::yaml;
-use sha2::{Digest, Sha256};
 
 /// Upper bound on a design's size: far beyond any real plan, low enough that a
 /// typo in a step cannot fill the disk.
@@ -294,13 +293,7 @@ impl<'a> Validator<'a> {
         };
         let choose = raw.choose.as_ref().and_then(|c| self.choose(c, &design));
 
-        let mut hasher = Sha256::new();
-        hasher.update(self.text.as_bytes());
-        let hash = hasher
-            .finalize()
-            .iter()
-            .map(|b| format!("{b:02x}"))
-            .collect();
+        let hash = super::sha256_hex(self.text);
         Some(Plan {
             name: raw.name,
             description: raw.description,
