@@ -13,10 +13,24 @@ use engine::offset::OffsetTable;
 use engine::plan::{Plan, parse};
 use engine::record::CycleRecord;
 
-fn plan(rule_paper: bool) -> Plan {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../plans/offset_table.yaml");
+#[derive(Clone, Copy, PartialEq)]
+enum Variant {
+    Fit,
+    Paper,
+    /// plans/offset_table_auto.yaml: the engine places the fulcrums.
+    Auto,
+}
+
+fn plan(v: Variant) -> Plan {
+    let path = match v {
+        Variant::Auto => concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../plans/offset_table_auto.yaml"
+        ),
+        _ => concat!(env!("CARGO_MANIFEST_DIR"), "/../plans/offset_table.yaml"),
+    };
     let mut text = std::fs::read_to_string(path).unwrap();
-    if rule_paper {
+    if v == Variant::Paper {
         text = text.replace("rule: fit ", "rule: paper ");
     }
     parse(path, &text).unwrap()
@@ -65,13 +79,16 @@ fn the_table_corrects_springback_over_the_range() {
     let default = load_cell("sim").unwrap();
     let strong = parse_cell("strong.yaml", "version: 1\nname: strong\nkind: sim\nprocess: {springback_angle: 0.6, springback_neg_bias: 0.1}\n").unwrap();
     for (name, cell) in [("default", &default), ("strong springback", &strong)] {
-        for paper in [false, true] {
-            let p = plan(paper);
+        for variant in [Variant::Fit, Variant::Paper, Variant::Auto] {
+            let paper = variant == Variant::Paper;
+            let p = plan(variant);
+            let mut fulcrums = 0;
             let mut worst = 0.0f64;
             let mut used = 0;
             for seed in 1..=5 {
                 let (table, n) = build(&p, cell, seed);
                 used += n;
+                fulcrums += table.fulcrums.len();
                 let after = rms(cell, Some(&table));
                 worst = worst.max(after);
                 for f in &table.fulcrums {
@@ -87,11 +104,16 @@ fn the_table_corrects_springback_over_the_range() {
                 }
             }
             eprintln!(
-                "{name}, rule {}: RMS before {:.2}°, after (worst of 5 seeds) {:.2}°, {:.0} specimens per table",
-                if paper { "paper (1.5°)" } else { "fit" },
+                "{name}, {}: RMS before {:.2}°, after (worst of 5 seeds) {:.2}°, {:.1} specimens and {:.1} fulcrums per table",
+                match variant {
+                    Variant::Fit => "given fulcrums, rule fit",
+                    Variant::Paper => "given fulcrums, rule paper (1.5°)",
+                    Variant::Auto => "engine-placed fulcrums, rule fit",
+                },
                 rms(cell, None),
                 worst,
-                used as f64 / 5.0
+                used as f64 / 5.0,
+                fulcrums as f64 / 5.0
             );
             if !paper {
                 assert!(

@@ -140,29 +140,78 @@ pub struct OffsetSpec {
     /// Also validate half-way between neighbouring fulcrums.
     pub midpoints: bool,
     pub write: Option<String>,
+    /// When the engine places the fulcrums: `fulcrums_deg` is then the pilot
+    /// set, refined after the first round.
+    pub choose: Option<FulcrumChoice>,
+}
+
+/// The engine places fulcrums within a range and a specimen budget where the
+/// error curve bends most, as long as the interpolation error a fulcrum
+/// removes is worth its specimens at `cost_per_specimen_deg`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FulcrumChoice {
+    pub range_deg: [f64; 2],
+    pub budget: usize,
+    /// Degrees of interpolation error one specimen is worth.
+    pub cost_per_specimen_deg: f64,
+}
+
+/// Smallest |β| a chosen fulcrum is put at.
+pub const MIN_FULCRUM_DEG: f64 = 10.0;
+
+impl FulcrumChoice {
+    /// The pilot fulcrums: each side's ends and middle.
+    pub fn pilot(&self) -> Vec<f64> {
+        let [lo, hi] = self.range_deg;
+        let mut out = Vec::new();
+        let half = |x: f64| (x * 2.0).round() / 2.0;
+        if lo <= -MIN_FULCRUM_DEG {
+            out.extend([lo, half((lo - MIN_FULCRUM_DEG) / 2.0), -MIN_FULCRUM_DEG]);
+        }
+        if hi >= MIN_FULCRUM_DEG {
+            out.extend([MIN_FULCRUM_DEG, half((hi + MIN_FULCRUM_DEG) / 2.0), hi]);
+        }
+        out.sort_by(f64::total_cmp);
+        out.dedup();
+        out
+    }
 }
 
 impl OffsetSpec {
     /// Most specimens the search can use.
     pub fn max_cycles(&self) -> usize {
-        let f = self.fulcrums_deg.len();
+        if let Some(c) = &self.choose {
+            return c.budget;
+        }
+        self.cycles_for(self.fulcrums_deg.len())
+    }
+
+    /// Most specimens the first fulcrums take, before any the engine adds.
+    pub fn base_cycles(&self) -> usize {
+        self.cycles_for(self.fulcrums_deg.len())
+    }
+
+    /// Most specimens with `f` fulcrums (with a midpoint between each
+    /// neighbouring pair on a side: at most f − 2 of them).
+    fn cycles_for(&self, f: usize) -> usize {
         let mids = if self.midpoints {
-            self.midpoints_deg().len()
+            f.saturating_sub(2)
         } else {
             0
         };
         f * self.replicates as usize
             + self.rounds as usize * (f + mids) * self.validation_replicates as usize
     }
+}
 
-    pub fn midpoints_deg(&self) -> Vec<f64> {
-        let mut f = self.fulcrums_deg.clone();
-        f.sort_by(f64::total_cmp);
-        f.windows(2)
-            .filter(|w| w[0].signum() == w[1].signum())
-            .map(|w| (w[0] + w[1]) / 2.0)
-            .collect()
-    }
+/// Half-way between neighbouring fulcrums of the same side.
+fn midpoints(fulcrums: &[f64]) -> Vec<f64> {
+    let mut f = fulcrums.to_vec();
+    f.sort_by(f64::total_cmp);
+    f.windows(2)
+        .filter(|w| w[0].signum() == w[1].signum())
+        .map(|w| (w[0] + w[1]) / 2.0)
+        .collect()
 }
 
 /// What one round measured.
@@ -252,16 +301,23 @@ impl OffsetSearch {
         };
         let mut angles: Vec<f64> = self.fulcrums.iter().map(|f| f.0).collect();
         if self.round > 0 && self.spec.midpoints {
-            angles.extend(self.spec.midpoints_deg());
+            angles.extend(midpoints(&angles));
         }
         let table = self.table_points();
         let mut q = Vec::new();
         for (i, t) in angles.iter().enumerate() {
-            let cmd = if self.round == 0 {
+            // A fulcrum not bent yet (all of them in the first round, the
+            // ones the engine added later) is first bent as commanded.
+            let fresh = self
+                .fulcrums
+                .iter()
+                .any(|(f, st)| f == t && st.obs.is_empty() && st.before.is_none());
+            let cmd = if self.round == 0 || fresh {
                 *t
             } else {
                 t + correction(&table, *t)
             };
+            let reps = if fresh { self.spec.replicates } else { reps };
             for r in 0..reps {
                 q.push(CyclePoint {
                     point: i as u32,
@@ -321,8 +377,11 @@ impl OffsetSearch {
                 continue;
             };
             let se = self.sigma / (a.3 as f64).sqrt();
-            if !validating {
+            if st.before.is_none() && a.1 == *t {
+                // Its first, uncorrected round: nothing to roll back to.
                 st.before = Some(a.2);
+                st.last_error = None;
+                st.previous = None;
             }
             // Worse than with the previous correction, beyond the noise: back.
             if validating
@@ -369,11 +428,77 @@ impl OffsetSearch {
             Rule::Threshold { .. } => 1,
             Rule::Fit => self.spec.rounds,
         };
+        if !validating && self.spec.choose.is_some() {
+            self.refine_fulcrums();
+        }
         self.round += 1;
         if self.round > last || (validating && within) {
             self.done = true;
         } else {
             self.plan_round();
+        }
+    }
+
+    /// Adds fulcrums where the first round's errors bend most, while the
+    /// interpolation error removed is worth the specimens and the budget
+    /// allows. Per side, the errors are fitted by e = c1·t + c2·t|t| (the
+    /// springback fraction growing with the angle), whose curvature 2|c2|
+    /// bounds linear interpolation's error over an interval h by 2|c2|h²/8.
+    fn refine_fulcrums(&mut self) {
+        let Some(choice) = self.spec.choose.clone() else {
+            return;
+        };
+        let per_fulcrum =
+            (self.spec.replicates + 2 * self.spec.rounds * self.spec.validation_replicates) as f64;
+        loop {
+            let mut best: Option<(f64, f64)> = None; // (gain, new angle)
+            for sign in [-1.0, 1.0] {
+                let side: Vec<(f64, f64)> = self
+                    .fulcrums
+                    .iter()
+                    .filter(|(t, s)| t.signum() == sign && s.before.is_some())
+                    .map(|(t, s)| (*t, s.before.unwrap_or(0.0)))
+                    .collect();
+                if side.len() < 2 {
+                    continue;
+                }
+                // Least squares for (c1, c2) on x1 = t, x2 = t|t|.
+                let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
+                for (t, e) in &side {
+                    let (x1, x2) = (*t, t * t.abs());
+                    a11 += x1 * x1;
+                    a12 += x1 * x2;
+                    a22 += x2 * x2;
+                    b1 += x1 * e;
+                    b2 += x2 * e;
+                }
+                let det = a11 * a22 - a12 * a12;
+                if det.abs() < 1e-12 {
+                    continue;
+                }
+                let c2 = (a11 * b2 - a12 * b1) / det;
+                let mut all: Vec<f64> = self
+                    .fulcrums
+                    .iter()
+                    .map(|f| f.0)
+                    .filter(|t| t.signum() == sign)
+                    .collect();
+                all.sort_by(f64::total_cmp);
+                for w in all.windows(2) {
+                    let h = w[1] - w[0];
+                    let removed = 2.0 * c2.abs() * h * h / 8.0 * 0.75;
+                    let gain = removed - choice.cost_per_specimen_deg * per_fulcrum;
+                    if h >= 5.0 && gain > 0.0 && best.is_none_or(|b| gain > b.0) {
+                        best = Some((gain, (w[0] + w[1]).round() / 2.0));
+                    }
+                }
+            }
+            let Some((_, t)) = best else { break };
+            if self.spec.cycles_for(self.fulcrums.len() + 1) > choice.budget {
+                break;
+            }
+            self.fulcrums.push((t, FulcrumState::default()));
+            self.fulcrums.sort_by(|a, b| a.0.total_cmp(&b.0));
         }
     }
 
@@ -565,6 +690,7 @@ mod tests {
             tolerance_deg: 0.05,
             midpoints: true,
             write: None,
+            choose: None,
         };
         let mut s = OffsetSearch::new(spec, 3.0, 1.7, true, 1);
         let mut seq = 0;

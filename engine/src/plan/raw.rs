@@ -101,11 +101,16 @@ pub struct RawDesign {
 
 #[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(extend("oneOf" = [{"required": ["fulcrums_deg"]}, {"required": ["fulcrums"]}]))]
 pub struct RawOffsetTable {
     /// The target angles measured and corrected; between them the correction
     /// is interpolated.
+    #[serde(default)]
     #[schemars(length(min = 1))]
-    pub fulcrums_deg: Vec<f64>,
+    pub fulcrums_deg: Option<Vec<f64>>,
+    /// Or let the engine place them.
+    #[serde(default)]
+    pub fulcrums: Option<RawFulcrumChoice>,
     /// Specimens per fulcrum in the first (uncorrected) round.
     #[serde(default)]
     #[schemars(range(min = 1))]
@@ -123,6 +128,21 @@ pub struct RawOffsetTable {
     /// The offset-table file to write when the run completes.
     #[serde(default)]
     pub write: Option<String>,
+}
+
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawFulcrumChoice {
+    /// [from, to]: the angles production bends.
+    #[schemars(length(equal = 2))]
+    pub range_deg: Vec<f64>,
+    /// Most specimens the table may use.
+    #[schemars(range(min = 1))]
+    pub budget: u32,
+    /// Degrees of interpolation error one specimen is worth (default 0.01).
+    #[serde(default)]
+    #[schemars(range(min = 0))]
+    pub cost_per_specimen_deg: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, JsonSchema)]

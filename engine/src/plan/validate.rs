@@ -432,16 +432,59 @@ impl<'a> Validator<'a> {
     fn offset(&mut self, o: &RawOffsetTable) -> Option<crate::offset::OffsetSpec> {
         let key = "design.offset_table";
         let mut ok = true;
-        if o.fulcrums_deg.is_empty() {
+        let choice = match (&o.fulcrums_deg, &o.fulcrums) {
+            (Some(_), Some(_)) | (None, None) => {
+                self.issue(key, "give either `fulcrums_deg` (the angles) or `fulcrums` (a range and a budget for the engine to place them)");
+                return None;
+            }
+            (Some(_), None) => None,
+            (None, Some(c)) => {
+                let range = match c.range_deg.as_slice() {
+                    [lo, hi]
+                        if lo.is_finite()
+                            && hi.is_finite()
+                            && lo < hi
+                            && (*lo <= -10.0 || *hi >= 10.0) =>
+                    {
+                        [*lo, *hi]
+                    }
+                    _ => {
+                        self.issue(
+                            &format!("{key}.fulcrums.range_deg"),
+                            "must be [from, to] with from < to, reaching |β| ≥ 10°",
+                        );
+                        return None;
+                    }
+                };
+                let cost = c.cost_per_specimen_deg.unwrap_or(0.01);
+                if !(cost.is_finite() && cost >= 0.0) {
+                    self.issue(
+                        &format!("{key}.fulcrums.cost_per_specimen_deg"),
+                        "cannot be negative",
+                    );
+                    return None;
+                }
+                Some(crate::offset::FulcrumChoice {
+                    range_deg: range,
+                    budget: c.budget as usize,
+                    cost_per_specimen_deg: cost,
+                })
+            }
+        };
+        let fulcrums = match &choice {
+            Some(c) => c.pilot(),
+            None => o.fulcrums_deg.clone().unwrap_or_default(),
+        };
+        if fulcrums.is_empty() {
             self.issue(
                 &format!("{key}.fulcrums_deg"),
                 "is empty: give at least one angle",
             );
             return None;
         }
-        let mut sorted = o.fulcrums_deg.clone();
+        let mut sorted = fulcrums.clone();
         sorted.sort_by(f64::total_cmp);
-        for (i, t) in o.fulcrums_deg.iter().enumerate() {
+        for (i, t) in fulcrums.iter().enumerate() {
             let p = format!("{key}.fulcrums_deg[{i}]");
             if !self.finite(&p, *t) {
                 ok = false;
@@ -511,7 +554,7 @@ impl<'a> Validator<'a> {
             self.issue(&format!("{key}.write"), "must be a file path");
             ok = false;
         }
-        ok.then(|| crate::offset::OffsetSpec {
+        let spec = crate::offset::OffsetSpec {
             fulcrums_deg: sorted,
             replicates,
             rule,
@@ -521,7 +564,22 @@ impl<'a> Validator<'a> {
             tolerance_deg: tolerance,
             midpoints: v.midpoints.unwrap_or(true),
             write: o.write.clone(),
-        })
+            choose: choice,
+        };
+        if let Some(c) = &spec.choose
+            && spec.base_cycles() > c.budget
+        {
+            self.issue(
+                &format!("{key}.fulcrums.budget"),
+                format!(
+                    "{} specimens cannot cover the pilot fulcrums and their validation ({} needed)",
+                    c.budget,
+                    spec.base_cycles()
+                ),
+            );
+            ok = false;
+        }
+        ok.then_some(spec)
     }
 
     fn levels(&mut self, path: &str, f: Factor, r: &RawRange) -> Option<Vec<f64>> {
