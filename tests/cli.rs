@@ -591,3 +591,67 @@ fn bend_refuses_what_it_cannot_bend_before_anything_moves() {
     assert!(!dir.join("runs").exists(), "nothing may run");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn an_offset_table_run_writes_its_table_and_report_and_a_failed_one_writes_nothing() {
+    let dir = scratch("offsets");
+    let j = json(&planrun(
+        &dir,
+        &[&plan("offset_table.yaml"), "--seed", "3", "--json"],
+    ));
+    assert_eq!(j["status"], "completed");
+    let run_dir = dir.join(j["run_dir"].as_str().unwrap());
+    let table = std::fs::read_to_string(dir.join("params/TC960.offsets.yaml")).unwrap();
+    assert!(table.contains(j["run_id"].as_str().unwrap()) && table.contains("correction_deg"));
+    let offsets: Value =
+        serde_json::from_str(&std::fs::read_to_string(run_dir.join("offsets.json")).unwrap())
+            .unwrap();
+    assert_eq!(offsets["table"]["fulcrums"].as_array().unwrap().len(), 9);
+    assert!(
+        offsets["rounds"].as_array().unwrap().len() >= 2,
+        "a first round and at least one validation"
+    );
+    // The report shows the error before and after, the correction curve and
+    // the errors in run order.
+    let out = Command::new(python())
+        .arg(repo().join("tests/report_check.py"))
+        .arg(format!(
+            "{}:3:{}",
+            run_dir.join("report.html").display(),
+            j["specimens"]
+        ))
+        .output()
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    // A run a fault aborts leaves the table as it was.
+    let cell = dir.join("faulty.yaml");
+    std::fs::write(
+        &cell,
+        "version: 1\nname: faulty\nkind: sim\nfaults: {robot_at_specimens: [20]}\n",
+    )
+    .unwrap();
+    let out = planrun(
+        &dir,
+        &[
+            &plan("offset_table.yaml"),
+            "--cell",
+            cell.to_str().unwrap(),
+            "--seed",
+            "4",
+            "--json",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(4));
+    assert_eq!(
+        std::fs::read_to_string(dir.join("params/TC960.offsets.yaml")).unwrap(),
+        table
+    );
+    assert!(!dir.join("params/TC960.offsets.yaml.history").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
