@@ -36,6 +36,20 @@ fn plan(name: &str) -> String {
     repo().join("plans").join(name).display().to_string()
 }
 
+/// The ended cycles of a run's journal (its `{"cycle": ...}` lines).
+fn journal_cycles(run_dir: &Path) -> Vec<Value> {
+    std::fs::read_to_string(run_dir.join("journal.jsonl"))
+        .unwrap()
+        .lines()
+        .filter_map(|l| {
+            serde_json::from_str::<Value>(l)
+                .unwrap()
+                .get("cycle")
+                .cloned()
+        })
+        .collect()
+}
+
 fn json(out: &Output) -> Value {
     assert!(
         out.status.success(),
@@ -93,13 +107,7 @@ fn heat_sweep_runs_records_chooses_and_writes_the_parameter_file() {
     );
     assert!(manifest["cell_text"].as_str().unwrap().contains("e50_s"));
     assert!(manifest["ended_at"].is_string());
-    assert_eq!(
-        std::fs::read_to_string(run_dir.join("journal.jsonl"))
-            .unwrap()
-            .lines()
-            .count(),
-        12
-    );
+    assert_eq!(journal_cycles(&run_dir).len(), 12);
 
     let params = std::fs::read_to_string(dir.join("params/TC960.yaml")).unwrap();
     assert!(params.contains(j["run_id"].as_str().unwrap()), "{params}");
@@ -367,12 +375,11 @@ fn a_run_aborted_by_a_fault_records_it_and_leaves_the_parameter_file_alone() {
     let run_dir = dir.join(j["run_dir"].as_str().unwrap());
     let manifest = std::fs::read_to_string(run_dir.join("manifest.json")).unwrap();
     assert!(manifest.contains("\"status\": \"aborted\""));
-    let journal = std::fs::read_to_string(run_dir.join("journal.jsonl")).unwrap();
-    let last: Value = serde_json::from_str(journal.lines().last().unwrap()).unwrap();
+    let cycles = journal_cycles(&run_dir);
+    let last = cycles.last().unwrap();
     assert_eq!(last["status"], "fault");
     assert_eq!(last["phase"], "preheated");
-    let second: Value = serde_json::from_str(journal.lines().nth(1).unwrap()).unwrap();
-    assert_eq!(second["status"], "measurement_failed");
+    assert_eq!(cycles[1]["status"], "measurement_failed");
     assert!(
         run_dir.join("cycles.parquet").is_file(),
         "the cycles of an aborted run are kept"
@@ -503,19 +510,11 @@ fn bend_runs_the_example_preforms_within_a_degree() {
                 ],
             ));
             assert_eq!(j["status"], "completed");
-            let journal = std::fs::read_to_string(
-                dir.join(j["run_dir"].as_str().unwrap())
-                    .join("journal.jsonl"),
-            )
-            .unwrap();
+            let cycles = journal_cycles(&dir.join(j["run_dir"].as_str().unwrap()));
             errors.push(
-                journal
-                    .lines()
-                    .map(|l| {
-                        serde_json::from_str::<Value>(l).unwrap()["beta_error_deg"]
-                            .as_f64()
-                            .unwrap()
-                    })
+                cycles
+                    .iter()
+                    .map(|c| c["beta_error_deg"].as_f64().unwrap())
                     .collect(),
             );
         }

@@ -199,6 +199,18 @@ pub trait Cell {
 /// Where the interpreter sends each cycle as it ends.
 pub trait Recorder {
     fn record(&mut self, cycle: &CycleRecord) -> Result<(), RecordError>;
+
+    /// A cycle reached `phase` (`Started` before the feed, `Heating` before
+    /// the lamp goes on), so that after a crash the journal says how far each
+    /// specimen got. Recorders that cannot crash ignore it.
+    fn progress(
+        &mut self,
+        _seq: u32,
+        _point: &crate::design::CyclePoint,
+        _phase: crate::record::Phase,
+    ) -> Result<(), RecordError> {
+        Ok(())
+    }
 }
 
 /// The recorder could not keep a cycle: the run must stop, since going on

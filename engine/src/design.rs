@@ -9,10 +9,10 @@ use crate::record::CycleRecord;
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// The parameters of one cycle as the design asks for them.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CyclePoint {
     pub point: u32,
     pub replicate: u32,
@@ -25,9 +25,11 @@ pub struct CyclePoint {
 
 /// A design the interpreter can drive.
 pub trait DesignState {
-    /// The next point to run, or `None` when the design is done.
+    /// The next point to run, or `None` when the design is done. It stays
+    /// the same until a cycle is observed: a cycle that never ended (a crash,
+    /// its specimen scrapped) leaves its point to be run again.
     fn next_point(&mut self) -> Option<CyclePoint>;
-    /// A cycle (asked for by `next_point`) has ended.
+    /// The cycle of the point `next_point` gave has ended (ok or failed).
     fn observe(&mut self, cycle: &CycleRecord);
     /// How many cycles the design will run, when known in advance.
     fn planned(&self) -> Option<usize>;
@@ -119,12 +121,12 @@ impl Schedule {
 
 impl DesignState for Schedule {
     fn next_point(&mut self) -> Option<CyclePoint> {
-        let p = self.cycles.get(self.pos).copied();
-        self.pos += 1;
-        p
+        self.cycles.get(self.pos).copied()
     }
 
-    fn observe(&mut self, _cycle: &CycleRecord) {}
+    fn observe(&mut self, _cycle: &CycleRecord) {
+        self.pos += 1;
+    }
 
     fn planned(&self) -> Option<usize> {
         Some(self.cycles.len())

@@ -68,19 +68,38 @@ pub fn run(
     recorder: &mut dyn Recorder,
     hooks: &mut dyn RunHooks,
 ) -> RunSummary {
+    run_from(plan, design, cell, recorder, hooks, 0)
+}
+
+/// Runs `design` from cycle number `first_seq` on (a resumed run continues
+/// its journal's numbering).
+pub fn run_from(
+    plan: &Plan,
+    design: &mut dyn DesignState,
+    cell: &mut dyn Cell,
+    recorder: &mut dyn Recorder,
+    hooks: &mut dyn RunHooks,
+    first_seq: u32,
+) -> RunSummary {
     let mut summary = RunSummary {
         status: RunStatus::Completed,
         cycles: 0,
         measured: 0,
         failed: 0,
     };
-    let mut seq = 0u32;
+    let mut seq = first_seq;
     while let Some(point) = design.next_point() {
         if hooks.should_stop() {
             summary.status = RunStatus::Interrupted;
             break;
         }
-        let rec = run_cycle(plan, seq, &point, cell);
+        let rec = match recorder.progress(seq, &point, Phase::Started) {
+            Ok(()) => run_cycle(plan, seq, &point, cell, recorder),
+            Err(e) => {
+                summary.status = RunStatus::RecordFailed(e.to_string());
+                break;
+            }
+        };
         seq += 1;
         summary.cycles += 1;
         if rec.status.measured() {
@@ -108,7 +127,15 @@ pub fn run(
 }
 
 /// One bend-measure-cut cycle. A fault ends the cycle where it happened.
-pub fn run_cycle(plan: &Plan, seq: u32, point: &CyclePoint, cell: &mut dyn Cell) -> CycleRecord {
+/// The recorder hears when the lamp is about to go on; if it cannot keep that
+/// mark, the cycle stops before heating (a fault: nothing is heated).
+pub fn run_cycle(
+    plan: &Plan,
+    seq: u32,
+    point: &CyclePoint,
+    cell: &mut dyn Cell,
+    recorder: &mut dyn Recorder,
+) -> CycleRecord {
     let s = &plan.specimen;
     let bend = Bend {
         l_mm: s.l_mm,
@@ -137,7 +164,12 @@ pub fn run_cycle(plan: &Plan, seq: u32, point: &CyclePoint, cell: &mut dyn Cell)
         phase: Phase::Started,
         reason: None,
     };
-    if let Err(fault) = cycle_steps(&mut rec, &bend, cell) {
+    if let Err(fault) = cycle_steps(&mut rec, &bend, cell, &mut |phase| {
+        recorder.progress(seq, point, phase).map_err(|e| CellFault {
+            part: "journal".into(),
+            message: e.to_string(),
+        })
+    }) {
         cell.safe_stop();
         rec.status = CycleStatus::Fault;
         rec.reason = Some(format!("after phase {}: {fault}", rec.phase.as_str()));
@@ -146,13 +178,20 @@ pub fn run_cycle(plan: &Plan, seq: u32, point: &CyclePoint, cell: &mut dyn Cell)
     rec
 }
 
-fn cycle_steps(rec: &mut CycleRecord, bend: &Bend, cell: &mut dyn Cell) -> Result<(), CellFault> {
+fn cycle_steps(
+    rec: &mut CycleRecord,
+    bend: &Bend,
+    cell: &mut dyn Cell,
+    mark: &mut dyn FnMut(Phase) -> Result<(), CellFault>,
+) -> Result<(), CellFault> {
     cell.feed(rec.length_mm)?;
     rec.phase = Phase::Fed;
     cell.clamp()?;
     rec.phase = Phase::Clamped;
     cell.grip()?;
     rec.phase = Phase::Gripped;
+    mark(Phase::Heating)?;
+    rec.phase = Phase::Heating;
     cell.preheat(rec.preheat_s)?;
     rec.phase = Phase::Preheated;
     let cmd = BendCommand {

@@ -625,10 +625,11 @@ impl DesignState for OffsetSearch {
         if self.done {
             return None;
         }
-        self.queue.pop()
+        self.queue.last().copied()
     }
 
     fn observe(&mut self, cycle: &CycleRecord) {
+        self.queue.pop();
         self.pending = self.pending.saturating_sub(1);
         if let Some(b) = cycle.measured_beta_deg.filter(|_| cycle.status.measured()) {
             self.this_round

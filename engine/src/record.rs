@@ -15,6 +15,9 @@ pub enum CycleStatus {
     MeasurementFailed,
     /// The cell faulted during the cycle.
     Fault,
+    /// Heated but never measured: the run stopped (a crash, power loss)
+    /// during the cycle. The specimen is never heated again.
+    Scrap,
 }
 
 impl CycleStatus {
@@ -24,6 +27,7 @@ impl CycleStatus {
             CycleStatus::Overheated => "overheated",
             CycleStatus::MeasurementFailed => "measurement_failed",
             CycleStatus::Fault => "fault",
+            CycleStatus::Scrap => "scrap",
         }
     }
 
@@ -41,6 +45,8 @@ pub enum Phase {
     Fed,
     Clamped,
     Gripped,
+    /// The lamp is about to go on: from here the specimen counts as heated.
+    Heating,
     Preheated,
     Bent,
     Released,
@@ -52,6 +58,7 @@ impl Phase {
     pub fn as_str(&self) -> &'static str {
         match self {
             Phase::Started => "started",
+            Phase::Heating => "heating",
             Phase::Fed => "fed",
             Phase::Clamped => "clamped",
             Phase::Gripped => "gripped",

@@ -1,11 +1,15 @@
-//! The run journal: one JSON line per cycle, appended as each cycle ends. On a
-//! real cell every line is synced before the next cycle begins, so a completed
-//! specimen is never lost; the simulated cell groups syncs to stay fast. The
-//! journal is the record of truth; the parquet table is derived from it.
+//! The run journal: JSON lines appended as the run goes: `{"progress": ...}`
+//! when a cycle starts and when its lamp is about to go on, `{"cycle": ...}`
+//! when it ends. On a real cell every line is synced before the cell moves on,
+//! so a completed specimen is never lost and after a crash the journal says
+//! how far each specimen got; the simulated cell groups syncs to stay fast.
+//! The journal is the record of truth; the parquet table is derived from it.
 
 use crate::{Error, io};
 use engine::cell::{RecordError, Recorder};
-use engine::record::CycleRecord;
+use engine::design::CyclePoint;
+use engine::record::{CycleRecord, Phase};
+use serde::{Deserialize, Serialize};
 use std::fs::File;
 use std::io::{BufRead, BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -16,6 +20,18 @@ pub enum SyncPolicy {
     EveryCycle,
     /// Flush every `n` cycles and fsync at the end (simulations).
     Grouped(u32),
+}
+
+/// One line of the journal.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Entry {
+    Progress {
+        seq: u32,
+        point: CyclePoint,
+        phase: Phase,
+    },
+    Cycle(CycleRecord),
 }
 
 pub struct Journal {
@@ -63,9 +79,9 @@ impl Journal {
         Ok(self.cycles)
     }
 
-    fn append(&mut self, cycle: &CycleRecord) -> std::io::Result<()> {
+    fn append(&mut self, entry: &Entry) -> std::io::Result<()> {
         self.line.clear();
-        serde_json::to_writer(&mut self.line, cycle)?;
+        serde_json::to_writer(&mut self.line, entry)?;
         self.line.push(b'\n');
         self.out.write_all(&self.line)?;
         match self.policy {
@@ -87,25 +103,64 @@ impl Journal {
 
 impl Recorder for Journal {
     fn record(&mut self, cycle: &CycleRecord) -> Result<(), RecordError> {
-        self.append(cycle)
+        let entry = Entry::Cycle(cycle.clone());
+        self.append(&entry)
             .map_err(|e| RecordError(format!("{}: {e}", self.path.display())))?;
-        self.cycles.push(cycle.clone());
+        let Entry::Cycle(c) = entry else {
+            unreachable!()
+        };
+        self.cycles.push(c);
         Ok(())
     }
+
+    fn progress(&mut self, seq: u32, point: &CyclePoint, phase: Phase) -> Result<(), RecordError> {
+        self.append(&Entry::Progress {
+            seq,
+            point: *point,
+            phase,
+        })
+        .map_err(|e| RecordError(format!("{}: {e}", self.path.display())))
+    }
+}
+
+/// What a journal holds.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Contents {
+    /// Every ended cycle, in order.
+    pub cycles: Vec<CycleRecord>,
+    /// Cycles that started but never ended (the run stopped during them):
+    /// their last progress entry.
+    pub unfinished: Vec<(u32, CyclePoint, Phase)>,
+}
+
+/// Reads a journal's cycles.
+pub fn read(path: &Path) -> Result<Vec<CycleRecord>, Error> {
+    Ok(read_all(path)?.cycles)
 }
 
 /// Reads a journal back. A torn last line (a crash mid-write) is ignored; any
 /// other bad line is an error.
-pub fn read(path: &Path) -> Result<Vec<CycleRecord>, Error> {
+pub fn read_all(path: &Path) -> Result<Contents, Error> {
     let f = File::open(path).map_err(io(path))?;
     let lines: Vec<String> = BufReader::new(f)
         .lines()
         .collect::<Result<_, _>>()
         .map_err(io(path))?;
-    let mut out = Vec::with_capacity(lines.len());
+    let mut out = Contents::default();
+    let mut progress: Vec<(u32, CyclePoint, Phase)> = Vec::new();
     for (i, line) in lines.iter().enumerate() {
-        match serde_json::from_str(line) {
-            Ok(c) => out.push(c),
+        if line.is_empty() {
+            continue;
+        }
+        match serde_json::from_str::<Entry>(line) {
+            Ok(Entry::Cycle(c)) => {
+                progress.retain(|p| p.0 != c.seq);
+                out.cycles.push(c);
+            }
+            Ok(Entry::Progress { seq, point, phase }) => {
+                progress.retain(|p| p.0 != seq);
+                progress.push((seq, point, phase));
+            }
             Err(_) if i + 1 == lines.len() => break,
             Err(e) => {
                 return Err(Error::Format {
@@ -115,5 +170,6 @@ pub fn read(path: &Path) -> Result<Vec<CycleRecord>, Error> {
             }
         }
     }
+    out.unfinished = progress;
     Ok(out)
 }
