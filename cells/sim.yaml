@@ -19,6 +19,10 @@ limits:
   l_mm: {min: 20.0, max: 250.0}
   length_mm: {min: 40.0, max: 300.0}
 
+# Wall-clock seconds per simulated second: 0 runs as fast as it can, 1 in
+# real time (for demonstrations, and tests that must catch a run mid-cycle).
+real_time: 0.0
+
 # Durations of the cycle's motions: they advance the simulated clock.
 timing:
   feed_speed_mm_s: 100.0

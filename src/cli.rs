@@ -11,7 +11,7 @@ use std::path::PathBuf;
     about = "Run declarative experiment plans on a CFRP tape bending cell"
 )]
 #[command(
-    after_help = "`planrun PLAN` is short for `planrun run PLAN`.\n\nExit codes: 0 done; 2 bad usage; 3 invalid plan or cell file; 4 the run was aborted by a cell fault; 5 a file could not be read or written; 130 interrupted."
+    after_help = "`planrun PLAN` is short for `planrun run PLAN`.\n\nExit codes: 0 done; 2 bad usage; 3 invalid plan or cell file; 4 the run was aborted by a cell fault; 5 a file could not be read or written; 6 the cell is in use by another run; 130 interrupted."
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -26,6 +26,8 @@ pub enum Command {
     Validate(PlanArgs),
     /// Print the expanded schedule: every cycle, the specimen count, the tape and the cell time.
     Show(PlanArgs),
+    /// Continue an interrupted run where its journal ends.
+    Resume(ResumeArgs),
     /// The production bending program: bend a preform from a geometry-file.
     Bend(BendArgs),
     /// List the runs: id, plan, start, specimens, status, choice.
@@ -60,6 +62,16 @@ pub enum SchemaKind {
     Plan,
     Cell,
     Geometry,
+}
+
+#[derive(Debug, Args)]
+pub struct ResumeArgs {
+    /// The run: its folder, or its id under --out.
+    pub run: PathBuf,
+    #[arg(long, value_name = "DIR", default_value = "runs")]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -128,7 +140,7 @@ pub fn with_default_subcommand(args: impl Iterator<Item = OsString>) -> Vec<OsSt
     let mut args: Vec<OsString> = args.collect();
     if let Some(first) = args.get(1).and_then(|a| a.to_str()) {
         let known = [
-            "run", "validate", "show", "bend", "runs", "report", "schema", "help",
+            "run", "resume", "validate", "show", "bend", "runs", "report", "schema", "help",
         ];
         if !first.starts_with('-') && !known.contains(&first) {
             args.insert(1, "run".into());

@@ -5,6 +5,7 @@ use std::process::ExitCode;
 pub const INVALID: u8 = 3;
 pub const ABORTED: u8 = 4;
 pub const IO: u8 = 5;
+pub const BUSY: u8 = 6;
 pub const INTERRUPTED: u8 = 130;
 
 /// A run that ended but did not complete.
@@ -37,6 +38,9 @@ fn code_of(e: &anyhow::Error) -> u8 {
                 drivers::Error::Read { .. } => IO,
                 drivers::Error::CellFile(_) => INVALID,
             };
+        }
+        if let Some(results::Error::Busy { .. }) = cause.downcast_ref::<results::Error>() {
+            return BUSY;
         }
         if cause.downcast_ref::<results::Error>().is_some()
             || cause.downcast_ref::<std::io::Error>().is_some()

@@ -15,6 +15,7 @@ fn main() -> std::process::ExitCode {
         cli::Command::Run(a) => run::run(&a),
         cli::Command::Validate(a) => run::validate(&a),
         cli::Command::Show(a) => run::show(&a),
+        cli::Command::Resume(a) => run::resume(&a),
         cli::Command::Bend(a) => run::bend(&a),
         cli::Command::Runs(a) => run::runs(&a),
         cli::Command::Report(a) => run::report(&a),

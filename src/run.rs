@@ -1,6 +1,6 @@
 //! The commands that load a plan: `run`, `validate` and `show`.
 
-use crate::cli::{BendArgs, PlanArgs, ReportArgs, RunArgs, RunsArgs};
+use crate::cli::{BendArgs, PlanArgs, ReportArgs, ResumeArgs, RunArgs, RunsArgs};
 use crate::exit::{ABORTED, INTERRUPTED, IO, RunEnded};
 use crate::output;
 use anyhow::Context;
@@ -111,6 +111,17 @@ struct Session {
     started: time::OffsetDateTime,
     journal: Journal,
     hooks: Hooks,
+    /// Held while the run goes: one run per cell at a time.
+    _lock: rundir::CellLock,
+}
+
+/// A real cell syncs every journal line before it moves on; the simulated
+/// cell groups syncs (every line is still written as it happens, and a crash
+/// of the process loses nothing the kernel has).
+fn journal_policy(cell: &CellFile) -> SyncPolicy {
+    match cell.kind {
+        drivers::cellfile::CellKind::Sim => SyncPolicy::Grouped(1000),
+    }
 }
 
 impl Session {
@@ -121,8 +132,10 @@ impl Session {
         seed: u64,
         json: bool,
     ) -> anyhow::Result<Session> {
+        let mut lock = rundir::CellLock::acquire(out, &cell.name)?;
         let started = time::OffsetDateTime::now_utc();
         let dir = RunDir::create(out, started, src.name, seed)?;
+        lock.name(&dir.id)?;
         let manifest = Manifest {
             run_id: dir.id.clone(),
             program_version: VERSION.into(),
@@ -148,6 +161,43 @@ impl Session {
             params_written: None,
         };
         manifest.write(&dir.file(rundir::MANIFEST))?;
+        let journal = Journal::create(&dir.file(rundir::JOURNAL), journal_policy(cell))?;
+        Ok(Self::attach(dir, manifest, started, journal, lock, json))
+    }
+
+    /// Takes up an interrupted run where its journal ends.
+    fn resume(
+        dir: RunDir,
+        mut manifest: Manifest,
+        cell: &CellFile,
+        cycles: Vec<CycleRecord>,
+        json: bool,
+    ) -> anyhow::Result<Session> {
+        let out = dir.path.parent().unwrap_or(Path::new(".")).to_path_buf();
+        let mut lock = rundir::CellLock::acquire(&out, &cell.name)?;
+        lock.name(&dir.id)?;
+        let started = time::OffsetDateTime::parse(
+            &manifest.started_at,
+            &time::format_description::well_known::Rfc3339,
+        )
+        .context("the manifest's start time")?;
+        let journal = Journal::append_to(&dir.file(rundir::JOURNAL), journal_policy(cell), cycles)?;
+        manifest.status = "running".into();
+        manifest.ended_at = None;
+        manifest.write(&dir.file(rundir::MANIFEST))?;
+        let s = Self::attach(dir, manifest, started, journal, lock, json);
+        s.hooks.bar.set_position(s.journal.cycles().len() as u64);
+        Ok(s)
+    }
+
+    fn attach(
+        dir: RunDir,
+        manifest: Manifest,
+        started: time::OffsetDateTime,
+        journal: Journal,
+        lock: rundir::CellLock,
+        json: bool,
+    ) -> Session {
         let stop = Arc::new(AtomicBool::new(false));
         {
             let stop = stop.clone();
@@ -157,7 +207,7 @@ impl Session {
         let bar = if json {
             ProgressBar::hidden()
         } else {
-            ProgressBar::new(src.planned.unwrap_or(0) as u64)
+            ProgressBar::new(manifest.planned_cycles.unwrap_or(0) as u64)
         };
         bar.set_style(
             ProgressStyle::with_template(
@@ -166,27 +216,29 @@ impl Session {
             .expect("static template")
             .progress_chars("=> "),
         );
-        bar.set_message(src.name.to_string());
-        // The simulated cell groups journal syncs; every cycle is still
-        // written as it ends, and the journal is synced when the run ends.
-        let journal = Journal::create(&dir.file(rundir::JOURNAL), SyncPolicy::Grouped(1000))?;
+        bar.set_message(manifest.plan_name.clone());
         let hooks = Hooks {
             bar,
             stop,
             run_dir: dir.path.clone(),
             last_report: std::time::Instant::now(),
         };
-        Ok(Session {
+        Session {
             dir,
             manifest,
             started,
             journal,
             hooks,
-        })
+            _lock: lock,
+        }
     }
 
     /// Syncs the journal and writes the cycle table; the cycles.
-    fn record_cycles(self) -> anyhow::Result<(RunDir, Manifest, Vec<CycleRecord>)> {
+    /// Syncs the journal and writes the cycle table: the cycles, and the
+    /// cell's lock, to hold until the run is closed.
+    fn record_cycles(
+        self,
+    ) -> anyhow::Result<(RunDir, Manifest, Vec<CycleRecord>, rundir::CellLock)> {
         self.hooks.bar.finish_and_clear();
         let cycles = self.journal.finish()?;
         let m = &self.manifest;
@@ -201,7 +253,7 @@ impl Session {
             started_at_ms: (self.started.unix_timestamp_nanos() / 1_000_000) as i64,
         };
         results::write_cycles(&self.dir.file(rundir::CYCLES), &columns, &cycles)?;
-        Ok((self.dir, self.manifest, cycles))
+        Ok((self.dir, self.manifest, cycles, self._lock))
     }
 }
 
@@ -238,9 +290,10 @@ fn outcome(dir: &RunDir, summary: &RunSummary) -> anyhow::Result<()> {
         RunStatus::Interrupted => Err(RunEnded {
             code: INTERRUPTED,
             message: format!(
-                "run {} interrupted after {} specimens; the cell was left safe (lamp off). Its cycles are in {}",
+                "run {} interrupted after {} specimens; the cell was left safe (lamp off). Its cycles are in {}; go on with `planrun resume {}`",
                 dir.id,
                 summary.cycles,
+                dir.path.display(),
                 dir.path.display()
             ),
         }
@@ -275,11 +328,31 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         &mut session.journal,
         &mut session.hooks,
     );
-    let (dir, mut manifest, cycles) = session.record_cycles()?;
+    finish_plan(&plan, seed, session, &schedule, summary, args.json)
+}
+
+/// The end of a plan run (new or resumed): the cycle table, the fits and the
+/// choice, the offset table, the parameter-file, the manifest and the report.
+fn finish_plan(
+    plan: &Plan,
+    seed: u64,
+    session: Session,
+    schedule: &PlanDesign,
+    summary: RunSummary,
+    json: bool,
+) -> anyhow::Result<()> {
+    let (dir, mut manifest, cycles, _lock) = session.record_cycles()?;
+    // A resumed run's summary counts every cycle of its journal.
+    let summary = RunSummary {
+        cycles: cycles.len(),
+        measured: cycles.iter().filter(|c| c.status.measured()).count(),
+        failed: cycles.iter().filter(|c| !c.status.measured()).count(),
+        ..summary
+    };
 
     let report = match &plan.choose {
         Some(_) if summary.measured > 0 => {
-            let r = engine::fit::choose(&plan, &cycles, seed)?;
+            let r = engine::fit::choose(plan, &cycles, seed)?;
             let mut text = serde_json::to_vec_pretty(&r).context("serialising the fits")?;
             text.push(b'\n');
             rundir::write_atomic(&dir.file(rundir::CHOICE), &text)?;
@@ -290,7 +363,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
 
     // Only a completed run may touch the parameter-file or the offset table.
     let ended = time::OffsetDateTime::now_utc();
-    if let PlanDesign::Offset(search) = &schedule {
+    if let PlanDesign::Offset(search) = schedule {
         let table = search.table(&plan.material, &dir.id, &results::rfc3339(ended));
         let record = serde_json::json!({"table": table, "rounds": search.rounds()});
         let mut text =
@@ -329,7 +402,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     }
     close(&dir, &mut manifest, &summary, ended)?;
 
-    if args.json {
+    if json {
         println!(
             "{}",
             output::json_summary(&dir, &summary, report.as_ref(), &manifest)
@@ -337,10 +410,95 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     } else {
         print!(
             "{}",
-            output::summary(&plan, &dir, &summary, &cycles, report.as_ref(), &manifest)
+            output::summary(plan, &dir, &summary, &cycles, report.as_ref(), &manifest)
         );
     }
     outcome(&dir, &summary)
+}
+
+/// A run folder given as a path or as an id under `out`.
+fn run_folder(run: &Path, out: &Path) -> anyhow::Result<RunDir> {
+    let path = if run.join(rundir::MANIFEST).is_file() {
+        run.to_path_buf()
+    } else {
+        out.join(run)
+    };
+    if !path.join(rundir::MANIFEST).is_file() {
+        anyhow::bail!(results::Error::Format {
+            path: run.display().to_string(),
+            message: format!("not a run folder, nor the id of a run in {}", out.display()),
+        });
+    }
+    let id = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    Ok(RunDir { id, path })
+}
+
+pub fn resume(args: &ResumeArgs) -> anyhow::Result<()> {
+    let dir = run_folder(&args.run, &args.out)?;
+    let manifest = Manifest::read(&dir.file(rundir::MANIFEST))?;
+    if manifest.status == "completed" {
+        anyhow::bail!(RunEnded {
+            code: crate::exit::INVALID,
+            message: format!("run {} is complete: there is nothing to resume", dir.id),
+        });
+    }
+    let plan = plan::parse(&manifest.plan_file, &manifest.plan_text)
+        .context("only plan runs can be resumed (the run's plan does not parse)")?;
+    let cell = drivers::cellfile::parse(&manifest.cell_file, &manifest.cell_text)?;
+    let seed = manifest.seed;
+    let contents = results::journal::read_all(&dir.file(rundir::JOURNAL))?;
+    let mut design = PlanDesign::new(&plan, seed);
+    engine::resume::rebuild(&mut design, &contents.cycles)
+        .map_err(|e| anyhow::anyhow!("cannot resume {}: {e}", dir.id))?;
+    let mut sim = SimCell::new(cell.clone(), seed);
+    engine::resume::replay(&plan, &contents.cycles, &mut sim)
+        .map_err(|e| anyhow::anyhow!("cannot resume {}: {e}", dir.id))?;
+    let s = &plan.specimen;
+    let scrapped: Vec<CycleRecord> = contents
+        .unfinished
+        .iter()
+        .filter_map(|(seq, p, phase)| {
+            engine::resume::scrap(*seq, p, *phase, s.length_mm, s.l_mm, s.alpha_deg)
+        })
+        .collect();
+    let next_seq = contents
+        .cycles
+        .iter()
+        .map(|c| c.seq + 1)
+        .chain(contents.unfinished.iter().map(|u| u.0 + 1))
+        .max()
+        .unwrap_or(0);
+    let done = contents.cycles.len();
+    let mut session = Session::resume(dir, manifest, &cell, contents.cycles, args.json)?;
+    for c in &scrapped {
+        session.journal.add(c)?;
+    }
+    if !args.json {
+        eprintln!(
+            "resuming {} after {done} cycles{}",
+            session.dir.id,
+            if scrapped.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    " ({} specimen(s) scrapped: heated, never measured)",
+                    scrapped.len()
+                )
+            }
+        );
+    }
+    let summary = interpreter::run_from(
+        &plan,
+        &mut design,
+        &mut sim,
+        &mut session.journal,
+        &mut session.hooks,
+        next_seq,
+    );
+    finish_plan(&plan, seed, session, &design, summary, args.json)
 }
 
 pub fn bend(args: &BendArgs) -> anyhow::Result<()> {
@@ -412,7 +570,7 @@ pub fn bend(args: &BendArgs) -> anyhow::Result<()> {
     let mut sim = SimCell::new(cell.clone(), seed);
     let summary =
         interpreter::run_program(&program, &mut sim, &mut session.journal, &mut session.hooks);
-    let (dir, mut manifest, cycles) = session.record_cycles()?;
+    let (dir, mut manifest, cycles, _lock) = session.record_cycles()?;
     close(
         &dir,
         &mut manifest,
@@ -472,20 +630,7 @@ pub fn report(args: &ReportArgs) -> anyhow::Result<()> {
             .run
             .as_ref()
             .expect("clap requires RUN without --history");
-        let dir = if run.join(rundir::MANIFEST).is_file() {
-            run.clone()
-        } else {
-            args.out.join(run)
-        };
-        if !dir.join(rundir::MANIFEST).is_file() {
-            anyhow::bail!(results::Error::Format {
-                path: run.display().to_string(),
-                message: format!(
-                    "not a run folder, nor the id of a run in {}",
-                    args.out.display()
-                ),
-            });
-        }
+        let dir = run_folder(run, &args.out)?.path;
         results::report::write(&dir)?
     };
     println!("{}", path.display());

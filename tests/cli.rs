@@ -654,3 +654,181 @@ fn an_offset_table_run_writes_its_table_and_report_and_a_failed_one_writes_nothi
     assert!(!dir.join("params/TC960.offsets.yaml.history").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The fields a cycle's outcome is judged by (not its number or times).
+fn outcome_of(c: &Value) -> Value {
+    let keys = [
+        "point",
+        "replicate",
+        "preheat_s",
+        "heating_s",
+        "beta_target_deg",
+        "beta_cmd_deg",
+        "measured_beta_deg",
+        "measured_alpha_deg",
+        "measured_l_mm",
+        "status",
+    ];
+    Value::Object(keys.iter().map(|k| (k.to_string(), c[k].clone())).collect())
+}
+
+/// SIGKILL at 20 random points of a 60-cycle run on a paced simulated cell;
+/// `planrun resume` then completes it. No completed cycle is lost or
+/// duplicated, and the cycles equal the uninterrupted run's, apart from the
+/// specimens recorded as scrap (heated when the process died), each with its
+/// phase and reason.
+#[test]
+fn a_killed_run_resumes_to_the_uninterrupted_result() {
+    let dir = scratch("kill");
+    std::fs::write(
+        dir.join("paced.yaml"),
+        "version: 1\nname: paced\nkind: sim\nreal_time: 0.001\n",
+    )
+    .unwrap();
+    let sixty = repo().join("tests/plans/sixty.yaml").display().to_string();
+    let args = |out: &str| {
+        vec![
+            sixty.clone(),
+            "--cell".into(),
+            "paced.yaml".into(),
+            "--seed".into(),
+            "8".into(),
+            "--out".into(),
+            out.into(),
+            "--json".into(),
+        ]
+    };
+    let reference = json(&planrun(
+        &dir,
+        &args("reference")
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
+    ));
+    let expected: Vec<Value> = journal_cycles(&dir.join(reference["run_dir"].as_str().unwrap()))
+        .iter()
+        .map(outcome_of)
+        .collect();
+    assert_eq!(expected.len(), 60);
+
+    let mut state = 0x9e3779b97f4a7c15u64;
+    let mut scrapped = 0;
+    for k in 0..20 {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let at = std::time::Duration::from_millis(30 + (state >> 33) % 600);
+        let out = format!("killed-{k}");
+        let mut child = Command::new(env!("CARGO_BIN_EXE_planrun"))
+            .args(args(&out))
+            .current_dir(&dir)
+            .stdout(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(at);
+        let _ = child.kill(); // SIGKILL
+        let _ = child.wait();
+        let Some(run) = std::fs::read_dir(dir.join(&out))
+            .ok()
+            .and_then(|mut d| d.find(|e| e.as_ref().unwrap().path().is_dir()))
+        else {
+            continue; // killed before the run folder existed: nothing to resume
+        };
+        let run = run.unwrap().path();
+        let resumed = planrun(&dir, &["resume", run.to_str().unwrap(), "--json"]);
+        let finished_already =
+            String::from_utf8_lossy(&resumed.stderr).contains("nothing to resume");
+        if !finished_already {
+            let j = json(&resumed);
+            assert_eq!(j["status"], "completed", "kill {k} at {at:?}");
+        }
+        let cycles = journal_cycles(&run);
+        let seqs: Vec<u64> = cycles.iter().map(|c| c["seq"].as_u64().unwrap()).collect();
+        let mut unique = seqs.clone();
+        unique.dedup();
+        assert_eq!(
+            unique.len(),
+            seqs.len(),
+            "kill {k}: a cycle recorded twice: {seqs:?}"
+        );
+        for c in cycles.iter().filter(|c| c["status"] == "scrap") {
+            scrapped += 1;
+            assert!(c["reason"].as_str().unwrap().contains("heated"), "{c}");
+            assert!(
+                ["heating", "preheated", "bent", "released", "measured"]
+                    .contains(&c["phase"].as_str().unwrap()),
+                "{c}"
+            );
+            assert!(c["measured_beta_deg"].is_null());
+        }
+        let got: Vec<Value> = cycles
+            .iter()
+            .filter(|c| c["status"] != "scrap")
+            .map(outcome_of)
+            .collect();
+        assert_eq!(
+            got, expected,
+            "kill {k} at {at:?}: the resumed run differs from the uninterrupted one"
+        );
+        // The table is derived from the whole journal, scrap included.
+        let manifest: Value =
+            serde_json::from_str(&std::fs::read_to_string(run.join("manifest.json")).unwrap())
+                .unwrap();
+        assert_eq!(manifest["status"], "completed");
+        assert_eq!(manifest["cycles"].as_u64().unwrap() as usize, cycles.len());
+    }
+    eprintln!("{scrapped} specimens scrapped over 20 kills");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_second_run_on_a_held_cell_is_refused_with_the_holders_id() {
+    let dir = scratch("lock");
+    std::fs::write(
+        dir.join("slow.yaml"),
+        "version: 1\nname: slow\nkind: sim\nreal_time: 0.002\n",
+    )
+    .unwrap();
+    let sixty = repo().join("tests/plans/sixty.yaml").display().to_string();
+    let mut first = Command::new(env!("CARGO_BIN_EXE_planrun"))
+        .args([
+            sixty.as_str(),
+            "--cell",
+            "slow.yaml",
+            "--seed",
+            "1",
+            "--json",
+        ])
+        .current_dir(&dir)
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let second = planrun(&dir, &[&sixty, "--cell", "slow.yaml", "--seed", "2"]);
+    let holder = std::fs::read_dir(dir.join("runs"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .find(|e| e.path().is_dir())
+        .unwrap()
+        .file_name();
+    let _ = first.kill();
+    let _ = first.wait();
+    assert_eq!(
+        second.status.code(),
+        Some(6),
+        "{}",
+        String::from_utf8_lossy(&second.stderr)
+    );
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert!(
+        err.contains("cell `slow` is in use by run") && err.contains(holder.to_str().unwrap()),
+        "{err}"
+    );
+    let folders = std::fs::read_dir(dir.join("runs"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().is_dir())
+        .count();
+    assert_eq!(folders, 1, "the refused run must leave nothing behind");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

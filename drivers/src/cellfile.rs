@@ -38,6 +38,12 @@ pub struct CellFile {
     pub measurement: MeasurementConfig,
     #[serde(default)]
     pub faults: Faults,
+    /// Wall-clock seconds per simulated second: 0 runs as fast as it can, 1
+    /// in real time (demonstrations, and tests that must catch a run
+    /// mid-cycle).
+    #[serde(default)]
+    #[schemars(range(min = 0))]
+    pub real_time: f64,
     /// The file's text, kept with every run.
     #[serde(skip)]
     pub source: String,
@@ -331,6 +337,9 @@ fn check(c: &CellFile, text: &str) -> Vec<Issue> {
         .any(|w| w[1].after_specimens < w[0].after_specimens)
     {
         bad("batches", "must be in order of after_specimens".into());
+    }
+    if !(c.real_time.is_finite() && c.real_time >= 0.0) {
+        bad("real_time", "must be a non-negative factor".into());
     }
     let m = &c.measurement;
     if m.mode == MeasurementMode::Stereo {

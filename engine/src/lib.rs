@@ -17,6 +17,7 @@ pub mod offset;
 pub mod params;
 pub mod plan;
 pub mod record;
+pub mod resume;
 pub mod yaml;
 
 pub use error::{Error, Issue};

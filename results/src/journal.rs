@@ -16,9 +16,10 @@ use std::path::{Path, PathBuf};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SyncPolicy {
-    /// Flush and fsync after every cycle (real cells).
+    /// Fsync every entry (real cells): nothing is lost even to a power cut.
     EveryCycle,
-    /// Flush every `n` cycles and fsync at the end (simulations).
+    /// Fsync every `n` entries and at the end (simulations); every entry
+    /// still reaches the operating system at once.
     Grouped(u32),
 }
 
@@ -50,13 +51,52 @@ impl Journal {
             .append(true)
             .open(path)
             .map_err(io(path))?;
-        Ok(Journal {
+        Ok(Self::with(path, f, policy, Vec::new()))
+    }
+
+    /// Opens an existing journal to go on appending (a resumed run), with the
+    /// cycles it already holds.
+    pub fn append_to(
+        path: &Path,
+        policy: SyncPolicy,
+        cycles: Vec<CycleRecord>,
+    ) -> Result<Journal, Error> {
+        use std::io::{Read, Seek, SeekFrom};
+        let mut f = File::options()
+            .read(true)
+            .append(true)
+            .open(path)
+            .map_err(io(path))?;
+        // A torn last line from the crash must not glue onto the next entry.
+        let len = f.metadata().map_err(io(path))?.len();
+        if len > 0 {
+            f.seek(SeekFrom::Start(len - 1)).map_err(io(path))?;
+            let mut last = [0u8; 1];
+            f.read_exact(&mut last).map_err(io(path))?;
+            if last[0] != b'\n' {
+                f.write_all(b"\n").map_err(io(path))?;
+            }
+        }
+        Ok(Self::with(path, f, policy, cycles))
+    }
+
+    fn with(path: &Path, f: File, policy: SyncPolicy, cycles: Vec<CycleRecord>) -> Journal {
+        Journal {
             path: path.to_path_buf(),
             out: BufWriter::with_capacity(1 << 16, f),
             policy,
             since_flush: 0,
-            cycles: Vec::new(),
+            cycles,
             line: Vec::with_capacity(1024),
+        }
+    }
+
+    /// Appends records that the run itself did not produce (a resumed run's
+    /// scrapped specimens).
+    pub fn add(&mut self, cycle: &CycleRecord) -> Result<(), Error> {
+        self.record(cycle).map_err(|e| Error::Format {
+            path: self.path.display().to_string(),
+            message: e.to_string(),
         })
     }
 
@@ -84,15 +124,16 @@ impl Journal {
         serde_json::to_writer(&mut self.line, entry)?;
         self.line.push(b'\n');
         self.out.write_all(&self.line)?;
+        // Every entry reaches the operating system before the cell moves on,
+        // so killing the process loses nothing; only the fsync (against
+        // power loss) is grouped for simulations.
+        self.out.flush()?;
         match self.policy {
-            SyncPolicy::EveryCycle => {
-                self.out.flush()?;
-                self.out.get_ref().sync_data()?;
-            }
+            SyncPolicy::EveryCycle => self.out.get_ref().sync_data()?,
             SyncPolicy::Grouped(n) => {
                 self.since_flush += 1;
                 if self.since_flush >= n {
-                    self.out.flush()?;
+                    self.out.get_ref().sync_data()?;
                     self.since_flush = 0;
                 }
             }

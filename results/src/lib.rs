@@ -28,6 +28,8 @@ pub enum Error {
     },
     #[error("{path}: {message}")]
     Format { path: String, message: String },
+    #[error("cell `{cell}` is in use by run {holder}")]
+    Busy { cell: String, holder: String },
     #[error("parquet: {0}")]
     Parquet(#[from] polars::error::PolarsError),
 }

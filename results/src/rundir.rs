@@ -87,6 +87,51 @@ pub fn list(out: &Path) -> Result<Vec<(RunDir, crate::Manifest)>, Error> {
     Ok(runs)
 }
 
+/// One run per cell at a time: an exclusive lock on `<out>/.cell-<name>.lock`,
+/// which names the run holding it. The operating system releases it when the
+/// holder ends, however it ends (a crash, SIGKILL), so it never goes stale.
+#[derive(Debug)]
+pub struct CellLock {
+    file: std::fs::File,
+    path: PathBuf,
+}
+
+impl CellLock {
+    /// Takes the cell, or says which run holds it. Nothing else is touched
+    /// before it is held.
+    pub fn acquire(out: &Path, cell: &str) -> Result<CellLock, Error> {
+        use std::io::Read;
+        std::fs::create_dir_all(out).map_err(io(out))?;
+        let path = out.join(format!(".cell-{cell}.lock"));
+        let mut f = std::fs::File::options()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(io(&path))?;
+        if f.try_lock().is_err() {
+            let mut holder = String::new();
+            let _ = f.read_to_string(&mut holder);
+            return Err(Error::Busy {
+                cell: cell.into(),
+                holder: holder.trim().to_string(),
+            });
+        }
+        Ok(CellLock { file: f, path })
+    }
+
+    /// Names the run holding the cell, for anyone refused it.
+    pub fn name(&mut self, run_id: &str) -> Result<(), Error> {
+        use std::io::{Seek, Write};
+        self.file.set_len(0).map_err(io(&self.path))?;
+        self.file
+            .seek(std::io::SeekFrom::Start(0))
+            .map_err(io(&self.path))?;
+        writeln!(self.file, "{run_id}").map_err(io(&self.path))
+    }
+}
+
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder,
 /// synced, then renamed over `path`, and the folder synced, so that a crash
 /// leaves either the old file or the new one, never a torn one.

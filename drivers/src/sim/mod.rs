@@ -100,6 +100,9 @@ impl SimCell {
 
     fn advance(&mut self, s: f64) {
         self.clock_s += s;
+        if self.cfg.real_time > 0.0 {
+            std::thread::sleep(std::time::Duration::from_secs_f64(s * self.cfg.real_time));
+        }
     }
 
     fn fault(part: &str, message: impl Into<String>) -> CellFault {
