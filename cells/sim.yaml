@@ -72,3 +72,6 @@ measurement:
 faults:
   robot_at_specimens: []
   measurement_at_specimens: []
+  robot_rate: 0.0               # chance of a robot fault per bend
+  measurement_rate: 0.0         # chance of a measurement without result
+  crash_after_cycles: null      # the process dies after this many pieces (a power cut)

@@ -447,7 +447,9 @@ pub fn resume(args: &ResumeArgs) -> anyhow::Result<()> {
     }
     let plan = plan::parse(&manifest.plan_file, &manifest.plan_text)
         .context("only plan runs can be resumed (the run's plan does not parse)")?;
-    let cell = drivers::cellfile::parse(&manifest.cell_file, &manifest.cell_text)?;
+    let mut cell = drivers::cellfile::parse(&manifest.cell_file, &manifest.cell_text)?;
+    // An injected crash happens once: the resumed run is past it.
+    cell.faults.crash_after_cycles = None;
     let seed = manifest.seed;
     let contents = results::journal::read_all(&dir.file(rundir::JOURNAL))?;
     let mut design = PlanDesign::new(&plan, seed);

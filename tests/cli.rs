@@ -832,3 +832,38 @@ fn a_second_run_on_a_held_cell_is_refused_with_the_holders_id() {
     assert_eq!(folders, 1, "the refused run must leave nothing behind");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn an_injected_power_cut_is_resumed() {
+    let dir = scratch("crash");
+    std::fs::write(
+        dir.join("crashing.yaml"),
+        "version: 1\nname: crashing\nkind: sim\nfaults: {crash_after_cycles: 25}\n",
+    )
+    .unwrap();
+    let sixty = repo().join("tests/plans/sixty.yaml").display().to_string();
+    let out = planrun(&dir, &[&sixty, "--cell", "crashing.yaml", "--seed", "4"]);
+    assert!(
+        !out.status.success() && out.status.code().is_none(),
+        "the process died of a signal"
+    );
+    let run = std::fs::read_dir(dir.join("runs"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .find(|e| e.path().is_dir())
+        .unwrap()
+        .path();
+    // The 25th piece died with the process at its cut: 24 cycles ended.
+    assert_eq!(journal_cycles(&run).len(), 24);
+    let j = json(&planrun(&dir, &["resume", run.to_str().unwrap(), "--json"]));
+    assert_eq!(j["status"], "completed");
+    let cycles = journal_cycles(&run);
+    assert_eq!(
+        cycles.iter().filter(|c| c["status"] == "scrap").count(),
+        1,
+        "the 25th specimen is scrap"
+    );
+    assert_eq!(cycles.iter().filter(|c| c["status"] == "ok").count(), 60);
+    assert_eq!(j["specimens"], 61);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

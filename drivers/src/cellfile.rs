@@ -136,13 +136,22 @@ pub struct Batch {
 
 /// Deterministic fault injection: the specimens (0-based, in run order) at
 /// which a part of the simulated cell fails, for testing fault handling.
-#[derive(Debug, Clone, Default, PartialEq, Eq, Deserialize, JsonSchema)]
+#[derive(Debug, Clone, Default, PartialEq, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Faults {
     /// The robot faults during the bend (the lamp goes off, nothing is measured).
     pub robot_at_specimens: Vec<u64>,
     /// The measurement finds no reliable result.
     pub measurement_at_specimens: Vec<u64>,
+    /// Chance that the robot faults during a bend (drawn from a stream of
+    /// its own, so the process noise stays that of the fault-free run).
+    #[schemars(range(min = 0, max = 1))]
+    pub robot_rate: f64,
+    /// Chance that a measurement finds no reliable result.
+    #[schemars(range(min = 0, max = 1))]
+    pub measurement_rate: f64,
+    /// The process dies (as in a power cut) after this many pieces are cut.
+    pub crash_after_cycles: Option<u64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, JsonSchema)]
@@ -337,6 +346,17 @@ fn check(c: &CellFile, text: &str) -> Vec<Issue> {
         .any(|w| w[1].after_specimens < w[0].after_specimens)
     {
         bad("batches", "must be in order of after_specimens".into());
+    }
+    for (k, v) in [
+        ("robot_rate", c.faults.robot_rate),
+        ("measurement_rate", c.faults.measurement_rate),
+    ] {
+        if !(0.0..=1.0).contains(&v) {
+            bad(
+                &format!("faults.{k}"),
+                format!("a rate must be in [0, 1] (got {v})"),
+            );
+        }
     }
     if !(c.real_time.is_finite() && c.real_time >= 0.0) {
         bad("real_time", "must be a non-negative factor".into());

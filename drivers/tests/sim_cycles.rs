@@ -135,3 +135,52 @@ fn an_injected_robot_fault_leaves_the_lamp_off_and_the_run_goes_on() {
         vec![CycleStatus::Ok, CycleStatus::Fault, CycleStatus::Ok]
     );
 }
+
+/// With 5 % robot faults and 5 % measurement failures, a plan that retries
+/// still finishes with every point measured, and every fault is recorded.
+#[test]
+fn retries_carry_a_plan_through_random_faults() {
+    let c = cell("faults: {robot_rate: 0.05, measurement_rate: 0.05}\n");
+    let text = "version: 1\nname: t\nmaterial: M\nspecimen: {length_mm: 120, l_mm: 60, beta_deg: -45}\nfixed: {preheat_s: 3}\ndesign:\n  sweep: {heating_s: {from: 0, to: 2.5, step: 0.5}}\n  replicates: 10\non_fault: {retries: 3, then: abort}\n";
+    let plan = parse("t.yaml", text).unwrap();
+    for seed in 1..=5 {
+        let mut sim = SimCell::new(c.clone(), seed);
+        let mut rec: Vec<CycleRecord> = Vec::new();
+        let s = run(
+            &plan,
+            &mut Schedule::new(&plan, seed),
+            &mut sim,
+            &mut rec,
+            &mut NoHooks,
+        );
+        assert_eq!(
+            s.status,
+            engine::interpreter::RunStatus::Completed,
+            "seed {seed}"
+        );
+        let measured = rec.iter().filter(|r| r.status.measured()).count();
+        assert_eq!(measured, 60, "seed {seed}: every point measured");
+        let failed: Vec<&CycleRecord> = rec.iter().filter(|r| !r.status.measured()).collect();
+        assert!(!failed.is_empty(), "seed {seed}: 10 % faults in 60+ cycles");
+        assert!(
+            failed.iter().any(|r| r.status == CycleStatus::Fault)
+                && failed
+                    .iter()
+                    .any(|r| r.status == CycleStatus::MeasurementFailed)
+        );
+        for f in &failed {
+            assert!(f.retried && f.reason.is_some(), "{f:?}");
+        }
+        assert!(!sim.lamp_on());
+        // Each point's replicates are all there, once each.
+        for p in 0..6 {
+            let mut reps: Vec<u32> = rec
+                .iter()
+                .filter(|r| r.point == p && r.status.measured())
+                .map(|r| r.replicate)
+                .collect();
+            reps.sort();
+            assert_eq!(reps, (0..10).collect::<Vec<_>>());
+        }
+    }
+}

@@ -200,9 +200,9 @@ pub trait Cell {
 pub trait Recorder {
     fn record(&mut self, cycle: &CycleRecord) -> Result<(), RecordError>;
 
-    /// A cycle reached `phase` (`Started` before the feed, `Heating` before
-    /// the lamp goes on), so that after a crash the journal says how far each
-    /// specimen got. Recorders that cannot crash ignore it.
+    /// A cycle reached `phase` (`Heating`: the lamp is about to go on), so
+    /// that after a crash the journal says which specimens were heated.
+    /// Recorders that cannot crash ignore it.
     fn progress(
         &mut self,
         _seq: u32,

@@ -4,10 +4,10 @@
 //! every failed cycle is recorded with its status, the phase it reached and
 //! the reason, and the cell is brought to a safe state.
 
-use crate::cell::{BendCommand, Cell, CellFault, Measurement, Recorder};
+use crate::cell::{BendCommand, Cell, CellFault, Measurement, RecordError, Recorder};
 use crate::design::{CyclePoint, DesignState};
 use crate::kinematics::{Bend, HingeTrajectory};
-use crate::plan::{FaultPolicy, Plan};
+use crate::plan::Plan;
 use crate::record::{CycleRecord, CycleStatus, Phase};
 use serde::Serialize;
 
@@ -88,13 +88,15 @@ pub fn run_from(
         failed: 0,
     };
     let mut seq = first_seq;
+    // Failed attempts at the current point.
+    let mut attempts = 0u32;
     while let Some(point) = design.next_point() {
         if hooks.should_stop() {
             summary.status = RunStatus::Interrupted;
             break;
         }
-        let rec = match recorder.progress(seq, &point, Phase::Started) {
-            Ok(()) => run_cycle(plan, seq, &point, cell, recorder),
+        let rec = match run_cycle(plan, seq, &point, cell, recorder) {
+            Ok(rec) => rec,
             Err(e) => {
                 summary.status = RunStatus::RecordFailed(e.to_string());
                 break;
@@ -107,13 +109,28 @@ pub fn run_from(
         } else {
             summary.failed += 1;
         }
+        let failed = matches!(
+            rec.status,
+            CycleStatus::Fault | CycleStatus::MeasurementFailed
+        );
+        let retry = failed && attempts < plan.on_fault.retries;
+        let mut rec = rec;
+        if retry {
+            rec.retried = true;
+            attempts += 1;
+        } else {
+            attempts = 0;
+        }
         if let Err(e) = recorder.record(&rec) {
             summary.status = RunStatus::RecordFailed(e.to_string());
             break;
         }
-        design.observe(&rec);
+        // A retried cycle is not observed: the design gives its point again.
+        if !retry {
+            design.observe(&rec);
+        }
         hooks.cycle_done(&rec);
-        if rec.status == CycleStatus::Fault && plan.on_fault == FaultPolicy::Abort {
+        if !retry && rec.status == CycleStatus::Fault && plan.on_fault.abort {
             summary.status = RunStatus::Aborted(format!(
                 "cycle {}: {}",
                 rec.seq,
@@ -135,7 +152,7 @@ pub fn run_cycle(
     point: &CyclePoint,
     cell: &mut dyn Cell,
     recorder: &mut dyn Recorder,
-) -> CycleRecord {
+) -> Result<CycleRecord, RecordError> {
     let s = &plan.specimen;
     let bend = Bend {
         l_mm: s.l_mm,
@@ -163,19 +180,29 @@ pub fn run_cycle(
         status: CycleStatus::Ok,
         phase: Phase::Started,
         reason: None,
+        retried: false,
     };
-    if let Err(fault) = cycle_steps(&mut rec, &bend, cell, &mut |phase| {
-        recorder.progress(seq, point, phase).map_err(|e| CellFault {
-            part: "journal".into(),
-            message: e.to_string(),
+    let mut journal: Option<RecordError> = None;
+    let steps = cycle_steps(&mut rec, &bend, cell, &mut |phase| {
+        recorder.progress(seq, point, phase).map_err(|e| {
+            journal = Some(e);
+            CellFault {
+                part: "journal".into(),
+                message: "cannot mark the heating".into(),
+            }
         })
-    }) {
+    });
+    if let Err(fault) = steps {
         cell.safe_stop();
+        // Nothing was heated: the run stops, as it would not be recorded.
+        if let Some(e) = journal {
+            return Err(e);
+        }
         rec.status = CycleStatus::Fault;
         rec.reason = Some(format!("after phase {}: {fault}", rec.phase.as_str()));
     }
     rec.ended_s = cell.clock_s();
-    rec
+    Ok(rec)
 }
 
 fn cycle_steps(
@@ -277,6 +304,7 @@ pub fn run_program(
             status: CycleStatus::Ok,
             phase: Phase::Started,
             reason: None,
+            retried: false,
         };
         let remaining = program.length_mm
             - program.steps[..=step.index]

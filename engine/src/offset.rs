@@ -718,6 +718,7 @@ mod tests {
                 status: crate::record::CycleStatus::Ok,
                 phase: crate::record::Phase::Cut,
                 reason: None,
+                retried: false,
             };
             seq += 1;
             s.observe(&rec);

@@ -100,6 +100,9 @@ pub struct CycleRecord {
     pub status: CycleStatus,
     pub phase: Phase,
     pub reason: Option<String>,
+    /// This failed cycle's point was run again (the fault policy's retries).
+    #[serde(default)]
+    pub retried: bool,
 }
 
 impl CycleRecord {

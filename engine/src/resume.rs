@@ -39,6 +39,7 @@ pub fn scrap(
         ambient_c: None,
         status: CycleStatus::Scrap,
         phase,
+        retried: false,
         reason: Some(format!(
             "the run stopped during this cycle (last phase: {}); the specimen was heated, never measured, and is not heated again",
             phase.as_str()
@@ -61,7 +62,11 @@ pub fn point_of(c: &CycleRecord) -> CyclePoint {
 /// Feeds the ended cycles (scrap excluded) to a fresh design, checking that
 /// it asks for the same points the run ran.
 pub fn rebuild(design: &mut dyn DesignState, cycles: &[CycleRecord]) -> Result<(), String> {
-    for c in cycles.iter().filter(|c| c.status != CycleStatus::Scrap) {
+    // Retried cycles were never observed: their point was run again.
+    for c in cycles
+        .iter()
+        .filter(|c| c.status != CycleStatus::Scrap && !c.retried)
+    {
         match design.next_point() {
             Some(p) if p == point_of(c) => design.observe(c),
             Some(p) => {
@@ -83,7 +88,8 @@ pub fn rebuild(design: &mut dyn DesignState, cycles: &[CycleRecord]) -> Result<(
 pub fn replay(plan: &Plan, cycles: &[CycleRecord], cell: &mut dyn Cell) -> Result<(), String> {
     let mut sink: Vec<CycleRecord> = Vec::new();
     for c in cycles.iter().filter(|c| c.status != CycleStatus::Scrap) {
-        let again = run_cycle(plan, c.seq, &point_of(c), cell, &mut sink);
+        let again =
+            run_cycle(plan, c.seq, &point_of(c), cell, &mut sink).map_err(|e| e.to_string())?;
         if again.measured_beta_deg != c.measured_beta_deg || again.status != c.status {
             return Err(format!(
                 "cycle {}: the cell gives β {:?} ({}), the journal has {:?} ({}): the cell file or the program changed",

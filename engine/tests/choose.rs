@@ -43,6 +43,7 @@ fn cycles() -> Vec<CycleRecord> {
                 status: CycleStatus::Ok,
                 phase: Phase::Cut,
                 reason: None,
+                retried: false,
             }
         })
         .collect()

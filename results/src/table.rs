@@ -29,6 +29,7 @@ pub enum ColumnType {
     Str,
     U32,
     F64,
+    Bool,
     /// UTC timestamp, millisecond resolution.
     Timestamp,
 }
@@ -62,6 +63,7 @@ pub const SCHEMA: &[(&str, ColumnType, bool)] = &[
     ("status", ColumnType::Str, false),
     ("phase", ColumnType::Str, false),
     ("reason", ColumnType::Str, true),
+    ("retried", ColumnType::Bool, false),
 ];
 
 impl ColumnType {
@@ -70,6 +72,7 @@ impl ColumnType {
             ColumnType::Str => DataType::String,
             ColumnType::U32 => DataType::UInt32,
             ColumnType::F64 => DataType::Float64,
+            ColumnType::Bool => DataType::Boolean,
             ColumnType::Timestamp => {
                 DataType::Datetime(TimeUnit::Milliseconds, Some(TimeZone::UTC))
             }
@@ -139,6 +142,10 @@ pub fn cycles_frame(run: &RunColumns, cycles: &[CycleRecord]) -> PolarsResult<Da
                 .map(|c| c.reason.as_deref())
                 .collect::<Vec<_>>(),
         ),
+        Column::new(
+            "retried".into(),
+            cycles.iter().map(|c| c.retried).collect::<Vec<_>>(),
+        ),
     ];
     let mut df = DataFrame::new(n, columns)?;
     // Columns built from all-null or empty vectors need their declared type.
@@ -203,6 +210,7 @@ mod tests {
                 Phase::Preheated
             },
             reason: (!measured).then(|| "robot: test".to_string()),
+            retried: !measured,
         }
     }
 

@@ -34,6 +34,8 @@ pub struct SimCell {
     bent: Option<Bent>,
     lamp_on: bool,
     faulted: bool,
+    /// Injected faults' own random stream.
+    fault_rng: ChaCha8Rng,
 }
 
 impl SimCell {
@@ -55,6 +57,7 @@ impl SimCell {
             bent: None,
             lamp_on: false,
             faulted: false,
+            fault_rng: ChaCha8Rng::seed_from_u64(seed ^ 0xFA17_FA17_FA17_FA17),
         }
     }
 
@@ -178,7 +181,10 @@ impl Cell for SimCell {
                 "lamp-on time beyond the lamp limit refused",
             ));
         }
-        if self.cfg.faults.robot_at_specimens.contains(&self.specimens) {
+        let robot_draw: f64 = rand::Rng::random(&mut self.fault_rng);
+        if self.cfg.faults.robot_at_specimens.contains(&self.specimens)
+            || robot_draw < self.cfg.faults.robot_rate
+        {
             self.lamp_on = false;
             self.faulted = true;
             self.advance(self.info.timing.bend_s(cmd.bend.beta_deg, cmd.heating_s) / 2.0);
@@ -224,11 +230,13 @@ impl Cell for SimCell {
         let m = self.cfg.measurement.clone();
         let (zb, za, zl) = (self.normal(), self.normal(), self.normal());
         self.advance(self.info.timing.measure_s);
+        let measure_draw: f64 = rand::Rng::random(&mut self.fault_rng);
         if self
             .cfg
             .faults
             .measurement_at_specimens
             .contains(&self.specimens)
+            || measure_draw < self.cfg.faults.measurement_rate
         {
             return Ok(Measurement::Failed {
                 reason: "injected failure: no reliable bend found".into(),
@@ -244,6 +252,10 @@ impl Cell for SimCell {
     fn cut(&mut self) -> Result<(), CellFault> {
         self.bent = None;
         self.specimens += 1;
+        if self.cfg.faults.crash_after_cycles == Some(self.specimens) {
+            // An injected power cut: no unwinding, no cleanup, like the real one.
+            std::process::abort();
+        }
         self.advance(self.info.timing.cut_s + self.info.timing.return_s);
         Ok(())
     }

@@ -126,11 +126,25 @@ impl Design {
     }
 }
 
+/// What a failed cycle (a cell fault, a measurement without result) leads to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum FaultPolicy {
-    Continue,
-    Abort,
+pub struct FaultPolicy {
+    /// Times a failed cycle's point is run again with a fresh specimen.
+    pub retries: u32,
+    /// After the retries: a cell fault ends the run (`true`), or the point is
+    /// skipped. A measurement without result never ends a run.
+    pub abort: bool,
+}
+
+impl FaultPolicy {
+    pub const ABORT: FaultPolicy = FaultPolicy {
+        retries: 0,
+        abort: true,
+    };
+    pub const CONTINUE: FaultPolicy = FaultPolicy {
+        retries: 0,
+        abort: false,
+    };
 }
 
 /// What the choice minimises.

@@ -202,13 +202,80 @@ pub struct RawOrder {
     pub seed: Option<u64>,
 }
 
+/// `abort` (the default), `continue` (= `skip`), or
+/// `{retries: N, then: skip | abort}`: a failed cycle (a cell fault, or a
+/// measurement with no result) is run again with a fresh specimen up to N
+/// times; then its point is skipped, or a cell fault ends the run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RawFaultPolicy {
+    pub retries: u32,
+    pub then: RawThen,
+}
+
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, JsonSchema)]
 #[serde(rename_all = "snake_case")]
-pub enum RawFaultPolicy {
-    /// Record the failed cycle and go on with the next.
-    Continue,
-    /// Record the failed cycle and end the run.
+pub enum RawThen {
+    Skip,
     Abort,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRetry {
+    retries: u32,
+    #[serde(default = "default_then")]
+    then: RawThen,
+}
+
+fn default_then() -> RawThen {
+    RawThen::Abort
+}
+
+impl<'de> Deserialize<'de> for RawFaultPolicy {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = RawFaultPolicy;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("`abort`, `continue`, `skip` or `{retries: N, then: skip | abort}`")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<RawFaultPolicy, E> {
+                let then = match v {
+                    "abort" => RawThen::Abort,
+                    "continue" | "skip" => RawThen::Skip,
+                    other => return Err(E::unknown_variant(other, &["abort", "continue", "skip"])),
+                };
+                Ok(RawFaultPolicy { retries: 0, then })
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                map: A,
+            ) -> Result<RawFaultPolicy, A::Error> {
+                let r = RawRetry::deserialize(serde::de::value::MapAccessDeserializer::new(map))?;
+                Ok(RawFaultPolicy {
+                    retries: r.retries,
+                    then: r.then,
+                })
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+impl JsonSchema for RawFaultPolicy {
+    fn schema_name() -> std::borrow::Cow<'static, str> {
+        "FaultPolicy".into()
+    }
+
+    fn json_schema(_: &mut schemars::SchemaGenerator) -> schemars::Schema {
+        schemars::json_schema!({
+            "description": "What a failed cycle leads to.",
+            "oneOf": [
+                {"enum": ["abort", "continue", "skip"]},
+                {"type": "object", "properties": {"retries": {"type": "integer", "minimum": 0}, "then": {"enum": ["skip", "abort"]}}, "required": ["retries"], "additionalProperties": false}
+            ]
+        })
+    }
 }
 
 #[derive(Debug, Clone, Deserialize, JsonSchema)]

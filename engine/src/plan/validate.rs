@@ -288,8 +288,11 @@ impl<'a> Validator<'a> {
         }
 
         let on_fault = match raw.on_fault {
-            None | Some(RawFaultPolicy::Abort) => FaultPolicy::Abort,
-            Some(RawFaultPolicy::Continue) => FaultPolicy::Continue,
+            None => FaultPolicy::ABORT,
+            Some(f) => FaultPolicy {
+                retries: f.retries,
+                abort: f.then == RawThen::Abort,
+            },
         };
         let choose = raw.choose.as_ref().and_then(|c| self.choose(c, &design));
 
