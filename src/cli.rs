@@ -32,6 +32,8 @@ pub enum Command {
     Bend(BendArgs),
     /// List the runs: id, plan, start, specimens, status, choice.
     Runs(RunsArgs),
+    /// The parameter-file's (or offset table's) versions: history and rollback.
+    Params(ParamsArgs),
     /// Write a run's HTML report (or, with --history, the history of all runs).
     Report(ReportArgs),
     /// Print the JSON Schema of plan files or cell files (as shipped in schema/).
@@ -102,6 +104,25 @@ pub struct BendArgs {
 }
 
 #[derive(Debug, Args)]
+pub struct ParamsArgs {
+    #[command(subcommand)]
+    pub command: ParamsCommand,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum ParamsCommand {
+    /// Every version of FILE, newest first, with the runs and reasons behind it.
+    History { file: PathBuf },
+    /// Put an earlier version of FILE back (default: the newest kept one).
+    Rollback {
+        file: PathBuf,
+        /// The version's name, as `history` lists it.
+        #[arg(long)]
+        to: Option<String>,
+    },
+}
+
+#[derive(Debug, Args)]
 pub struct RunsArgs {
     /// Folder the runs are in.
     #[arg(long, value_name = "DIR", default_value = "runs")]
@@ -140,7 +161,8 @@ pub fn with_default_subcommand(args: impl Iterator<Item = OsString>) -> Vec<OsSt
     let mut args: Vec<OsString> = args.collect();
     if let Some(first) = args.get(1).and_then(|a| a.to_str()) {
         let known = [
-            "run", "resume", "validate", "show", "bend", "runs", "report", "schema", "help",
+            "run", "resume", "validate", "show", "bend", "runs", "params", "report", "schema",
+            "help",
         ];
         if !first.starts_with('-') && !known.contains(&first) {
             args.insert(1, "run".into());

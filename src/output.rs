@@ -416,3 +416,47 @@ pub fn bends(dir: &RunDir, s: &RunSummary, cycles: &[CycleRecord]) -> String {
     let _ = writeln!(o, "results: {}", dir.path.display());
     o
 }
+
+/// `planrun params history`: each version's entries with their runs and reasons.
+pub fn param_versions(all: &[results::params::Version]) -> String {
+    let mut o = String::new();
+    for v in all {
+        let _ = writeln!(o, "{} ({})", v.name, v.path.display());
+        if let Ok(p) = engine::params::ParamFile::parse(&v.text) {
+            for e in &p.entries {
+                let _ = writeln!(
+                    o,
+                    "  β {:>6.1}°: preheat {:.3} s, heating {:.3} s  (run {}, {}{})",
+                    e.beta_deg,
+                    e.preheat_s,
+                    e.heating_s,
+                    e.run_id,
+                    e.updated_at,
+                    e.reason
+                        .as_ref()
+                        .map(|r| format!("; {r}"))
+                        .unwrap_or_default()
+                );
+            }
+        } else if let Ok(t) = engine::offset::OffsetTable::parse(&v.text) {
+            let _ = writeln!(
+                o,
+                "  offset table of {} by run {} ({}), {} fulcrums",
+                t.material,
+                t.run_id,
+                t.created_at,
+                t.fulcrums.len()
+            );
+            for f in &t.fulcrums {
+                let _ = writeln!(
+                    o,
+                    "  β {:>6.1}°: correction {:+.3}°",
+                    f.target_deg, f.correction_deg
+                );
+            }
+        } else {
+            let _ = writeln!(o, "  (not a parameter-file or offset table)");
+        }
+    }
+    o
+}

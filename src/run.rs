@@ -393,6 +393,12 @@ fn finish_plan(
                 run_id: dir.id.clone(),
                 updated_at: results::rfc3339(ended),
                 expected_beta_deg: Some((ch.expected_beta_deg * 100.0).round() / 100.0),
+                reason: Some(format!(
+                    "{}: {} choice of {}",
+                    plan.name,
+                    objective_name(&c.objective),
+                    ch.parameter
+                )),
             })
             .collect();
         if !entries.is_empty() {
@@ -646,4 +652,49 @@ pub fn report(args: &ReportArgs) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+fn objective_name(o: &engine::plan::Objective) -> String {
+    match o {
+        engine::plan::Objective::LeastDeviation => "least-deviation".into(),
+        engine::plan::Objective::Compromise { per_deg, per_s } => {
+            format!("compromise ({per_deg}/°, {per_s}/s)")
+        }
+        engine::plan::Objective::FastestWithin { tolerance_deg } => {
+            format!("fastest within {tolerance_deg}°")
+        }
+    }
+}
+
+pub fn params(args: &crate::cli::ParamsArgs) -> anyhow::Result<()> {
+    use crate::cli::ParamsCommand;
+    match &args.command {
+        ParamsCommand::History { file } => {
+            let all = results::params::versions(file)?;
+            if all.is_empty() {
+                anyhow::bail!(results::Error::Format {
+                    path: file.display().to_string(),
+                    message: "does not exist and has no history".into()
+                });
+            }
+            print!("{}", output::param_versions(&all));
+            Ok(())
+        }
+        ParamsCommand::Rollback { file, to } => {
+            let stamp = format!(
+                "{}-rollback",
+                rundir::stamp(time::OffsetDateTime::now_utc())
+            );
+            let up = results::params::rollback(file, to.as_deref(), &stamp)?;
+            println!(
+                "{} rolled back{}; the replaced version is kept as {}",
+                up.path.display(),
+                to.as_ref().map(|t| format!(" to {t}")).unwrap_or_default(),
+                up.previous
+                    .map(|p| p.display().to_string())
+                    .unwrap_or_default()
+            );
+            Ok(())
+        }
+    }
 }

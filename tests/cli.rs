@@ -867,3 +867,50 @@ fn an_injected_power_cut_is_resumed() {
     assert_eq!(j["specimens"], 61);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn params_history_and_rollback() {
+    let dir = scratch("params");
+    let a = json(&planrun(
+        &dir,
+        &[&plan("heat_sweep.yaml"), "--seed", "1", "--json"],
+    ));
+    let b = json(&planrun(
+        &dir,
+        &[&plan("heat_sweep.yaml"), "--seed", "2", "--json"],
+    ));
+    let out = planrun(&dir, &["params", "history", "params/TC960.yaml"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    let (ra, rb) = (a["run_id"].as_str().unwrap(), b["run_id"].as_str().unwrap());
+    // Newest first: the current version is b's, the kept one a's.
+    let (pa, pb) = (
+        text.find(&format!("run {ra}")).unwrap(),
+        text.find(&format!("run {rb}")).unwrap(),
+    );
+    assert!(pb < pa, "{text}");
+    assert!(
+        text.contains("heat_sweep: compromise"),
+        "the reason is kept: {text}"
+    );
+    let out = planrun(&dir, &["params", "rollback", "params/TC960.yaml"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let now = std::fs::read_to_string(dir.join("params/TC960.yaml")).unwrap();
+    assert!(now.contains(ra) && !now.contains(rb), "{now}");
+    let out = planrun(
+        &dir,
+        &[
+            "params",
+            "rollback",
+            "params/TC960.yaml",
+            "--to",
+            "no-such-version",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(5));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

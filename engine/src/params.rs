@@ -19,6 +19,9 @@ pub struct ParamEntry {
     /// Expected β at these parameters, from the run's fit.
     #[serde(default)]
     pub expected_beta_deg: Option<f64>,
+    /// Why they changed (the plan and its objective, a recalibration, ...).
+    #[serde(default)]
+    pub reason: Option<String>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -72,6 +75,7 @@ mod tests {
             run_id: "r".into(),
             updated_at: "t".into(),
             expected_beta_deg: None,
+            reason: None,
         }
     }
 

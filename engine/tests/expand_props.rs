@@ -9,11 +9,18 @@ use engine::plan::parse;
 use proptest::prelude::*;
 
 fn levels() -> impl Strategy<Value = Vec<f64>> {
-    prop::collection::btree_set(0u32..40, 1..5).prop_map(|s| s.into_iter().map(|v| v as f64 * 0.25).collect())
+    prop::collection::btree_set(0u32..40, 1..5)
+        .prop_map(|s| s.into_iter().map(|v| v as f64 * 0.25).collect())
 }
 
 fn yaml_list(v: &[f64]) -> String {
-    format!("[{}]", v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(", "))
+    format!(
+        "[{}]",
+        v.iter()
+            .map(|x| x.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    )
 }
 
 proptest! {

@@ -108,6 +108,82 @@ pub fn write_offsets(
     replace(path, old.as_deref(), &table.to_yaml(), stamp)
 }
 
+/// One version of a parameter-file or offset table: the current one or one
+/// kept in its history.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Version {
+    /// `current`, or the history file's stem (the run or rollback that
+    /// replaced it, which sorts by time).
+    pub name: String,
+    pub path: PathBuf,
+    pub text: String,
+}
+
+fn history_dir(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    path.with_file_name(format!("{name}.history"))
+}
+
+/// Every version, newest first (the current one first).
+pub fn versions(path: &Path) -> Result<Vec<Version>, Error> {
+    let mut out = Vec::new();
+    match std::fs::read_to_string(path) {
+        Ok(text) => out.push(Version {
+            name: "current".into(),
+            path: path.to_path_buf(),
+            text,
+        }),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => return Err(io(path)(e)),
+    }
+    let dir = history_dir(path);
+    let mut kept: Vec<Version> = match std::fs::read_dir(&dir) {
+        Ok(entries) => entries
+            .filter_map(|e| e.ok())
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|x| x == "yaml"))
+            .map(|p| {
+                let text = std::fs::read_to_string(&p).map_err(io(&p))?;
+                Ok(Version {
+                    name: p
+                        .file_stem()
+                        .map(|s| s.to_string_lossy().into_owned())
+                        .unwrap_or_default(),
+                    path: p,
+                    text,
+                })
+            })
+            .collect::<Result<_, Error>>()?,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
+        Err(e) => return Err(io(&dir)(e)),
+    };
+    kept.sort_by(|a, b| b.name.cmp(&a.name));
+    out.extend(kept);
+    Ok(out)
+}
+
+/// Puts version `name` (default: the newest kept one) back as the current
+/// file; the replaced current file is kept in the history as `stamp`.
+pub fn rollback(path: &Path, name: Option<&str>, stamp: &str) -> Result<Updated, Error> {
+    let all = versions(path)?;
+    let current = all.iter().find(|v| v.name == "current");
+    let target = match name {
+        Some(n) => all.iter().find(|v| v.name == n && v.name != "current"),
+        None => all.iter().find(|v| v.name != "current"),
+    }
+    .ok_or_else(|| Error::Format {
+        path: path.display().to_string(),
+        message: match name {
+            Some(n) => format!("has no kept version `{n}` (see `planrun params history`)"),
+            None => "has no earlier version to roll back to".into(),
+        },
+    })?;
+    replace(path, current.map(|c| c.text.as_str()), &target.text, stamp)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -120,6 +196,7 @@ mod tests {
             run_id: run.into(),
             updated_at: "2026-12-12T00:00:00Z".into(),
             expected_beta_deg: Some(beta + 2.0),
+            reason: Some("test".into()),
         }
     }
 
@@ -151,6 +228,44 @@ mod tests {
             .filter(|e| e.file_name().to_string_lossy().contains(".tmp"))
             .collect();
         assert!(leftovers.is_empty());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn history_lists_versions_and_rollback_restores_one() {
+        let dir = std::env::temp_dir().join(format!("planrun-params-rb-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let path = dir.join("TC960.yaml");
+        update(
+            &path,
+            "TC960",
+            vec![entry(-45.0, 1.5, "r1")],
+            "20260101T000000Z-a",
+        )
+        .unwrap();
+        let v1 = std::fs::read_to_string(&path).unwrap();
+        update(
+            &path,
+            "TC960",
+            vec![entry(-45.0, 1.9, "r2")],
+            "20260102T000000Z-b",
+        )
+        .unwrap();
+        let v2 = std::fs::read_to_string(&path).unwrap();
+        let all = versions(&path).unwrap();
+        assert_eq!(
+            all.iter().map(|v| v.name.as_str()).collect::<Vec<_>>(),
+            vec!["current", "20260102T000000Z-b"]
+        );
+        assert_eq!(all[1].text, v1);
+        rollback(&path, None, "20260103T000000Z-rollback").unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), v1);
+        // The rolled-back version is kept too: nothing is lost.
+        let all = versions(&path).unwrap();
+        assert_eq!(all.len(), 3);
+        assert_eq!(all[1].name, "20260103T000000Z-rollback");
+        assert_eq!(all[1].text, v2);
+        assert!(rollback(&path, Some("nope"), "x").is_err());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

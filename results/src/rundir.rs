@@ -26,15 +26,7 @@ impl RunDir {
         seed: u64,
     ) -> Result<RunDir, Error> {
         std::fs::create_dir_all(out).map_err(io(out))?;
-        let stamp = format!(
-            "{:04}{:02}{:02}T{:02}{:02}{:02}Z",
-            started.year(),
-            started.month() as u8,
-            started.day(),
-            started.hour(),
-            started.minute(),
-            started.second()
-        );
+        let stamp = stamp(started);
         let base = format!("{stamp}-{plan}-s{seed}");
         for n in 0..1000 {
             let id = if n == 0 {
@@ -58,6 +50,20 @@ impl RunDir {
     pub fn file(&self, name: &str) -> PathBuf {
         self.path.join(name)
     }
+}
+
+/// A UTC time as `YYYYmmddTHHMMSSZ`: run ids and history versions start
+/// with it, so that they sort by time.
+pub fn stamp(t: time::OffsetDateTime) -> String {
+    format!(
+        "{:04}{:02}{:02}T{:02}{:02}{:02}Z",
+        t.year(),
+        t.month() as u8,
+        t.day(),
+        t.hour(),
+        t.minute(),
+        t.second()
+    )
 }
 
 /// The runs under `out` with their manifests, oldest first. Folders without a
