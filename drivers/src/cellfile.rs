@@ -6,7 +6,7 @@
 use crate::Error;
 use engine::cell::{CellLimits, Timing};
 use engine::error::Issue;
-use engine::plan::locate::locate;
+use engine::plan::locate::issue_at;
 use schemars::JsonSchema;
 use serde::Deserialize;
 
@@ -217,16 +217,7 @@ pub fn parse(file: &str, text: &str) -> Result<CellFile, Error> {
 
 fn check(c: &CellFile, text: &str) -> Vec<Issue> {
     let mut issues = Vec::new();
-    let mut bad = |path: &str, msg: String| {
-        let pos = locate(text, path);
-        issues.push(Issue {
-            path: path.to_string(),
-            line: pos.map(|p| p.0),
-            column: pos.map(|p| p.1),
-            message: msg,
-            suggestion: None,
-        });
-    };
+    let mut bad = |path: &str, msg: String| issues.push(issue_at(text, path, msg));
     if c.version != 1 {
         bad(
             "version",

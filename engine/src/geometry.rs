@@ -10,7 +10,7 @@ use crate::cell::CellLimits;
 use crate::error::{Error, Issue};
 use crate::offset::OffsetTable;
 use crate::params::ParamFile;
-use crate::plan::locate::locate;
+use crate::plan::locate::issue_at;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
@@ -80,14 +80,7 @@ pub struct Program {
 }
 
 fn located(text: &str, path: &str, message: String) -> Issue {
-    let pos = locate(text, path);
-    Issue {
-        path: path.into(),
-        line: pos.map(|p| p.0),
-        column: pos.map(|p| p.1),
-        message,
-        suggestion: None,
-    }
+    issue_at(text, path, message)
 }
 
 /// Parses and validates a geometry-file.

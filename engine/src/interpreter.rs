@@ -211,7 +211,23 @@ fn cycle_steps(
     cell: &mut dyn Cell,
     mark: &mut dyn FnMut(Phase) -> Result<(), CellFault>,
 ) -> Result<(), CellFault> {
-    cell.feed(rec.length_mm)?;
+    bend_and_measure(rec, bend, rec.length_mm, rec.length_mm, cell, mark)?;
+    cell.cut()?;
+    rec.phase = Phase::Cut;
+    Ok(())
+}
+
+/// Feed `feed_mm`, clamp, grip, heat, bend (the gripper `reach_mm` out along
+/// the tape), release and measure: a cycle, or one bend of a preform.
+fn bend_and_measure(
+    rec: &mut CycleRecord,
+    bend: &Bend,
+    feed_mm: f64,
+    reach_mm: f64,
+    cell: &mut dyn Cell,
+    mark: &mut dyn FnMut(Phase) -> Result<(), CellFault>,
+) -> Result<(), CellFault> {
+    cell.feed(feed_mm)?;
     rec.phase = Phase::Fed;
     cell.clamp()?;
     rec.phase = Phase::Clamped;
@@ -224,7 +240,7 @@ fn cycle_steps(
     let cmd = BendCommand {
         bend: *bend,
         heating_s: rec.heating_s,
-        trajectory: HingeTrajectory::standard(bend, rec.length_mm, GRIP_INSET_MM),
+        trajectory: HingeTrajectory::standard(bend, reach_mm, GRIP_INSET_MM),
     };
     let report = cell.bend(&cmd)?;
     rec.phase = Phase::Bent;
@@ -252,8 +268,6 @@ fn cycle_steps(
         }
     }
     rec.phase = Phase::Measured;
-    cell.cut()?;
-    rec.phase = Phase::Cut;
     Ok(())
 }
 
@@ -311,7 +325,10 @@ pub fn run_program(
                 .iter()
                 .map(|s| s.l_mm)
                 .sum::<f64>();
-        if let Err(fault) = bend_steps(&mut rec, &bend, remaining, cell) {
+        let reach = (bend.l_mm + remaining.max(0.0)).max(bend.l_mm + GRIP_INSET_MM);
+        if let Err(fault) =
+            bend_and_measure(&mut rec, &bend, step.l_mm, reach, cell, &mut |_| Ok(()))
+        {
             cell.safe_stop();
             rec.status = CycleStatus::Fault;
             rec.reason = Some(format!("after phase {}: {fault}", rec.phase.as_str()));
@@ -344,55 +361,4 @@ pub fn run_program(
     }
     cell.safe_stop();
     summary
-}
-
-/// One bend of a program: the steps of a cycle without the cut. `free_mm`
-/// is the tape beyond this bend (for the gripper's hold on the free end).
-fn bend_steps(
-    rec: &mut CycleRecord,
-    bend: &Bend,
-    free_mm: f64,
-    cell: &mut dyn Cell,
-) -> Result<(), CellFault> {
-    cell.feed(rec.l_mm)?;
-    rec.phase = Phase::Fed;
-    cell.clamp()?;
-    rec.phase = Phase::Clamped;
-    cell.grip()?;
-    rec.phase = Phase::Gripped;
-    cell.preheat(rec.preheat_s)?;
-    rec.phase = Phase::Preheated;
-    let reach = (bend.l_mm + free_mm.max(0.0)).max(bend.l_mm + GRIP_INSET_MM);
-    let cmd = BendCommand {
-        bend: *bend,
-        heating_s: rec.heating_s,
-        trajectory: HingeTrajectory::standard(bend, reach, GRIP_INSET_MM),
-    };
-    let report = cell.bend(&cmd)?;
-    rec.phase = Phase::Bent;
-    rec.ambient_c = report.ambient_c;
-    cell.release()?;
-    rec.phase = Phase::Released;
-    match cell.measure()? {
-        Measurement::Measured {
-            l_mm,
-            alpha_deg,
-            beta_deg,
-        } => {
-            rec.measured_l_mm = Some(l_mm);
-            rec.measured_alpha_deg = Some(alpha_deg);
-            rec.measured_beta_deg = Some(beta_deg);
-            rec.beta_error_deg = Some(beta_deg - rec.beta_target_deg);
-            if report.overheated {
-                rec.status = CycleStatus::Overheated;
-                rec.reason = Some("dose above the overheat limit: matrix damage likely".into());
-            }
-        }
-        Measurement::Failed { reason } => {
-            rec.status = CycleStatus::MeasurementFailed;
-            rec.reason = Some(reason);
-        }
-    }
-    rec.phase = Phase::Measured;
-    Ok(())
 }

@@ -54,6 +54,18 @@ fn line_col(text: &str, pos: usize) -> (usize, usize) {
     (line, col)
 }
 
+/// An issue at key `path` of `text`, located there when the key is found.
+pub fn issue_at(text: &str, path: &str, message: impl Into<String>) -> crate::Issue {
+    let pos = locate(text, path);
+    crate::Issue {
+        path: path.to_string(),
+        line: pos.map(|p| p.0),
+        column: pos.map(|p| p.1),
+        message: message.into(),
+        suggestion: None,
+    }
+}
+
 /// The candidate nearest to `word` by edit distance, if it is near enough to be
 /// a likely misspelling.
 pub fn nearest<'a>(word: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {

@@ -3,7 +3,7 @@
 //! path and position. Rules that need the cell (angle limits, the lamp limit)
 //! are in [`check_against_cell`], run before the first cycle.
 
-use super::locate::{locate, nearest};
+use super::locate::{issue_at, nearest};
 use super::raw::*;
 use super::*;
 use crate::cell::CellLimits;
@@ -145,17 +145,7 @@ impl<'a> Validator<'a> {
     }
 
     fn issue(&mut self, path: &str, message: impl Into<String>) {
-        let (line, column) = match locate(self.text, path) {
-            Some((l, c)) => (Some(l), Some(c)),
-            None => (None, None),
-        };
-        self.issues.push(Issue {
-            path: path.to_string(),
-            line,
-            column,
-            message: message.into(),
-            suggestion: None,
-        });
+        self.issues.push(issue_at(self.text, path, message));
     }
 
     fn into_error(self) -> Error {
@@ -767,13 +757,6 @@ impl<'a> Validator<'a> {
     }
 
     fn located(&self, path: &str, message: String) -> Issue {
-        let pos = locate(self.text, path);
-        Issue {
-            path: path.to_string(),
-            line: pos.map(|p| p.0),
-            column: pos.map(|p| p.1),
-            message,
-            suggestion: None,
-        }
+        issue_at(self.text, path, message)
     }
 }
