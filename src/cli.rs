@@ -34,6 +34,8 @@ pub enum Command {
     Runs(RunsArgs),
     /// The parameter-file's (or offset table's) versions: history and rollback.
     Params(ParamsArgs),
+    /// Run the plans of DIR whose `schedule` (cron) has come round.
+    Schedule(ScheduleArgs),
     /// Write a run's HTML report (or, with --history, the history of all runs).
     Report(ReportArgs),
     /// Print the JSON Schema of plan files or cell files (as shipped in schema/).
@@ -104,6 +106,20 @@ pub struct BendArgs {
 }
 
 #[derive(Debug, Args)]
+pub struct ScheduleArgs {
+    /// Folder of plans; those with a `schedule:` are run when due.
+    pub dir: PathBuf,
+    #[arg(long, value_name = "DIR", default_value = "runs")]
+    pub out: PathBuf,
+    /// Run what is due now and exit (for a timer), instead of running as a service.
+    #[arg(long)]
+    pub once: bool,
+    /// Take this time (RFC 3339) as now, to check a schedule.
+    #[arg(long, value_name = "TIME")]
+    pub now: Option<String>,
+}
+
+#[derive(Debug, Args)]
 pub struct ParamsArgs {
     #[command(subcommand)]
     pub command: ParamsCommand,
@@ -154,16 +170,23 @@ pub struct RunArgs {
     /// Print one JSON object at the end (run id, folder, specimens, status, choice).
     #[arg(long)]
     pub json: bool,
+    /// Print nothing at the end (a run started by another, e.g. a recalibration).
+    #[arg(skip)]
+    pub quiet: bool,
 }
 
 /// `planrun PLAN ...` means `planrun run PLAN ...`.
 pub fn with_default_subcommand(args: impl Iterator<Item = OsString>) -> Vec<OsString> {
     let mut args: Vec<OsString> = args.collect();
     if let Some(first) = args.get(1).and_then(|a| a.to_str()) {
-        let known = [
-            "run", "resume", "validate", "show", "bend", "runs", "params", "report", "schema",
-            "help",
-        ];
+        // The subcommands' names, from their definitions, so a new one is
+        // never mistaken for a plan file.
+        let cmd = <Cli as clap::CommandFactory>::command();
+        let known: Vec<&str> = cmd
+            .get_subcommands()
+            .map(|c| c.get_name())
+            .chain(["help"])
+            .collect();
         if !first.starts_with('-') && !known.contains(&first) {
             args.insert(1, "run".into());
         }

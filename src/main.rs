@@ -19,6 +19,7 @@ fn main() -> std::process::ExitCode {
         cli::Command::Bend(a) => run::bend(&a),
         cli::Command::Runs(a) => run::runs(&a),
         cli::Command::Params(a) => run::params(&a),
+        cli::Command::Schedule(a) => run::schedule(&a),
         cli::Command::Report(a) => run::report(&a),
         cli::Command::Schema { kind } => run::schema(kind),
     };

@@ -318,8 +318,12 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         tape_batch: plan.tape_batch.as_deref(),
         planned: Some(plan.design.cycles()),
     };
+    let mut schedule = match &plan.design.control {
+        Some(c) => PlanDesign::Schedule(Schedule::from_cycles(control_points(c)?)),
+        None => PlanDesign::new(&plan, seed),
+    };
+    production_times(&plan, &mut schedule)?;
     let mut session = Session::start(&args.out, &src, &cell, seed, args.json)?;
-    let mut schedule = PlanDesign::new(&plan, seed);
     let mut sim = SimCell::new(cell.clone(), seed);
     let summary = interpreter::run(
         &plan,
@@ -328,7 +332,9 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         &mut session.journal,
         &mut session.hooks,
     );
-    finish_plan(&plan, seed, session, &schedule, summary, args.json)
+    finish_plan(
+        &plan, seed, session, &schedule, summary, args.json, args.quiet,
+    )
 }
 
 /// The end of a plan run (new or resumed): the cycle table, the fits and the
@@ -340,8 +346,9 @@ fn finish_plan(
     schedule: &PlanDesign,
     summary: RunSummary,
     json: bool,
+    quiet: bool,
 ) -> anyhow::Result<()> {
-    let (dir, mut manifest, cycles, _lock) = session.record_cycles()?;
+    let (dir, mut manifest, cycles, lock) = session.record_cycles()?;
     // A resumed run's summary counts every cycle of its journal.
     let summary = RunSummary {
         cycles: cycles.len(),
@@ -406,9 +413,15 @@ fn finish_plan(
             manifest.params_written = Some(up.path.display().to_string());
         }
     }
+    if let Some(c) = &plan.design.control {
+        // The recalibration runs take the cell themselves.
+        drop(lock);
+        nightly(c, &dir, &manifest, &cycles, &summary, json)?;
+    }
     close(&dir, &mut manifest, &summary, ended)?;
 
-    if json {
+    if quiet {
+    } else if json {
         println!(
             "{}",
             output::json_summary(&dir, &summary, report.as_ref(), &manifest)
@@ -459,6 +472,7 @@ pub fn resume(args: &ResumeArgs) -> anyhow::Result<()> {
     let seed = manifest.seed;
     let contents = results::journal::read_all(&dir.file(rundir::JOURNAL))?;
     let mut design = PlanDesign::new(&plan, seed);
+    production_times(&plan, &mut design)?;
     engine::resume::rebuild(&mut design, &contents.cycles)
         .map_err(|e| anyhow::anyhow!("cannot resume {}: {e}", dir.id))?;
     let mut sim = SimCell::new(cell.clone(), seed);
@@ -506,7 +520,7 @@ pub fn resume(args: &ResumeArgs) -> anyhow::Result<()> {
         &mut session.hooks,
         next_seq,
     );
-    finish_plan(&plan, seed, session, &design, summary, args.json)
+    finish_plan(&plan, seed, session, &design, summary, args.json, false)
 }
 
 pub fn bend(args: &BendArgs) -> anyhow::Result<()> {
@@ -697,4 +711,256 @@ pub fn params(args: &crate::cli::ParamsArgs) -> anyhow::Result<()> {
             Ok(())
         }
     }
+}
+
+/// A control night's specimens, from the parameter-file and offset table it
+/// names.
+fn control_points(
+    c: &engine::control::ControlSpec,
+) -> anyhow::Result<Vec<engine::design::CyclePoint>> {
+    let read = |p: &str| -> anyhow::Result<String> {
+        Ok(std::fs::read_to_string(p).map_err(|e| results::Error::Io {
+            path: p.into(),
+            source: e,
+        })?)
+    };
+    let params = engine::params::ParamFile::parse(&read(&c.params)?).map_err(|e| {
+        results::Error::Format {
+            path: c.params.clone(),
+            message: format!("not a parameter-file: {}", e.message),
+        }
+    })?;
+    let offsets = match &c.offsets {
+        Some(p) if Path::new(p).is_file() => {
+            Some(engine::offset::OffsetTable::parse(&read(p)?).map_err(|e| {
+                results::Error::Format {
+                    path: p.clone(),
+                    message: format!("not an offset table: {}", e.message),
+                }
+            })?)
+        }
+        _ => None,
+    };
+    c.points(&params, offsets.as_ref())
+        .map_err(|m| anyhow::anyhow!(m))
+}
+
+/// After a control night: put it on the chart (history: earlier nights of
+/// the same plan in this runs folder) and, on a signal, run the
+/// recalibration plans in turn.
+fn nightly(
+    c: &engine::control::ControlSpec,
+    dir: &RunDir,
+    manifest: &Manifest,
+    cycles: &[CycleRecord],
+    summary: &RunSummary,
+    json: bool,
+) -> anyhow::Result<()> {
+    let out = dir.path.parent().unwrap_or(Path::new(".")).to_path_buf();
+    let history: Vec<engine::control::ChartPoint> = rundir::list(&out)?
+        .into_iter()
+        .filter(|(d, m)| m.plan_name == manifest.plan_name && d.id != dir.id)
+        .filter_map(|(d, _)| std::fs::read_to_string(d.file(rundir::CONTROL)).ok())
+        .filter_map(|t| serde_json::from_str(&t).ok())
+        .collect();
+    let Some(mut point) = engine::control::chart(&history, &dir.id, cycles, c) else {
+        return Ok(());
+    };
+    if point.signal && summary.status == RunStatus::Completed && !c.recalibrate.is_empty() {
+        for p in &c.recalibrate {
+            if !json {
+                eprintln!(
+                    "drift: EWMA {:+.2}° beyond ±{:.2}°: recalibrating with {p}",
+                    point.ewma_deg, point.limit_deg
+                );
+            }
+            let before: Vec<String> = rundir::list(&out)?.into_iter().map(|(d, _)| d.id).collect();
+            let args = RunArgs {
+                plan: PlanArgs {
+                    plan: p.into(),
+                    cell: Some(manifest.cell_file.clone()).filter(|f| f != "<embedded sim cell>"),
+                    seed: Some(manifest.seed),
+                },
+                out: out.clone(),
+                json: false,
+                quiet: true,
+            };
+            let result = run(&args);
+            let made: Vec<String> = rundir::list(&out)?
+                .into_iter()
+                .map(|(d, _)| d.id)
+                .filter(|id| !before.contains(id))
+                .collect();
+            point.recalibration_runs.extend(made);
+            result.with_context(|| format!("recalibration with {p}"))?;
+        }
+        point.recalibrated = true;
+    }
+    let mut text = serde_json::to_vec_pretty(&point).context("serialising the control chart")?;
+    text.push(b'\n');
+    rundir::write_atomic(&dir.file(rundir::CONTROL), &text)?;
+    if !json {
+        eprintln!(
+            "control: mean error {:+.2}° (n {}), EWMA {:+.2}° against ±{:.2}°: {}",
+            point.mean_error_deg,
+            point.n,
+            point.ewma_deg,
+            point.limit_deg,
+            if point.recalibrated {
+                "drift, recalibrated"
+            } else if point.signal {
+                "drift"
+            } else {
+                "in control"
+            }
+        );
+    }
+    Ok(())
+}
+
+/// The runs under `out`: when each plan last started.
+fn last_starts(
+    out: &Path,
+) -> anyhow::Result<std::collections::HashMap<String, time::OffsetDateTime>> {
+    let mut last = std::collections::HashMap::new();
+    for (_, m) in rundir::list(out)? {
+        if let Ok(t) = time::OffsetDateTime::parse(
+            &m.started_at,
+            &time::format_description::well_known::Rfc3339,
+        ) {
+            let e = last.entry(m.plan_name.clone()).or_insert(t);
+            if t > *e {
+                *e = t;
+            }
+        }
+    }
+    Ok(last)
+}
+
+/// `planrun schedule DIR`: runs every plan in DIR whose schedule has come
+/// round since it last ran (a plan that never ran is due at once), one at a
+/// time; with --once it then exits (for a timer), otherwise it sleeps until
+/// the next one is due (for a service manager to keep alive).
+pub fn schedule(args: &crate::cli::ScheduleArgs) -> anyhow::Result<()> {
+    use std::str::FromStr;
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
+    }
+    loop {
+        let now = match &args.now {
+            Some(t) => {
+                time::OffsetDateTime::parse(t, &time::format_description::well_known::Rfc3339)
+                    .context("--now")?
+            }
+            None => time::OffsetDateTime::now_utc(),
+        };
+        let to_chrono = |t: time::OffsetDateTime| {
+            chrono::DateTime::<chrono::Utc>::from_timestamp(t.unix_timestamp(), 0)
+                .unwrap_or_default()
+        };
+        let mut entries: Vec<std::path::PathBuf> = std::fs::read_dir(&args.dir)
+            .map_err(|e| results::Error::Io {
+                path: args.dir.display().to_string(),
+                source: e,
+            })?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "yaml" || x == "yml"))
+            .collect();
+        entries.sort();
+        let last = last_starts(&args.out)?;
+        let mut next_due: Option<chrono::DateTime<chrono::Utc>> = None;
+        for path in entries {
+            let text = match std::fs::read_to_string(&path) {
+                Ok(t) => t,
+                Err(e) => {
+                    eprintln!("planrun schedule: {}: {e}", path.display());
+                    continue;
+                }
+            };
+            let plan = match plan::parse(&path.display().to_string(), &text) {
+                Ok(p) => p,
+                Err(e) => {
+                    eprintln!("planrun schedule: skipping {e}");
+                    continue;
+                }
+            };
+            let Some(expr) = &plan.schedule else { continue };
+            let cron = croner::Cron::from_str(expr)
+                .map_err(|e| anyhow::anyhow!("{}: schedule: {e}", path.display()))?;
+            let since = last
+                .get(&plan.name)
+                .map(|t| to_chrono(*t))
+                .unwrap_or_default();
+            let Ok(due) = cron.find_next_occurrence(&since, false) else {
+                continue;
+            };
+            if due <= to_chrono(now) {
+                println!(
+                    "{}: due {} ({}): running",
+                    plan.name,
+                    due.to_rfc3339(),
+                    expr
+                );
+                let args = RunArgs {
+                    plan: PlanArgs {
+                        plan: path.clone(),
+                        cell: None,
+                        seed: None,
+                    },
+                    out: args.out.clone(),
+                    json: false,
+                    quiet: false,
+                };
+                // One plan failing does not stop the others, nor the service.
+                if let Err(e) = run(&args) {
+                    eprintln!("planrun schedule: {}: {e:#}", plan.name);
+                }
+            } else if next_due.is_none_or(|n| due < n) {
+                next_due = Some(due);
+            }
+        }
+        if args.once || stop.load(Ordering::Relaxed) {
+            return Ok(());
+        }
+        // Sleep until the next plan is due, waking each minute to notice new
+        // plans and a stop request.
+        let wait = next_due
+            .map(|d| {
+                (d - to_chrono(time::OffsetDateTime::now_utc()))
+                    .num_seconds()
+                    .clamp(1, 60) as u64
+            })
+            .unwrap_or(60);
+        for _ in 0..wait {
+            if stop.load(Ordering::Relaxed) {
+                return Ok(());
+            }
+            std::thread::sleep(std::time::Duration::from_secs(1));
+        }
+    }
+}
+
+/// An offset-table search that takes its heating times from the
+/// parameter-file reads it here.
+fn production_times(plan: &Plan, design: &mut PlanDesign) -> anyhow::Result<()> {
+    if let (PlanDesign::Offset(search), Some(path)) = (
+        design,
+        plan.design.offset.as_ref().and_then(|o| o.params.as_ref()),
+    ) {
+        let text = std::fs::read_to_string(path).map_err(|e| results::Error::Io {
+            path: path.clone(),
+            source: e,
+        })?;
+        let params =
+            engine::params::ParamFile::parse(&text).map_err(|e| results::Error::Format {
+                path: path.clone(),
+                message: format!("not a parameter-file: {}", e.message),
+            })?;
+        search
+            .use_params(params)
+            .map_err(|m| anyhow::anyhow!("{path}: {m}"))?;
+    }
+    Ok(())
 }

@@ -99,6 +99,11 @@ impl Schedule {
         }
     }
 
+    /// A schedule of given cycles (a control night's specimens).
+    pub fn from_cycles(cycles: Vec<CyclePoint>) -> Self {
+        Schedule { cycles, pos: 0 }
+    }
+
     pub fn cycles(&self) -> &[CyclePoint] {
         &self.cycles
     }

@@ -7,6 +7,7 @@
 //! replayed and tested without hardware.
 
 pub mod cell;
+pub mod control;
 pub mod design;
 pub mod error;
 pub mod fit;

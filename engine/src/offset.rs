@@ -143,6 +143,9 @@ pub struct OffsetSpec {
     /// When the engine places the fulcrums: `fulcrums_deg` is then the pilot
     /// set, refined after the first round.
     pub choose: Option<FulcrumChoice>,
+    /// Heating times per angle from this parameter-file (the production
+    /// times), instead of the plan's fixed ones.
+    pub params: Option<String>,
 }
 
 /// The engine places fulcrums within a range and a specimen budget where the
@@ -251,6 +254,8 @@ pub struct OffsetSearch {
     done: bool,
     /// Measurement noise estimate from replicate scatter.
     sigma: f64,
+    /// Heating times per angle, when they come from a parameter-file.
+    params: Option<crate::params::ParamFile>,
 }
 
 impl OffsetSearch {
@@ -281,9 +286,38 @@ impl OffsetSearch {
             rounds: Vec::new(),
             done: false,
             sigma: 1.0,
+            params: None,
         };
         s.plan_round();
         s
+    }
+
+    /// Takes each angle's heating times from `params` (the production
+    /// times). Angles it does not cover are refused.
+    pub fn use_params(&mut self, params: crate::params::ParamFile) -> Result<(), String> {
+        for (t, _) in &self.fulcrums {
+            if crate::geometry::heating_for(&params, *t).is_none() {
+                return Err(format!("no parameter-file entry covers the fulcrum {t}°"));
+            }
+        }
+        if let Some((p, h)) = self
+            .fulcrums
+            .first()
+            .and_then(|f| crate::geometry::heating_for(&params, f.0))
+        {
+            self.preheat_s = p;
+            self.heating_s = h;
+        }
+        self.params = Some(params);
+        self.plan_round();
+        Ok(())
+    }
+
+    fn times(&self, t: f64) -> (f64, f64) {
+        self.params
+            .as_ref()
+            .and_then(|p| crate::geometry::heating_for(p, t))
+            .unwrap_or((self.preheat_s, self.heating_s))
     }
 
     fn table_points(&self) -> Vec<(f64, f64)> {
@@ -318,12 +352,13 @@ impl OffsetSearch {
                 t + correction(&table, *t)
             };
             let reps = if fresh { self.spec.replicates } else { reps };
+            let (preheat_s, heating_s) = self.times(*t);
             for r in 0..reps {
                 q.push(CyclePoint {
                     point: i as u32,
                     replicate: r,
-                    preheat_s: self.preheat_s,
-                    heating_s: self.heating_s,
+                    preheat_s,
+                    heating_s,
                     beta_target_deg: *t,
                     beta_cmd_deg: (cmd * 1e6).round() / 1e6,
                 });
@@ -494,6 +529,11 @@ impl OffsetSearch {
                 }
             }
             let Some((_, t)) = best else { break };
+            if let Some(p) = &self.params
+                && crate::geometry::heating_for(p, t).is_none()
+            {
+                break;
+            }
             if self.spec.cycles_for(self.fulcrums.len() + 1) > choice.budget {
                 break;
             }
@@ -692,6 +732,7 @@ mod tests {
             midpoints: true,
             write: None,
             choose: None,
+            params: None,
         };
         let mut s = OffsetSearch::new(spec, 3.0, 1.7, true, 1);
         let mut seq = 0;

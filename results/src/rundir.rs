@@ -15,6 +15,7 @@ pub const JOURNAL: &str = "journal.jsonl";
 pub const CYCLES: &str = "cycles.parquet";
 pub const CHOICE: &str = "choice.json";
 pub const OFFSETS: &str = "offsets.json";
+pub const CONTROL: &str = "control.json";
 
 impl RunDir {
     /// Creates a new, empty run folder under `out`. The id is

@@ -80,6 +80,7 @@ pub enum DesignKind {
     Sweep,
     Factorial,
     OffsetTable,
+    Control,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -103,21 +104,25 @@ pub struct Design {
     pub order: Order,
     /// The offset-table search, for `DesignKind::OffsetTable`.
     pub offset: Option<crate::offset::OffsetSpec>,
+    /// The nightly control, for `DesignKind::Control`.
+    pub control: Option<crate::control::ControlSpec>,
 }
 
 impl Design {
     pub fn points(&self) -> usize {
-        match &self.offset {
-            Some(o) => o.fulcrums_deg.len(),
-            None => self.factors.iter().map(|f| f.levels.len()).product(),
+        match (&self.offset, &self.control) {
+            (Some(o), _) => o.fulcrums_deg.len(),
+            (_, Some(c)) => c.beta_deg.len(),
+            _ => self.factors.iter().map(|f| f.levels.len()).product(),
         }
     }
 
     /// Cycles of a static design; the most an adaptive one may use.
     pub fn cycles(&self) -> usize {
-        match &self.offset {
-            Some(o) => o.max_cycles(),
-            None => self.points() * self.replicates as usize,
+        match (&self.offset, &self.control) {
+            (Some(o), _) => o.max_cycles(),
+            (_, Some(c)) => c.cycles(),
+            _ => self.points() * self.replicates as usize,
         }
     }
 
@@ -226,6 +231,8 @@ pub struct Plan {
     pub design: Design,
     pub on_fault: FaultPolicy,
     pub choose: Option<Choose>,
+    /// Cron expression for `planrun schedule`.
+    pub schedule: Option<String>,
     #[serde(skip)]
     pub source: Source,
 }

@@ -29,6 +29,10 @@ pub struct RawPlan {
     /// given, the randomised order). `--seed` overrides it.
     #[serde(default)]
     pub seed: Option<u64>,
+    /// When `planrun schedule` runs the plan: a cron expression (UTC), e.g.
+    /// `0 2 * * *` for 02:00 every night.
+    #[serde(default)]
+    pub schedule: Option<String>,
     pub specimen: RawSpecimen,
     #[serde(default)]
     pub fixed: RawFactors<f64>,
@@ -79,7 +83,7 @@ impl<T> Default for RawFactors<T> {
 
 #[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
-#[schemars(extend("oneOf" = [{"required": ["sweep"]}, {"required": ["factorial"]}, {"required": ["offset_table"]}]))]
+#[schemars(extend("oneOf" = [{"required": ["sweep"]}, {"required": ["factorial"]}, {"required": ["offset_table"]}, {"required": ["control"]}]))]
 pub struct RawDesign {
     /// One parameter varied.
     #[serde(default)]
@@ -92,6 +96,10 @@ pub struct RawDesign {
     /// An offset table over target angles (springback correction).
     #[serde(default)]
     pub offset_table: Option<RawOffsetTable>,
+    /// Nightly control specimens at the current parameters, recalibrating
+    /// on drift.
+    #[serde(default)]
+    pub control: Option<RawControl>,
     #[serde(default)]
     #[schemars(range(min = 1))]
     pub replicates: Option<u32>,
@@ -128,6 +136,10 @@ pub struct RawOffsetTable {
     /// The offset-table file to write when the run completes.
     #[serde(default)]
     pub write: Option<String>,
+    /// Take each angle's heating times from this parameter-file (the
+    /// production times) instead of `fixed`.
+    #[serde(default)]
+    pub params: Option<String>,
 }
 
 #[derive(Debug, Clone, Deserialize, JsonSchema)]
@@ -143,6 +155,47 @@ pub struct RawFulcrumChoice {
     #[serde(default)]
     #[schemars(range(min = 0))]
     pub cost_per_specimen_deg: Option<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawControl {
+    /// The control angles, bent with the parameter-file's times.
+    #[schemars(length(min = 1))]
+    pub beta_deg: Vec<f64>,
+    /// Specimens per angle (default 3).
+    #[serde(default)]
+    #[schemars(range(min = 1))]
+    pub replicates: Option<u32>,
+    /// The parameter-file whose times are watched.
+    pub params: String,
+    /// The offset table to apply, if any.
+    #[serde(default)]
+    pub offsets: Option<String>,
+    #[serde(default)]
+    pub ewma: Option<RawEwma>,
+    /// Plans run in turn when the chart signals drift (e.g. a heating search,
+    /// then the offset table).
+    #[serde(default)]
+    pub recalibrate: Vec<String>,
+}
+
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawEwma {
+    /// Weight of the newest night, in (0, 1] (default 0.3).
+    #[serde(default)]
+    #[schemars(extend("exclusiveMinimum" = 0, "maximum" = 1))]
+    pub lambda: Option<f64>,
+    /// Limits at this many standard errors (default 3).
+    #[serde(default)]
+    #[schemars(extend("exclusiveMinimum" = 0))]
+    pub limit_sigma: Option<f64>,
+    /// Never narrower than this: smaller errors are not worth recalibrating
+    /// for (default 0.5°).
+    #[serde(default)]
+    #[schemars(range(min = 0))]
+    pub tolerance_deg: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, JsonSchema)]

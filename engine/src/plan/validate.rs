@@ -35,6 +35,7 @@ pub fn check_against_cell(plan: &Plan, limits: &CellLimits) -> Result<(), Error>
             DesignKind::Sweep => "sweep",
             DesignKind::Factorial => "factorial",
             DesignKind::OffsetTable => "offset_table",
+            DesignKind::Control => "control",
         };
         format!("design.{kind}.{}", f.key())
     };
@@ -49,6 +50,8 @@ pub fn check_against_cell(plan: &Plan, limits: &CellLimits) -> Result<(), Error>
     let path_of = |f: Factor| {
         if f == Factor::BetaDeg && d.offset.is_some() {
             "design.offset_table.fulcrums_deg".to_string()
+        } else if f == Factor::BetaDeg && d.control.is_some() {
+            "design.control.beta_deg".to_string()
         } else if d.varies(f) {
             level_path(f)
         } else if f == Factor::BetaDeg {
@@ -58,9 +61,10 @@ pub fn check_against_cell(plan: &Plan, limits: &CellLimits) -> Result<(), Error>
         }
     };
 
-    let betas = match &d.offset {
-        Some(o) => o.fulcrums_deg.clone(),
-        None => levels(Factor::BetaDeg),
+    let betas = match (&d.offset, &d.control) {
+        (Some(o), _) => o.fulcrums_deg.clone(),
+        (_, Some(c)) => c.beta_deg.clone(),
+        _ => levels(Factor::BetaDeg),
     };
     for b in &betas {
         if !limits.beta_deg.contains(*b) {
@@ -249,6 +253,7 @@ impl<'a> Validator<'a> {
         let design = self.design(&raw.design)?;
         if raw.specimen.beta_deg.is_none()
             && design.offset.is_none()
+            && design.control.is_none()
             && !design.varies(Factor::BetaDeg)
         {
             self.issue(
@@ -259,7 +264,21 @@ impl<'a> Validator<'a> {
         if design.offset.is_some() && design.varies(Factor::BetaDeg) {
             self.issue("design", "an offset table sets its own target angles");
         }
-        for f in [Factor::PreheatS, Factor::HeatingS] {
+        // A control takes its times from the parameter-file.
+        let from_params =
+            design.control.is_some() || design.offset.as_ref().is_some_and(|o| o.params.is_some());
+        let times = if from_params {
+            vec![]
+        } else {
+            vec![Factor::PreheatS, Factor::HeatingS]
+        };
+        if from_params && (raw.fixed.preheat_s.is_some() || raw.fixed.heating_s.is_some()) {
+            self.issue(
+                "fixed",
+                "the heating times come from the parameter-file (`params`); remove `fixed`",
+            );
+        }
+        for f in times {
             let fixed = match f {
                 Factor::PreheatS => raw.fixed.preheat_s,
                 _ => raw.fixed.heating_s,
@@ -285,6 +304,15 @@ impl<'a> Validator<'a> {
             },
         };
         let choose = raw.choose.as_ref().and_then(|c| self.choose(c, &design));
+        if let Some(expr) = &raw.schedule {
+            use std::str::FromStr;
+            if let Err(e) = croner::Cron::from_str(expr) {
+                self.issue(
+                    "schedule",
+                    format!("not a cron expression ({e}); e.g. `0 2 * * *` for 02:00 every night"),
+                );
+            }
+        }
 
         let hash = super::sha256_hex(self.text);
         Some(Plan {
@@ -300,6 +328,7 @@ impl<'a> Validator<'a> {
             design,
             on_fault,
             choose,
+            schedule: raw.schedule.clone(),
             source: Source {
                 file: self.file.to_string(),
                 text: self.text.to_string(),
@@ -309,6 +338,84 @@ impl<'a> Validator<'a> {
     }
 
     fn design(&mut self, raw: &RawDesign) -> Option<Design> {
+        if let Some(c) = &raw.control {
+            if raw.sweep.is_some() || raw.factorial.is_some() || raw.offset_table.is_some() {
+                self.issue(
+                    "design",
+                    "give one of `sweep`, `factorial`, `offset_table` or `control`",
+                );
+                return None;
+            }
+            let key = "design.control";
+            let mut ok = true;
+            for (i, b) in c.beta_deg.iter().enumerate() {
+                if !self.finite(&format!("{key}.beta_deg[{i}]"), *b) || b.abs() < 3.0 {
+                    self.issue(
+                        &format!("{key}.beta_deg"),
+                        format!("{b}° is not a control angle (|β| ≥ 3°)"),
+                    );
+                    ok = false;
+                }
+            }
+            if c.beta_deg.is_empty() {
+                self.issue(
+                    &format!("{key}.beta_deg"),
+                    "is empty: give at least one angle",
+                );
+                ok = false;
+            }
+            let e = c.ewma.clone().unwrap_or(RawEwma {
+                lambda: None,
+                limit_sigma: None,
+                tolerance_deg: None,
+            });
+            let tolerance = e.tolerance_deg.unwrap_or(0.5);
+            if !(tolerance.is_finite() && tolerance >= 0.0) {
+                self.issue(&format!("{key}.ewma.tolerance_deg"), "cannot be negative");
+                ok = false;
+            }
+            let lambda = e.lambda.unwrap_or(0.3);
+            let limit = e.limit_sigma.unwrap_or(3.0);
+            if !(lambda > 0.0 && lambda <= 1.0) {
+                self.issue(
+                    &format!("{key}.ewma.lambda"),
+                    format!("must be in (0, 1] (got {lambda})"),
+                );
+                ok = false;
+            }
+            if !(limit.is_finite() && limit > 0.0) {
+                self.issue(
+                    &format!("{key}.ewma.limit_sigma"),
+                    "must be greater than zero",
+                );
+                ok = false;
+            }
+            let replicates = c.replicates.unwrap_or(3);
+            if replicates == 0 {
+                self.issue(&format!("{key}.replicates"), "must be at least 1");
+                ok = false;
+            }
+            if !ok {
+                return None;
+            }
+            return Some(Design {
+                kind: DesignKind::Control,
+                factors: Vec::new(),
+                replicates,
+                order: Order::AsWritten,
+                offset: None,
+                control: Some(crate::control::ControlSpec {
+                    beta_deg: c.beta_deg.clone(),
+                    replicates,
+                    params: c.params.clone(),
+                    offsets: c.offsets.clone(),
+                    lambda,
+                    limit_sigma: limit,
+                    tolerance_deg: tolerance,
+                    recalibrate: c.recalibrate.clone(),
+                }),
+            });
+        }
         if let Some(o) = &raw.offset_table {
             if raw.sweep.is_some() || raw.factorial.is_some() {
                 self.issue(
@@ -334,6 +441,7 @@ impl<'a> Validator<'a> {
                 replicates: spec.replicates,
                 order,
                 offset: Some(spec),
+                control: None,
             });
         }
         let (kind, factors, key) = match (&raw.sweep, &raw.factorial) {
@@ -409,6 +517,7 @@ impl<'a> Validator<'a> {
             replicates,
             order,
             offset: None,
+            control: None,
         };
         if design.cycles() > MAX_CYCLES {
             self.issue(
@@ -558,6 +667,7 @@ impl<'a> Validator<'a> {
             midpoints: v.midpoints.unwrap_or(true),
             write: o.write.clone(),
             choose: choice,
+            params: o.params.clone(),
         };
         if let Some(c) = &spec.choose
             && spec.base_cycles() > c.budget
