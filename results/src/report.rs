@@ -566,6 +566,87 @@ fn cycles_section(o: &mut String, cycles: &[CycleRecord]) {
     o.push_str("</table>");
 }
 
+/// The nightly control charts: each night's mean control error, the EWMA
+/// and its limits, per control plan; recalibrated nights marked.
+fn control_charts(o: &mut String, runs: &[(RunDir, Manifest)]) {
+    let mut plans: BTreeMap<String, Vec<(usize, Value)>> = BTreeMap::new();
+    for (i, (dir, m)) in runs.iter().enumerate() {
+        if let Some(v) = std::fs::read_to_string(dir.file(rundir::CONTROL))
+            .ok()
+            .and_then(|t| serde_json::from_str::<Value>(&t).ok())
+        {
+            plans.entry(m.plan_name.clone()).or_default().push((i, v));
+        }
+    }
+    if plans.is_empty() {
+        return;
+    }
+    o.push_str("<h2>Control charts</h2><div class=\"plots\">");
+    for (plan, nights) in &plans {
+        let xy = |key: &str, sign: f64| -> Vec<[f64; 2]> {
+            nights
+                .iter()
+                .enumerate()
+                .filter_map(|(k, (_, v))| Some([k as f64 + 1.0, sign * v[key].as_f64()?]))
+                .collect()
+        };
+        let recal: Vec<[f64; 2]> = nights
+            .iter()
+            .enumerate()
+            .filter(|(_, (_, v))| v["recalibrated"] == true)
+            .filter_map(|(k, (_, v))| Some([k as f64 + 1.0, v["ewma_deg"].as_f64()?]))
+            .collect();
+        let mut items = vec![
+            Item::HLine {
+                y: 0.0,
+                color: "#777".into(),
+                dashed: true,
+                label: "target".into(),
+            },
+            Item::Line {
+                pts: xy("limit_deg", 1.0),
+                color: "#d62728".into(),
+                dashed: true,
+                label: "limits".into(),
+            },
+            Item::Line {
+                pts: xy("limit_deg", -1.0),
+                color: "#d62728".into(),
+                dashed: true,
+                label: "".into(),
+            },
+            Item::Points {
+                pts: xy("mean_error_deg", 1.0),
+                color: PALETTE[0].into(),
+                label: "night's mean error".into(),
+            },
+            Item::Line {
+                pts: xy("ewma_deg", 1.0),
+                color: PALETTE[2].into(),
+                dashed: false,
+                label: "EWMA".into(),
+            },
+        ];
+        if !recal.is_empty() {
+            items.push(Item::Points {
+                pts: recal,
+                color: "#ff7f0e".into(),
+                label: "recalibrated".into(),
+            });
+        }
+        o.push_str(
+            &Plot {
+                title: format!("{plan}: control chart"),
+                x_label: "night".into(),
+                y_label: "error (°)".into(),
+                items,
+            }
+            .render(),
+        );
+    }
+    o.push_str("</div>");
+}
+
 /// Writes `<out>/history.html`: every run, the chosen values over time per
 /// plan and target with control limits, and the runs that changed a
 /// parameter-file.
@@ -680,7 +761,9 @@ fn history(runs: &[(RunDir, Manifest)]) -> String {
             .render(),
         );
     }
-    o.push_str("</div><h2>Parameter changes</h2>");
+    o.push_str("</div>");
+    control_charts(&mut o, runs);
+    o.push_str("<h2>Parameter changes</h2>");
     if changes.is_empty() {
         o.push_str("<p class=\"note\">No run has written a parameter-file.</p>");
     } else {

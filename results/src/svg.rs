@@ -285,6 +285,7 @@ impl Plot {
                 _ => {}
             }
         }
+        legend.retain(|l| !l.1.is_empty());
         for (i, (color, label, kind)) in legend.iter().enumerate() {
             let y = T + 12.0 + 18.0 * i as f64;
             let x = W - R + 12.0;
