@@ -371,7 +371,13 @@ fn finish_plan(
     // Only a completed run may touch the parameter-file or the offset table.
     let ended = time::OffsetDateTime::now_utc();
     if let PlanDesign::Offset(search) = schedule {
-        let table = search.table(&plan.material, &dir.id, &results::rfc3339(ended));
+        let mut table = search.table(&plan.material, &dir.id, &results::rfc3339(ended));
+        table.reason = Some(format!(
+            "{}: {} fulcrums, {} rounds",
+            plan.name,
+            table.fulcrums.len(),
+            search.rounds().len()
+        ));
         let record = serde_json::json!({"table": table, "rounds": search.rounds()});
         let mut text =
             serde_json::to_vec_pretty(&record).context("serialising the offset table")?;

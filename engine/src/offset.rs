@@ -44,9 +44,13 @@ pub struct OffsetTable {
     /// The run that built it.
     pub run_id: String,
     pub created_at: String,
-    /// The heating times it was built at.
+    /// The heating times it was built at (with `params:`, those of its
+    /// first fulcrum; the others follow the parameter-file).
     pub preheat_s: f64,
     pub heating_s: f64,
+    /// Why it was built (the plan that built it, a recalibration, ...).
+    #[serde(default)]
+    pub reason: Option<String>,
     /// Sorted by target.
     pub fulcrums: Vec<Fulcrum>,
 }
@@ -559,6 +563,7 @@ impl OffsetSearch {
             created_at: created_at.into(),
             preheat_s: self.preheat_s,
             heating_s: self.heating_s,
+            reason: None,
             fulcrums: self
                 .fulcrums
                 .iter()
