@@ -1106,3 +1106,46 @@ fn schedule_runs_plans_when_their_time_has_come_round() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("schedule: not a cron expression"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Every example plan runs, and its report renders in headless Chromium with
+/// its plots and cycle table, no console errors and no request off the page.
+#[test]
+fn every_example_plans_report_renders_in_chromium() {
+    let dir = scratch("reports");
+    write_params(&dir);
+    std::fs::create_dir_all(dir.join("plans")).unwrap();
+    let mut names: Vec<String> = std::fs::read_dir(repo().join("plans"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".yaml"))
+        .collect();
+    // The offset tables before the nightly control that applies them.
+    names.sort_by_key(|n| (n == "nightly.yaml", n.clone()));
+    for n in &names {
+        std::fs::copy(plan(n), dir.join("plans").join(n)).unwrap();
+    }
+    let mut reports = Vec::new();
+    for n in &names {
+        let j = json(&planrun(
+            &dir,
+            &[&format!("plans/{n}"), "--seed", "3", "--json"],
+        ));
+        assert_eq!(j["status"], "completed", "{n}");
+        let report = dir.join(j["run_dir"].as_str().unwrap()).join("report.html");
+        reports.push(format!("{}:2:{}", report.display(), j["specimens"]));
+    }
+    assert!(reports.len() >= 7, "{names:?}");
+    let out = Command::new(python())
+        .arg(repo().join("tests/report_check.py"))
+        .args(&reports)
+        .output()
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -19,6 +19,8 @@ const TABLE_ROWS: usize = 2000;
 
 /// What a report is made from.
 pub struct RunData {
+    /// The run's folder.
+    pub run_dir: PathBuf,
     pub manifest: Manifest,
     pub cycles: Vec<CycleRecord>,
     pub choice: Option<Value>,
@@ -41,6 +43,7 @@ pub fn load(run: &Path) -> Result<RunData, Error> {
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok());
     Ok(RunData {
+        run_dir: run.to_path_buf(),
         manifest,
         cycles,
         choice,
@@ -153,7 +156,13 @@ pub fn render(d: &RunData) -> String {
                 .find(|k| distinct(d.cycles.iter().map(|c| factor(c, k))).len() > 1)
                 .map(str::to_string)
         });
-    if let Some(off) = &d.offsets {
+    let control: Option<Value> =
+        std::fs::read_to_string(Path::new(&d.run_dir).join(rundir::CONTROL))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok());
+    if let Some(c) = &control {
+        o.push_str(&control_plot(&d.cycles, c));
+    } else if let Some(off) = &d.offsets {
         o.push_str(&offset_plots(off));
     } else if let Some(p) = &parameter {
         for plot in response_plots(d, p) {
@@ -335,6 +344,65 @@ fn response_plots(d: &RunData, parameter: &str) -> Vec<String> {
         );
     }
     out
+}
+
+/// A control night: each specimen's error by angle, the night's mean, the
+/// chart's EWMA and limits.
+fn control_plot(cycles: &[CycleRecord], c: &Value) -> String {
+    let pts: Vec<[f64; 2]> = cycles
+        .iter()
+        .filter_map(|x| x.beta_error_deg.map(|e| [x.beta_target_deg, e]))
+        .collect();
+    let limit = c["limit_deg"].as_f64().unwrap_or(f64::NAN);
+    let mut items = vec![
+        Item::HLine {
+            y: 0.0,
+            color: "#777".into(),
+            dashed: true,
+            label: "target".into(),
+        },
+        Item::HLine {
+            y: limit,
+            color: "#d62728".into(),
+            dashed: true,
+            label: format!("limits ±{limit:.2}°"),
+        },
+        Item::HLine {
+            y: -limit,
+            color: "#d62728".into(),
+            dashed: true,
+            label: String::new(),
+        },
+        Item::Points {
+            pts,
+            color: PALETTE[0].into(),
+            label: "control specimens".into(),
+        },
+    ];
+    if let Some(e) = c["ewma_deg"].as_f64() {
+        items.push(Item::HLine {
+            y: e,
+            color: PALETTE[2].into(),
+            dashed: false,
+            label: format!("EWMA {e:+.2}°"),
+        });
+    }
+    Plot {
+        title: format!(
+            "control: {}",
+            if c["recalibrated"] == true {
+                "drift, recalibrated"
+            } else if c["signal"] == true {
+                "drift"
+            } else {
+                "in control"
+            }
+        ),
+        x_label: "target β (°)".into(),
+        y_label: "error (°)".into(),
+        items,
+    }
+    .render()
 }
 
 /// The offset table's plots: the error at each angle before correction and
