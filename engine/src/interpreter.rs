@@ -159,29 +159,8 @@ pub fn run_cycle(
         alpha_deg: s.alpha_deg,
         beta_deg: point.beta_cmd_deg,
     };
-    let mut rec = CycleRecord {
-        seq,
-        point: point.point,
-        replicate: point.replicate,
-        started_s: cell.clock_s(),
-        ended_s: 0.0,
-        preheat_s: point.preheat_s,
-        heating_s: point.heating_s,
-        length_mm: s.length_mm,
-        l_mm: s.l_mm,
-        alpha_deg: s.alpha_deg,
-        beta_target_deg: point.beta_target_deg,
-        beta_cmd_deg: bend.beta_deg,
-        measured_l_mm: None,
-        measured_alpha_deg: None,
-        measured_beta_deg: None,
-        beta_error_deg: None,
-        ambient_c: None,
-        status: CycleStatus::Ok,
-        phase: Phase::Started,
-        reason: None,
-        retried: false,
-    };
+    let mut rec =
+        CycleRecord::commanded(seq, point, s.length_mm, s.l_mm, s.alpha_deg, cell.clock_s());
     let mut journal: Option<RecordError> = None;
     let steps = cycle_steps(&mut rec, &bend, cell, &mut |phase| {
         recorder.progress(seq, point, phase).map_err(|e| {
@@ -297,29 +276,22 @@ pub fn run_program(
             alpha_deg: step.alpha_deg,
             beta_deg: step.beta_cmd_deg,
         };
-        let mut rec = CycleRecord {
-            seq: step.index as u32,
+        let point = CyclePoint {
             point: step.index as u32,
             replicate: 0,
-            started_s: cell.clock_s(),
-            ended_s: 0.0,
             preheat_s: step.preheat_s,
             heating_s: step.heating_s,
-            length_mm: program.length_mm,
-            l_mm: step.l_mm,
-            alpha_deg: step.alpha_deg,
             beta_target_deg: step.beta_target_deg,
             beta_cmd_deg: step.beta_cmd_deg,
-            measured_l_mm: None,
-            measured_alpha_deg: None,
-            measured_beta_deg: None,
-            beta_error_deg: None,
-            ambient_c: None,
-            status: CycleStatus::Ok,
-            phase: Phase::Started,
-            reason: None,
-            retried: false,
         };
+        let mut rec = CycleRecord::commanded(
+            step.index as u32,
+            &point,
+            program.length_mm,
+            step.l_mm,
+            step.alpha_deg,
+            cell.clock_s(),
+        );
         let remaining = program.length_mm
             - program.steps[..=step.index]
                 .iter()

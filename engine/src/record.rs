@@ -106,6 +106,40 @@ pub struct CycleRecord {
 }
 
 impl CycleRecord {
+    /// A cycle about to start: what is commanded, nothing measured yet.
+    pub fn commanded(
+        seq: u32,
+        p: &crate::design::CyclePoint,
+        length_mm: f64,
+        l_mm: f64,
+        alpha_deg: f64,
+        started_s: f64,
+    ) -> Self {
+        CycleRecord {
+            seq,
+            point: p.point,
+            replicate: p.replicate,
+            started_s,
+            ended_s: started_s,
+            preheat_s: p.preheat_s,
+            heating_s: p.heating_s,
+            length_mm,
+            l_mm,
+            alpha_deg,
+            beta_target_deg: p.beta_target_deg,
+            beta_cmd_deg: p.beta_cmd_deg,
+            measured_l_mm: None,
+            measured_alpha_deg: None,
+            measured_beta_deg: None,
+            beta_error_deg: None,
+            ambient_c: None,
+            status: CycleStatus::Ok,
+            phase: Phase::Started,
+            reason: None,
+            retried: false,
+        }
+    }
+
     /// The value of a factor in this cycle.
     pub fn factor(&self, f: crate::plan::Factor) -> f64 {
         use crate::plan::Factor;

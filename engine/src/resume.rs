@@ -20,30 +20,13 @@ pub fn scrap(
     alpha_deg: f64,
 ) -> Option<CycleRecord> {
     (phase >= Phase::Heating).then(|| CycleRecord {
-        seq,
-        point: point.point,
-        replicate: point.replicate,
-        started_s: 0.0,
-        ended_s: 0.0,
-        preheat_s: point.preheat_s,
-        heating_s: point.heating_s,
-        length_mm,
-        l_mm,
-        alpha_deg,
-        beta_target_deg: point.beta_target_deg,
-        beta_cmd_deg: point.beta_cmd_deg,
-        measured_l_mm: None,
-        measured_alpha_deg: None,
-        measured_beta_deg: None,
-        beta_error_deg: None,
-        ambient_c: None,
         status: CycleStatus::Scrap,
         phase,
-        retried: false,
         reason: Some(format!(
             "the run stopped during this cycle (last phase: {}); the specimen was heated, never measured, and is not heated again",
             phase.as_str()
         )),
+        ..CycleRecord::commanded(seq, point, length_mm, l_mm, alpha_deg, 0.0)
     })
 }
 
