@@ -38,7 +38,7 @@ pub enum Command {
     Schedule(ScheduleArgs),
     /// Write a run's HTML report (or, with --history, the history of all runs).
     Report(ReportArgs),
-    /// Print the JSON Schema of plan files or cell files (as shipped in schema/).
+    /// Print the JSON Schema of plan files, cell files or geometry-files (as shipped in schema/).
     Schema {
         #[arg(value_enum)]
         kind: SchemaKind,

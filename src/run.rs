@@ -426,17 +426,16 @@ fn finish_plan(
     }
     close(&dir, &mut manifest, &summary, ended)?;
 
-    if quiet {
-    } else if json {
-        println!(
+    match (quiet, json) {
+        (true, _) => {}
+        (false, true) => println!(
             "{}",
             output::json_summary(&dir, &summary, report.as_ref(), &manifest)
-        );
-    } else {
-        print!(
+        ),
+        (false, false) => print!(
             "{}",
             output::summary(plan, &dir, &summary, &cycles, report.as_ref(), &manifest)
-        );
+        ),
     }
     outcome(&dir, &summary)
 }
