@@ -350,12 +350,7 @@ fn finish_plan(
 ) -> anyhow::Result<()> {
     let (dir, mut manifest, cycles, lock) = session.record_cycles()?;
     // A resumed run's summary counts every cycle of its journal.
-    let summary = RunSummary {
-        cycles: cycles.len(),
-        measured: cycles.iter().filter(|c| c.status.measured()).count(),
-        failed: cycles.iter().filter(|c| !c.status.measured()).count(),
-        ..summary
-    };
+    let summary = RunSummary::of(summary.status, &cycles);
 
     let report = match &plan.choose {
         Some(_) if summary.measured > 0 => {

@@ -36,6 +36,18 @@ fn plan(name: &str) -> String {
     repo().join("plans").join(name).display().to_string()
 }
 
+/// The run folders under `<dir>/runs` (none if it does not exist).
+fn run_folders(dir: &Path) -> Vec<PathBuf> {
+    std::fs::read_dir(dir.join("runs"))
+        .map(|d| {
+            d.filter_map(|e| e.ok())
+                .map(|e| e.path())
+                .filter(|p| p.is_dir())
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
 /// The ended cycles of a run's journal (its `{"cycle": ...}` lines).
 fn journal_cycles(run_dir: &Path) -> Vec<Value> {
     std::fs::read_to_string(run_dir.join("journal.jsonl"))
@@ -805,12 +817,7 @@ fn a_second_run_on_a_held_cell_is_refused_with_the_holders_id() {
         .unwrap();
     std::thread::sleep(std::time::Duration::from_millis(300));
     let second = planrun(&dir, &[&sixty, "--cell", "slow.yaml", "--seed", "2"]);
-    let holder = std::fs::read_dir(dir.join("runs"))
-        .unwrap()
-        .filter_map(|e| e.ok())
-        .find(|e| e.path().is_dir())
-        .unwrap()
-        .file_name();
+    let holder = run_folders(&dir)[0].file_name().unwrap().to_owned();
     let _ = first.kill();
     let _ = first.wait();
     assert_eq!(
@@ -824,11 +831,7 @@ fn a_second_run_on_a_held_cell_is_refused_with_the_holders_id() {
         err.contains("cell `slow` is in use by run") && err.contains(holder.to_str().unwrap()),
         "{err}"
     );
-    let folders = std::fs::read_dir(dir.join("runs"))
-        .unwrap()
-        .filter_map(|e| e.ok())
-        .filter(|e| e.path().is_dir())
-        .count();
+    let folders = run_folders(&dir).len();
     assert_eq!(folders, 1, "the refused run must leave nothing behind");
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -847,12 +850,7 @@ fn an_injected_power_cut_is_resumed() {
         !out.status.success() && out.status.code().is_none(),
         "the process died of a signal"
     );
-    let run = std::fs::read_dir(dir.join("runs"))
-        .unwrap()
-        .filter_map(|e| e.ok())
-        .find(|e| e.path().is_dir())
-        .unwrap()
-        .path();
+    let run = run_folders(&dir).remove(0);
     // The 25th piece died with the process at its cut: 24 cycles ended.
     assert_eq!(journal_cycles(&run).len(), 24);
     let j = json(&planrun(&dir, &["resume", run.to_str().unwrap(), "--json"]));
@@ -1066,15 +1064,7 @@ fn schedule_runs_plans_when_their_time_has_come_round() {
         std::fs::read_to_string(plan("heat_sweep.yaml")).unwrap(),
     )
     .unwrap();
-    let runs = || {
-        std::fs::read_dir(dir.join("runs"))
-            .map(|d| {
-                d.filter_map(|e| e.ok())
-                    .filter(|e| e.path().is_dir())
-                    .count()
-            })
-            .unwrap_or(0)
-    };
+    let runs = || run_folders(&dir).len();
     // Never run: due at once.
     let out = planrun(&dir, &["schedule", "sched", "--once"]);
     assert!(

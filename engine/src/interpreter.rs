@@ -60,6 +60,29 @@ pub struct RunSummary {
     pub failed: usize,
 }
 
+impl RunSummary {
+    /// A run that has completed `cycles` (so far, or in all).
+    pub fn of(status: RunStatus, cycles: &[CycleRecord]) -> RunSummary {
+        let mut s = RunSummary {
+            status,
+            cycles: 0,
+            measured: 0,
+            failed: 0,
+        };
+        cycles.iter().for_each(|c| s.count(c));
+        s
+    }
+
+    fn count(&mut self, c: &CycleRecord) {
+        self.cycles += 1;
+        if c.status.measured() {
+            self.measured += 1;
+        } else {
+            self.failed += 1;
+        }
+    }
+}
+
 /// Runs `design` on `cell`, sending every cycle to `recorder`.
 pub fn run(
     plan: &Plan,
@@ -81,12 +104,7 @@ pub fn run_from(
     hooks: &mut dyn RunHooks,
     first_seq: u32,
 ) -> RunSummary {
-    let mut summary = RunSummary {
-        status: RunStatus::Completed,
-        cycles: 0,
-        measured: 0,
-        failed: 0,
-    };
+    let mut summary = RunSummary::of(RunStatus::Completed, &[]);
     let mut seq = first_seq;
     // Failed attempts at the current point.
     let mut attempts = 0u32;
@@ -103,12 +121,7 @@ pub fn run_from(
             }
         };
         seq += 1;
-        summary.cycles += 1;
-        if rec.status.measured() {
-            summary.measured += 1;
-        } else {
-            summary.failed += 1;
-        }
+        summary.count(&rec);
         let failed = matches!(
             rec.status,
             CycleStatus::Fault | CycleStatus::MeasurementFailed
@@ -260,12 +273,7 @@ pub fn run_program(
     recorder: &mut dyn Recorder,
     hooks: &mut dyn RunHooks,
 ) -> RunSummary {
-    let mut summary = RunSummary {
-        status: RunStatus::Completed,
-        cycles: 0,
-        measured: 0,
-        failed: 0,
-    };
+    let mut summary = RunSummary::of(RunStatus::Completed, &[]);
     for step in &program.steps {
         if hooks.should_stop() {
             summary.status = RunStatus::Interrupted;
@@ -306,12 +314,7 @@ pub fn run_program(
             rec.reason = Some(format!("after phase {}: {fault}", rec.phase.as_str()));
         }
         rec.ended_s = cell.clock_s();
-        summary.cycles += 1;
-        if rec.status.measured() {
-            summary.measured += 1;
-        } else {
-            summary.failed += 1;
-        }
+        summary.count(&rec);
         if let Err(e) = recorder.record(&rec) {
             summary.status = RunStatus::RecordFailed(e.to_string());
             break;
