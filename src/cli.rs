@@ -38,11 +38,59 @@ pub enum Command {
     Schedule(ScheduleArgs),
     /// Write a run's HTML report (or, with --history, the history of all runs).
     Report(ReportArgs),
+    /// Run a plan many times on the simulated cell and report how good its choice is, before spending tape.
+    Simulate(SimulateArgs),
+    /// Fit and choose again from the specimens of one or more runs (e.g. with other cost weights); bends nothing.
+    Choose(ChooseArgs),
     /// Print the JSON Schema of plan files, cell files or geometry-files (as shipped in schema/).
     Schema {
         #[arg(value_enum)]
         kind: SchemaKind,
     },
+}
+
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    #[command(flatten)]
+    pub plan: PlanArgs,
+    /// How many times to run the plan (each with its own seed).
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+    pub replicates: u32,
+    /// Draw a cell parameter for each replicate uniformly from LO..HI, e.g. `e50_s=2.3..3.3` (process keys; also `measurement.KEY`, `environment.KEY`). Repeatable.
+    #[arg(long = "vary", value_name = "KEY=LO..HI")]
+    pub vary: Vec<String>,
+    /// Worker threads (default: every core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Folder the simulation's folder is made in.
+    #[arg(long, value_name = "DIR", default_value = "runs")]
+    pub out: PathBuf,
+    /// Print the summary as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ChooseArgs {
+    /// The runs (folders or ids under --out) whose specimens to fit; their plans must choose the same parameter.
+    #[arg(required = true)]
+    pub runs: Vec<PathBuf>,
+    /// The objective, written as in a plan, e.g. `{compromise: {per_deg: 1, per_s: 0.25}}` or `{fastest_within: {tolerance_deg: 2}}`.
+    #[arg(long)]
+    pub objective: Option<String>,
+    /// The model: auto, logistic, threshold_exp, threshold_hyp, shape.
+    #[arg(long)]
+    pub model: Option<String>,
+    /// Bootstrap resamples.
+    #[arg(long)]
+    pub bootstrap: Option<u32>,
+    /// Seed of the bootstrap (default: the first run's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    #[arg(long, value_name = "DIR", default_value = "runs")]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]

@@ -2,6 +2,8 @@
 
 use std::process::ExitCode;
 
+/// Bad usage (also what clap exits with).
+pub const USAGE: u8 = 2;
 pub const INVALID: u8 = 3;
 pub const ABORTED: u8 = 4;
 pub const IO: u8 = 5;

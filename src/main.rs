@@ -6,6 +6,7 @@ mod cli;
 mod exit;
 mod output;
 mod run;
+mod simulate;
 
 use clap::Parser;
 
@@ -21,6 +22,8 @@ fn main() -> std::process::ExitCode {
         cli::Command::Params(a) => run::params(&a),
         cli::Command::Schedule(a) => run::schedule(&a),
         cli::Command::Report(a) => run::report(&a),
+        cli::Command::Simulate(a) => simulate::simulate(&a),
+        cli::Command::Choose(a) => simulate::choose(&a),
         cli::Command::Schema { kind } => run::schema(kind),
     };
     exit::finish(result)

@@ -144,6 +144,33 @@ pub fn summary(
                     .unwrap_or_default()
             );
         }
+        for g in &r.surfaces {
+            let fits: Vec<String> = g
+                .models
+                .iter()
+                .map(|m| {
+                    let name = serde_json::to_value(m.model)
+                        .ok()
+                        .and_then(|v| v.as_str().map(str::to_string))
+                        .unwrap_or_default();
+                    format!("{name} rmse {:.2}° aicc {:.1}", m.rmse_deg, m.aicc)
+                })
+                .collect();
+            let _ = writeln!(
+                o,
+                "surface β={}° over preheat_s × heating_s: {}{}",
+                g.beta_target_deg,
+                if fits.is_empty() {
+                    "no fit".to_string()
+                } else {
+                    fits.join("; ")
+                },
+                g.note
+                    .as_ref()
+                    .map(|n| format!(" ({n})"))
+                    .unwrap_or_default()
+            );
+        }
         for c in &r.choices {
             let _ = writeln!(o, "{}", choice_line(c));
         }
@@ -188,9 +215,25 @@ fn num(x: f64, ok: bool) -> String {
     }
 }
 
-fn choice_line(c: &Chosen) -> String {
+pub fn search_notes(notes: &[engine::adaptive::SearchNote]) -> String {
+    let mut o = String::new();
+    for n in notes {
+        let _ = writeln!(
+            o,
+            "search β={}° after {} specimens: {}",
+            n.beta_target_deg, n.specimens, n.message
+        );
+    }
+    o
+}
+
+pub fn choice_line(c: &Chosen) -> String {
+    let both = c
+        .preheat_interval
+        .map(|p| format!(", preheat_s 95% interval {:.3}..{:.3}", p[0], p[1]))
+        .unwrap_or_default();
     format!(
-        "chosen for β={}°: {} = {:.3} s (95% interval {:.3}..{:.3}), preheat {:.3} s + heating {:.3} s; expected β {:.2}° (deviation {:+.2}°), cost {:.3}{}",
+        "chosen for β={}°: {} = {:.3} s (95% interval {:.3}..{:.3}{both}), preheat {:.3} s + heating {:.3} s; expected β {:.2}° (deviation {:+.2}°), cost {:.3}{}",
         c.beta_target_deg,
         c.parameter,
         c.value,
@@ -209,7 +252,7 @@ fn choice_line(c: &Chosen) -> String {
     )
 }
 
-fn choice_json(c: &Chosen) -> serde_json::Value {
+pub fn choice_json(c: &Chosen) -> serde_json::Value {
     json!({
         "parameter": c.parameter.key(),
         "value": c.value,
@@ -219,6 +262,7 @@ fn choice_json(c: &Chosen) -> serde_json::Value {
         "expected_beta_deg": c.expected_beta_deg,
         "expected_deviation_deg": c.expected_deviation_deg,
         "interval": c.interval,
+        "preheat_interval": c.preheat_interval,
         "cost": c.cost,
         "feasible": c.feasible,
     })

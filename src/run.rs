@@ -19,12 +19,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 
 /// A plan with the cell it runs on, both validated.
-struct Loaded {
-    plan: Plan,
-    cell: CellFile,
+pub(crate) struct Loaded {
+    pub plan: Plan,
+    pub cell: CellFile,
 }
 
-fn load(args: &PlanArgs) -> anyhow::Result<Loaded> {
+pub(crate) fn load(args: &PlanArgs) -> anyhow::Result<Loaded> {
     let file = args.plan.display().to_string();
     let text = std::fs::read_to_string(&args.plan).map_err(|e| results::Error::Io {
         path: file.clone(),
@@ -44,6 +44,22 @@ fn load(args: &PlanArgs) -> anyhow::Result<Loaded> {
 pub fn validate(args: &PlanArgs) -> anyhow::Result<()> {
     let l = load(args)?;
     let d = &l.plan.design;
+    if let Some(a) = &d.adaptive {
+        println!(
+            "{}: ok (adaptive {} search over {}, at most {} specimens for {} target(s) on cell `{}`)",
+            args.plan.display(),
+            a.strategy.key(),
+            a.factors
+                .iter()
+                .map(|f| f.key())
+                .collect::<Vec<_>>()
+                .join(" × "),
+            d.cycles(),
+            a.targets.len(),
+            l.cell.name
+        );
+        return Ok(());
+    }
     println!(
         "{}: ok ({} design points × {} replicates = {} cycles on cell `{}`)",
         args.plan.display(),
@@ -57,6 +73,35 @@ pub fn validate(args: &PlanArgs) -> anyhow::Result<()> {
 
 pub fn show(args: &PlanArgs) -> anyhow::Result<()> {
     let l = load(args)?;
+    if let Some(a) = &l.plan.design.adaptive {
+        let t = &l.cell.timing;
+        let s = &l.plan.specimen;
+        let longest = t.cycle_s(
+            s.length_mm,
+            a.ranges[0][1].max(l.plan.fixed_preheat_s.unwrap_or(0.0)),
+            a.ranges.last().map(|r| r[1]).unwrap_or(0.0),
+            a.targets.iter().fold(0.0, |m, b| b.abs().max(m)),
+        );
+        println!(
+            "plan {} on cell `{}`: an adaptive {} search over {} for β {:?}°; it picks each specimen from the ones measured before, so there is no fixed schedule.\nat most {} specimens ({} per target), {:.2} m of tape, cell time at most {:.0} s; `planrun simulate {}` tells what to expect",
+            l.plan.name,
+            l.cell.name,
+            a.strategy.key(),
+            a.factors
+                .iter()
+                .zip(&a.ranges)
+                .map(|(f, r)| format!("{f} {}..{}", r[0], r[1]))
+                .collect::<Vec<_>>()
+                .join(" × "),
+            a.targets,
+            a.max_cycles(),
+            a.budget,
+            a.max_cycles() as f64 * s.length_mm / 1000.0,
+            a.max_cycles() as f64 * longest,
+            args.plan.display()
+        );
+        return Ok(());
+    }
     let seed = args.seed.or(l.plan.seed).unwrap_or(0);
     let schedule = Schedule::new(&l.plan, seed);
     let estimate = schedule.estimate(&l.plan, &l.cell.timing);
@@ -355,7 +400,12 @@ fn finish_plan(
     let report = match &plan.choose {
         Some(_) if summary.measured > 0 => {
             let r = engine::fit::choose(plan, &cycles, seed)?;
-            let mut text = serde_json::to_vec_pretty(&r).context("serialising the fits")?;
+            let mut value = serde_json::to_value(&r).context("serialising the fits")?;
+            if let PlanDesign::Adaptive(a) = schedule {
+                value["search"] =
+                    serde_json::to_value(a.notes()).context("serialising the search")?;
+            }
+            let mut text = serde_json::to_vec_pretty(&value).context("serialising the fits")?;
             text.push(b'\n');
             rundir::write_atomic(&dir.file(rundir::CHOICE), &text)?;
             Some(r)
@@ -428,7 +478,8 @@ fn finish_plan(
             output::json_summary(&dir, &summary, report.as_ref(), &manifest)
         ),
         (false, false) => print!(
-            "{}",
+            "{}{}",
+            output::search_notes(schedule.search_notes()),
             output::summary(plan, &dir, &summary, &cycles, report.as_ref(), &manifest)
         ),
     }
@@ -436,7 +487,7 @@ fn finish_plan(
 }
 
 /// A run folder given as a path or as an id under `out`.
-fn run_folder(run: &Path, out: &Path) -> anyhow::Result<RunDir> {
+pub(crate) fn run_folder(run: &Path, out: &Path) -> anyhow::Result<RunDir> {
     let path = if run.join(rundir::MANIFEST).is_file() {
         run.to_path_buf()
     } else {
@@ -613,7 +664,7 @@ fn round_ms(x: f64) -> f64 {
 
 /// A seed for runs that name none; it is recorded in the manifest, so the run
 /// can still be repeated with `--seed`.
-fn clock_seed() -> u64 {
+pub(crate) fn clock_seed() -> u64 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_nanos() as u64 % 1_000_000)

@@ -5,6 +5,7 @@
 
 pub mod cellfile;
 pub mod sim;
+pub mod simulate;
 
 pub use cellfile::{CellFile, load_cell};
 pub use sim::SimCell;

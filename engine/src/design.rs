@@ -151,10 +151,21 @@ pub struct Estimate {
 pub enum PlanDesign {
     Schedule(Schedule),
     Offset(Box<crate::offset::OffsetSearch>),
+    Adaptive(Box<crate::adaptive::AdaptiveSearch>),
 }
 
 impl PlanDesign {
     pub fn new(plan: &Plan, run_seed: u64) -> Self {
+        if let (Some(spec), Some(c)) = (&plan.design.adaptive, &plan.choose) {
+            return PlanDesign::Adaptive(Box::new(crate::adaptive::AdaptiveSearch::new(
+                spec.clone(),
+                c.objective,
+                c.model,
+                plan.fixed_preheat_s.unwrap_or(0.0),
+                plan.fixed_heating_s.unwrap_or(0.0),
+                run_seed,
+            )));
+        }
         match &plan.design.offset {
             Some(spec) => {
                 let (randomise, seed) = match plan.design.order {
@@ -177,6 +188,17 @@ impl PlanDesign {
         match self {
             PlanDesign::Schedule(s) => s,
             PlanDesign::Offset(o) => o.as_mut(),
+            PlanDesign::Adaptive(a) => a.as_mut(),
+        }
+    }
+}
+
+impl PlanDesign {
+    /// What an adaptive search decided or ran into (empty for other designs).
+    pub fn search_notes(&self) -> &[crate::adaptive::SearchNote] {
+        match self {
+            PlanDesign::Adaptive(a) => a.notes(),
+            _ => &[],
         }
     }
 }
@@ -194,6 +216,7 @@ impl DesignState for PlanDesign {
         match self {
             PlanDesign::Schedule(s) => s.planned(),
             PlanDesign::Offset(o) => o.planned(),
+            PlanDesign::Adaptive(a) => a.planned(),
         }
     }
 }

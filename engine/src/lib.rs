@@ -6,6 +6,7 @@
 //! hand it text, a cell and a recorder, so every decision it makes can be
 //! replayed and tested without hardware.
 
+pub mod adaptive;
 pub mod cell;
 pub mod control;
 pub mod design;

@@ -9,6 +9,7 @@ pub mod manifest;
 pub mod params;
 pub mod report;
 pub mod rundir;
+pub mod simtable;
 pub mod svg;
 pub mod table;
 

@@ -33,6 +33,9 @@ pub struct Chosen {
     /// 95 % bootstrap interval of the chosen value (equal to the value when the
     /// bootstrap is off).
     pub interval: [f64; 2],
+    /// For a choice over both parameters: the 95 % interval of preheat_s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub preheat_interval: Option<[f64; 2]>,
     /// The models the choice averaged over, with their weights.
     pub models: Vec<ModelWeight>,
     /// False when no value met the objective's tolerance.
@@ -66,6 +69,9 @@ pub struct ChoiceReport {
     pub parameter: Factor,
     pub objective: Objective,
     pub groups: Vec<GroupFit>,
+    /// A choice over both parameters: the surface fitted per target angle.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub surfaces: Vec<super::surface::SurfaceGroup>,
     /// One per target angle: the best group's choice.
     pub choices: Vec<Chosen>,
 }
@@ -76,6 +82,18 @@ pub fn choose(plan: &Plan, cycles: &[CycleRecord], seed: u64) -> Result<ChoiceRe
         .choose
         .as_ref()
         .ok_or_else(|| Error::Fit("the plan has no `choose:` section".into()))?;
+    if c.surface {
+        let surfaces =
+            super::surface::choose_surface(&c.objective, c.model, c.bootstrap, cycles, seed);
+        let choices = surfaces.iter().filter_map(|g| g.choice.clone()).collect();
+        return Ok(ChoiceReport {
+            parameter: c.parameter,
+            objective: c.objective,
+            groups: Vec::new(),
+            surfaces,
+            choices,
+        });
+    }
     let other = match c.parameter {
         Factor::PreheatS => Factor::HeatingS,
         _ => Factor::PreheatS,
@@ -123,6 +141,7 @@ pub fn choose(plan: &Plan, cycles: &[CycleRecord], seed: u64) -> Result<ChoiceRe
         parameter: c.parameter,
         objective: c.objective,
         groups,
+        surfaces: Vec::new(),
         choices,
     })
 }
@@ -166,63 +185,12 @@ fn fit_group(
         .iter()
         .map(|r| r.beta_cmd_deg.abs())
         .fold(0.0, f64::max);
-    let mut fits: Vec<ModelFit> = [
-        ModelKind::Logistic,
-        ModelKind::ThresholdExp,
-        ModelKind::ThresholdHyp,
-    ]
-    .into_iter()
-    .filter_map(|k| curves::fit(k, &data))
-    .collect();
-    if let Some(s) = shape::fit(&data, u_max) {
-        fits.push(s);
-    }
+    let mut fits = fit_models(&data, u_max);
     let (lo, hi) = (data.x[0], data.x[data.x.len() - 1]);
     for f in fits.iter_mut() {
         f.sample(lo, hi, sign, 101);
     }
-    // The ensemble the choice averages over, with its weights.
-    let ensemble: Vec<(ModelFit, f64)> = match c.model {
-        ModelSelect::Auto => {
-            let parametric: Vec<&ModelFit> = fits
-                .iter()
-                .filter(|f| f.model != ModelKind::Shape)
-                .collect();
-            if parametric.is_empty() {
-                fits.iter()
-                    .filter(|f| f.model == ModelKind::Shape)
-                    .map(|f| (f.clone(), 1.0))
-                    .collect()
-            } else {
-                let best = parametric
-                    .iter()
-                    .map(|f| f.aicc)
-                    .fold(f64::INFINITY, f64::min);
-                let w: Vec<f64> = parametric
-                    .iter()
-                    .map(|f| (-(f.aicc - best) / 2.0).exp())
-                    .collect();
-                let total: f64 = w.iter().sum();
-                parametric
-                    .into_iter()
-                    .zip(w)
-                    .map(|(f, w)| (f.clone(), w / total))
-                    .collect()
-            }
-        }
-        one => {
-            let kind = match one {
-                ModelSelect::Logistic => ModelKind::Logistic,
-                ModelSelect::ThresholdExp => ModelKind::ThresholdExp,
-                ModelSelect::ThresholdHyp => ModelKind::ThresholdHyp,
-                _ => ModelKind::Shape,
-            };
-            fits.iter()
-                .filter(|f| f.model == kind)
-                .map(|f| (f.clone(), 1.0))
-                .collect()
-        }
-    };
+    let ensemble = ensemble(&fits, c.model);
     g.models = fits;
     if ensemble.is_empty() {
         g.note = Some("the selected model did not converge".into());
@@ -333,14 +301,103 @@ fn fit_group(
         process_time_s: time(x),
         cost: objective_cost(&c.objective, expected[i], times[i]),
         interval,
+        preheat_interval: None,
         models: g.selected.clone(),
         feasible,
     });
     g
 }
 
+/// Every model fitted to `data`: the parametric curves that converge, and
+/// the shape-constrained fit bounded by `u_max`.
+pub(crate) fn fit_models(data: &Data, u_max: f64) -> Vec<ModelFit> {
+    let mut fits: Vec<ModelFit> = [
+        ModelKind::Logistic,
+        ModelKind::ThresholdExp,
+        ModelKind::ThresholdHyp,
+    ]
+    .into_iter()
+    .filter_map(|k| curves::fit(k, data))
+    .collect();
+    if let Some(s) = shape::fit(data, u_max) {
+        fits.push(s);
+    }
+    fits
+}
+
+/// The models a choice averages over, with their weights: the parametric
+/// ones by Akaike weight (the shape fit alone when none converged), or the
+/// one the plan selects.
+pub(crate) fn ensemble(fits: &[ModelFit], model: ModelSelect) -> Vec<(ModelFit, f64)> {
+    match model {
+        ModelSelect::Auto => {
+            let parametric: Vec<&ModelFit> = fits
+                .iter()
+                .filter(|f| f.model != ModelKind::Shape)
+                .collect();
+            if parametric.is_empty() {
+                return fits
+                    .iter()
+                    .filter(|f| f.model == ModelKind::Shape)
+                    .map(|f| (f.clone(), 1.0))
+                    .collect();
+            }
+            let best = parametric
+                .iter()
+                .map(|f| f.aicc)
+                .fold(f64::INFINITY, f64::min);
+            let w: Vec<f64> = parametric
+                .iter()
+                .map(|f| (-(f.aicc - best) / 2.0).exp())
+                .collect();
+            let total: f64 = w.iter().sum();
+            parametric
+                .into_iter()
+                .zip(w)
+                .map(|(f, w)| (f.clone(), w / total))
+                .collect()
+        }
+        one => {
+            let kind = match one {
+                ModelSelect::Logistic => ModelKind::Logistic,
+                ModelSelect::ThresholdExp => ModelKind::ThresholdExp,
+                ModelSelect::ThresholdHyp => ModelKind::ThresholdHyp,
+                _ => ModelKind::Shape,
+            };
+            fits.iter()
+                .filter(|f| f.model == kind)
+                .map(|f| (f.clone(), 1.0))
+                .collect()
+        }
+    }
+}
+
+/// Refits `fit`'s model to resampled data (a bootstrap replicate).
+pub(crate) fn refit(fit: &ModelFit, data: &Data, u_max: f64) -> Option<Curve> {
+    match fit.model {
+        ModelKind::Shape => shape::fit(data, u_max).map(|f| f.curve),
+        _ => curves::refit(&fit.curve, data),
+    }
+}
+
+/// Data resampled from `curve` with the residual variance `sigma2` per
+/// observation: one parametric bootstrap replicate.
+pub(crate) fn resample(curve: &Curve, data: &Data, sigma2: f64, rng: &mut ChaCha8Rng) -> Data {
+    let mut d = data.clone();
+    for j in 0..d.x.len() {
+        let sd = (sigma2 / d.n[j] as f64).sqrt().max(1e-12);
+        d.mean[j] = curve.eval(d.x[j]) + sd * rng.sample::<f64, _>(rand_distr::StandardNormal);
+    }
+    d
+}
+
+/// The residual variance of a fit, per observation.
+pub(crate) fn residual_variance(fit: &ModelFit, data: &Data) -> f64 {
+    data.sse(|x| fit.curve.eval(x)) / (data.total().saturating_sub(fit.k).max(1)) as f64
+}
+
 /// The objective's value at expected |deviation| `dev` and process time `t`.
-fn objective_cost(o: &Objective, dev: f64, t: f64) -> f64 {
+pub fn objective_cost(o: &Objective, dev: f64, t: f64) -> f64 {
     match o {
         Objective::LeastDeviation => dev,
         Objective::Compromise { per_deg, per_s } => per_deg * dev + per_s * t,
@@ -351,7 +408,7 @@ fn objective_cost(o: &Objective, dev: f64, t: f64) -> f64 {
 /// The grid index the objective picks from an |deviation| curve, and whether
 /// it met the objective's tolerance. "Fastest within" takes the shortest time
 /// within tolerance, or, when none is, the least deviation.
-fn decide(o: &Objective, dev: &[f64], times: &[f64]) -> (usize, bool) {
+pub fn decide(o: &Objective, dev: &[f64], times: &[f64]) -> (usize, bool) {
     match o {
         Objective::FastestWithin { tolerance_deg } => {
             let within = (0..dev.len())
@@ -385,19 +442,10 @@ fn bootstrap_deviation(
 ) -> (Vec<f64>, Vec<Vec<f64>>) {
     let mut sum = dev_curve(&fit.curve);
     let mut curves = Vec::new();
-    let sigma2 =
-        data.sse(|x| fit.curve.eval(x)) / (data.total().saturating_sub(fit.k).max(1)) as f64;
+    let sigma2 = residual_variance(fit, data);
     for _ in 0..replicates {
-        let mut d = data.clone();
-        for j in 0..d.x.len() {
-            let sd = (sigma2 / d.n[j] as f64).sqrt().max(1e-12);
-            d.mean[j] =
-                fit.curve.eval(d.x[j]) + sd * rng.sample::<f64, _>(rand_distr::StandardNormal);
-        }
-        let replicate = match fit.model {
-            ModelKind::Shape => shape::fit(&d, u_max).map(|f| f.curve),
-            _ => curves::refit(&fit.curve, &d),
-        };
+        let d = resample(&fit.curve, data, sigma2, rng);
+        let replicate = refit(fit, &d, u_max);
         let Some(rc) = replicate else { continue };
         let devs = dev_curve(&rc);
         for (s, v) in sum.iter_mut().zip(&devs) {

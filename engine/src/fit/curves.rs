@@ -253,9 +253,22 @@ fn residuals(kind: ModelKind, d: &Data, p: &[f64]) -> DVector<f64> {
 }
 
 fn levenberg_marquardt(kind: ModelKind, d: &Data, p0: Vec<f64>) -> Option<(Vec<f64>, f64)> {
+    let (p, cost) = least_squares(|p| residuals(kind, d, p), p0)?;
+    finite(p, cost)
+}
+
+/// Levenberg-Marquardt with a central-difference Jacobian: minimises the
+/// squared norm of `residuals` from `p0`; `None` when it leaves the finite.
+pub(crate) fn least_squares(
+    residuals: impl Fn(&[f64]) -> DVector<f64>,
+    p0: Vec<f64>,
+) -> Option<(Vec<f64>, f64)> {
     let mut p = p0;
-    let mut r = residuals(kind, d, &p);
+    let mut r = residuals(&p);
     let mut cost = r.norm_squared();
+    if !cost.is_finite() {
+        return None;
+    }
     let mut lambda = 1e-3;
     for _ in 0..200 {
         let np = p.len();
@@ -266,7 +279,7 @@ fn levenberg_marquardt(kind: ModelKind, d: &Data, p0: Vec<f64>) -> Option<(Vec<f
             pp[k] += h;
             let mut pm = p.clone();
             pm[k] -= h;
-            let col = (residuals(kind, d, &pp) - residuals(kind, d, &pm)) / (2.0 * h);
+            let col = (residuals(&pp) - residuals(&pm)) / (2.0 * h);
             j.set_column(k, &col);
         }
         let jtj = j.transpose() * &j;
@@ -282,7 +295,7 @@ fn levenberg_marquardt(kind: ModelKind, d: &Data, p0: Vec<f64>) -> Option<(Vec<f
                 continue;
             };
             let cand: Vec<f64> = p.iter().zip(step.iter()).map(|(a, b)| a + b).collect();
-            let rc = residuals(kind, d, &cand);
+            let rc = residuals(&cand);
             let c = rc.norm_squared();
             if c.is_finite() && c < cost {
                 let done = (cost - c) <= 1e-12 * cost.max(1e-12) || step.norm() < 1e-10;
@@ -292,7 +305,7 @@ fn levenberg_marquardt(kind: ModelKind, d: &Data, p0: Vec<f64>) -> Option<(Vec<f
                 lambda = (lambda * 0.3).max(1e-12);
                 improved = true;
                 if done {
-                    return finite(p, cost);
+                    return Some((p, cost));
                 }
                 break;
             }
@@ -302,7 +315,7 @@ fn levenberg_marquardt(kind: ModelKind, d: &Data, p0: Vec<f64>) -> Option<(Vec<f
             break;
         }
     }
-    finite(p, cost)
+    (p.iter().all(|x| x.is_finite())).then_some((p, cost))
 }
 
 fn finite(p: Vec<f64>, cost: f64) -> Option<(Vec<f64>, f64)> {

@@ -15,6 +15,7 @@
 pub mod choose;
 pub mod curves;
 pub mod shape;
+pub mod surface;
 
 pub use choose::{ChoiceReport, Chosen, GroupFit, ModelWeight, choose};
 pub use curves::{Curve, ModelFit, ModelKind};

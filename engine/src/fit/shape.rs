@@ -103,7 +103,7 @@ fn solve(d: &Data, u_max: f64, knee: usize) -> Option<(Vec<f64>, f64)> {
 }
 
 /// Column-compressed matrix from sparse rows.
-fn csc(rows: &[(Vec<(usize, f64)>, f64)], ncols: usize) -> CscMatrix<f64> {
+pub(crate) fn csc(rows: &[(Vec<(usize, f64)>, f64)], ncols: usize) -> CscMatrix<f64> {
     let mut cols: Vec<Vec<(usize, f64)>> = vec![Vec::new(); ncols];
     for (i, (row, _)) in rows.iter().enumerate() {
         for (j, v) in row {

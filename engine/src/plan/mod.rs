@@ -7,7 +7,7 @@ pub mod locate;
 pub mod raw;
 mod validate;
 
-pub use validate::{check_against_cell, parse};
+pub use validate::{check_against_cell, parse, parse_objective};
 
 use serde::Serialize;
 use std::fmt;
@@ -81,6 +81,19 @@ pub enum DesignKind {
     Factorial,
     OffsetTable,
     Control,
+    Adaptive,
+}
+
+impl DesignKind {
+    pub fn key(&self) -> &'static str {
+        match self {
+            DesignKind::Sweep => "sweep",
+            DesignKind::Factorial => "factorial",
+            DesignKind::OffsetTable => "offset_table",
+            DesignKind::Control => "control",
+            DesignKind::Adaptive => "adaptive",
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -106,10 +119,16 @@ pub struct Design {
     pub offset: Option<crate::offset::OffsetSpec>,
     /// The nightly control, for `DesignKind::Control`.
     pub control: Option<crate::control::ControlSpec>,
+    /// The adaptive search, for `DesignKind::Adaptive`; `factors` then hold
+    /// each searched parameter's [from, to] (and the target angles).
+    pub adaptive: Option<crate::adaptive::AdaptiveSpec>,
 }
 
 impl Design {
     pub fn points(&self) -> usize {
+        if let Some(a) = &self.adaptive {
+            return a.targets.len();
+        }
         match (&self.offset, &self.control) {
             (Some(o), _) => o.fulcrums_deg.len(),
             (_, Some(c)) => c.beta_deg.len(),
@@ -119,6 +138,9 @@ impl Design {
 
     /// Cycles of a static design; the most an adaptive one may use.
     pub fn cycles(&self) -> usize {
+        if let Some(a) = &self.adaptive {
+            return a.max_cycles();
+        }
         match (&self.offset, &self.control) {
             (Some(o), _) => o.max_cycles(),
             (_, Some(c)) => c.cycles(),
@@ -186,11 +208,25 @@ impl ModelSelect {
         "threshold_hyp",
         "shape",
     ];
+
+    pub fn from_key(k: &str) -> Option<ModelSelect> {
+        match k {
+            "auto" => Some(ModelSelect::Auto),
+            "logistic" => Some(ModelSelect::Logistic),
+            "threshold_exp" => Some(ModelSelect::ThresholdExp),
+            "threshold_hyp" => Some(ModelSelect::ThresholdHyp),
+            "shape" => Some(ModelSelect::Shape),
+            _ => None,
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Choose {
+    /// The parameter chosen; heating_s when both are (`surface`).
     pub parameter: Factor,
+    /// Choose preheat_s and heating_s together on a fitted surface.
+    pub surface: bool,
     pub objective: Objective,
     pub model: ModelSelect,
     pub bootstrap: u32,

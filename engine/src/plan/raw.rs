@@ -83,7 +83,7 @@ impl<T> Default for RawFactors<T> {
 
 #[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
-#[schemars(extend("oneOf" = [{"required": ["sweep"]}, {"required": ["factorial"]}, {"required": ["offset_table"]}, {"required": ["control"]}]))]
+#[schemars(extend("oneOf" = [{"required": ["sweep"]}, {"required": ["factorial"]}, {"required": ["offset_table"]}, {"required": ["control"]}, {"required": ["adaptive"]}]))]
 pub struct RawDesign {
     /// One parameter varied.
     #[serde(default)]
@@ -100,11 +100,80 @@ pub struct RawDesign {
     /// on drift.
     #[serde(default)]
     pub control: Option<RawControl>,
+    /// A search that picks each specimen from the ones measured so far.
+    #[serde(default)]
+    pub adaptive: Option<RawAdaptive>,
     #[serde(default)]
     #[schemars(range(min = 1))]
     pub replicates: Option<u32>,
     #[serde(default)]
     pub order: Option<RawOrder>,
+}
+
+/// An adaptive search over heating_s or preheat_s (the other fixed), or over
+/// both, for one or several target angles.
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+#[schemars(extend("required" = ["budget"], "anyOf" = [{"required": ["heating_s"]}, {"required": ["preheat_s"]}]))]
+pub struct RawAdaptive {
+    /// The preheat times searched.
+    #[serde(default)]
+    pub preheat_s: Option<RawSpan>,
+    /// The heating times searched.
+    #[serde(default)]
+    pub heating_s: Option<RawSpan>,
+    /// Several target angles, searched one after the other (default: the
+    /// specimen's `beta_deg`).
+    #[serde(default)]
+    pub beta_deg: Option<RawRange>,
+    /// `model` (default: fitted saturating models, each specimen where it
+    /// most reduces the decision's uncertainty), `golden` (model-free golden
+    /// section on the measured cost) or `bisection` (model-free, for
+    /// `fastest_within`).
+    #[serde(default)]
+    #[schemars(extend("enum" = ["model", "golden", "bisection", null]))]
+    pub strategy: Option<String>,
+    /// Most specimens per target angle (required).
+    #[serde(default)]
+    #[schemars(range(min = 1))]
+    pub budget: Option<u32>,
+    /// Stop early once the decision is known well enough.
+    #[serde(default)]
+    pub stop: Option<RawStop>,
+    /// Space-filling specimens before the first model fit (default 4 for one
+    /// parameter, 6 for two).
+    #[serde(default)]
+    pub pilot: Option<u32>,
+    /// Spacing of the candidate times, s (default 0.05).
+    #[serde(default)]
+    #[schemars(extend("exclusiveMinimum" = 0))]
+    pub step_s: Option<f64>,
+    /// β noise per specimen assumed until replicates measure it, degrees
+    /// (default 0.8; model-free strategies).
+    #[serde(default)]
+    #[schemars(extend("exclusiveMinimum" = 0))]
+    pub noise_deg: Option<f64>,
+}
+
+/// A closed range of times.
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawSpan {
+    pub from: f64,
+    pub to: f64,
+}
+
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawStop {
+    /// The decision is wanted to within ± this many seconds.
+    #[serde(default)]
+    #[schemars(extend("exclusiveMinimum" = 0))]
+    pub resolution_s: Option<f64>,
+    /// ... with this probability (default 0.9; model strategy).
+    #[serde(default)]
+    #[schemars(extend("exclusiveMinimum" = 0, "exclusiveMaximum" = 1))]
+    pub confidence: Option<f64>,
 }
 
 #[derive(Debug, Clone, Deserialize, JsonSchema)]
@@ -334,8 +403,9 @@ impl JsonSchema for RawFaultPolicy {
 #[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RawChoose {
-    #[schemars(extend("enum" = ["preheat_s", "heating_s"]))]
-    pub parameter: String,
+    /// `heating_s`, `preheat_s`, or both (`[preheat_s, heating_s]`: chosen
+    /// together on a fitted surface).
+    pub parameter: RawParameter,
     pub objective: RawObjective,
     #[serde(default)]
     #[schemars(extend("enum" = ["auto", "logistic", "threshold_exp", "threshold_hyp", "shape", null]))]
@@ -346,6 +416,52 @@ pub struct RawChoose {
     /// Parameter-file to update when the run completes.
     #[serde(default)]
     pub write: Option<String>,
+}
+
+/// One parameter name or a list of them. Deserialised by hand so that a
+/// plain name and a list both read without tags.
+#[derive(Debug, Clone)]
+pub struct RawParameter(pub Vec<String>);
+
+impl JsonSchema for RawParameter {
+    fn schema_name() -> std::borrow::Cow<'static, str> {
+        "Parameter".into()
+    }
+
+    fn json_schema(_: &mut schemars::SchemaGenerator) -> schemars::Schema {
+        schemars::json_schema!({
+            "oneOf": [
+                {"enum": ["preheat_s", "heating_s"]},
+                {"type": "array", "items": {"enum": ["preheat_s", "heating_s"]}, "minItems": 2, "maxItems": 2, "uniqueItems": true}
+            ]
+        })
+    }
+}
+
+impl<'de> Deserialize<'de> for RawParameter {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = RawParameter;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a parameter name (`heating_s`) or a list (`[preheat_s, heating_s]`)")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<RawParameter, E> {
+                Ok(RawParameter(vec![v.to_string()]))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> Result<RawParameter, A::Error> {
+                let mut out = Vec::new();
+                while let Some(s) = seq.next_element::<String>()? {
+                    out.push(s);
+                }
+                Ok(RawParameter(out))
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 /// `least_deviation`, `{compromise: {...}}` or `{fastest_within: {...}}`.

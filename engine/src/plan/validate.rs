@@ -25,20 +25,25 @@ pub fn parse(file: &str, text: &str) -> Result<Plan, Error> {
     }
 }
 
+/// Parses an objective written as in a plan's `choose.objective` (e.g.
+/// `{compromise: {per_deg: 1, per_s: 0.25}}`), for commands that choose again.
+pub fn parse_objective(what: &str, text: &str) -> Result<Objective, Error> {
+    let raw: RawObjective = yaml::parse_file(what, text)?;
+    let mut v = Validator::new(what, text);
+    let o = v.objective(&raw, "objective");
+    if v.issues.is_empty() {
+        Ok(o)
+    } else {
+        Err(v.into_error())
+    }
+}
+
 /// Checks a plan against the limits of the cell it will run on: nothing may
 /// move if any of these fails.
 pub fn check_against_cell(plan: &Plan, limits: &CellLimits) -> Result<(), Error> {
     let mut v = Validator::new(&plan.source.file, &plan.source.text);
     let d = &plan.design;
-    let level_path = |f: Factor| {
-        let kind = match d.kind {
-            DesignKind::Sweep => "sweep",
-            DesignKind::Factorial => "factorial",
-            DesignKind::OffsetTable => "offset_table",
-            DesignKind::Control => "control",
-        };
-        format!("design.{kind}.{}", f.key())
-    };
+    let level_path = |f: Factor| format!("design.{}.{}", d.kind.key(), f.key());
     let levels = |f: Factor| -> Vec<f64> {
         d.factors
             .iter()
@@ -304,6 +309,24 @@ impl<'a> Validator<'a> {
             },
         };
         let choose = raw.choose.as_ref().and_then(|c| self.choose(c, &design));
+        let mut design = design;
+        if let Some(a) = design.adaptive.as_mut() {
+            if a.targets.is_empty() {
+                a.targets = vec![specimen.beta_deg];
+            }
+            match (&raw.choose, &choose) {
+                (None, _) => self.issue(
+                    "design.adaptive",
+                    "an adaptive design searches for the plan's choice: add a `choose:` section with the objective",
+                ),
+                (Some(_), Some(c)) => {
+                    if let Err(e) = a.strategy.serves(&c.objective, a.factors.len()) {
+                        self.issue("design.adaptive.strategy", e);
+                    }
+                }
+                _ => {}
+            }
+        }
         if let Some(expr) = &raw.schedule {
             use std::str::FromStr;
             if let Err(e) = croner::Cron::from_str(expr) {
@@ -404,6 +427,7 @@ impl<'a> Validator<'a> {
                 replicates,
                 order: Order::AsWritten,
                 offset: None,
+                adaptive: None,
                 control: Some(crate::control::ControlSpec {
                     beta_deg: c.beta_deg.clone(),
                     replicates,
@@ -442,7 +466,30 @@ impl<'a> Validator<'a> {
                 order,
                 offset: Some(spec),
                 control: None,
+                adaptive: None,
             });
+        }
+        if let Some(a) = &raw.adaptive {
+            if raw.sweep.is_some() || raw.factorial.is_some() {
+                self.issue(
+                    "design",
+                    "give one of `sweep`, `factorial`, `offset_table`, `control` or `adaptive`",
+                );
+                return None;
+            }
+            if raw.replicates.is_some() {
+                self.issue(
+                    "design.replicates",
+                    "an adaptive design decides its own replicates",
+                );
+            }
+            if raw.order.is_some() {
+                self.issue(
+                    "design.order",
+                    "an adaptive design runs its specimens in the order it picks them",
+                );
+            }
+            return self.adaptive(a);
         }
         let (kind, factors, key) = match (&raw.sweep, &raw.factorial) {
             (Some(s), None) => (DesignKind::Sweep, s, "design.sweep"),
@@ -518,6 +565,7 @@ impl<'a> Validator<'a> {
             order,
             offset: None,
             control: None,
+            adaptive: None,
         };
         if design.cycles() > MAX_CYCLES {
             self.issue(
@@ -529,6 +577,184 @@ impl<'a> Validator<'a> {
             );
         }
         Some(design)
+    }
+
+    fn adaptive(&mut self, a: &RawAdaptive) -> Option<Design> {
+        let key = "design.adaptive";
+        let mut ok = true;
+        let mut factors = Vec::new();
+        let mut ranges = Vec::new();
+        for (f, span) in [
+            (Factor::PreheatS, &a.preheat_s),
+            (Factor::HeatingS, &a.heating_s),
+        ] {
+            let Some(r) = span else { continue };
+            let path = format!("{key}.{}", f.key());
+            let good = self.finite(&format!("{path}.from"), r.from)
+                & self.finite(&format!("{path}.to"), r.to);
+            if good && r.from < 0.0 {
+                self.issue(&format!("{path}.from"), "a time cannot be negative");
+                ok = false;
+            } else if good && r.to <= r.from {
+                self.issue(
+                    &format!("{path}.to"),
+                    format!("must be greater than `from` ({})", r.from),
+                );
+                ok = false;
+            }
+            ok &= good;
+            factors.push(FactorLevels {
+                factor: f,
+                levels: vec![r.from, r.to],
+            });
+            ranges.push([r.from, r.to]);
+        }
+        if factors.is_empty() {
+            self.issue(
+                key,
+                "searches no parameter: give `heating_s: {from, to}` and/or `preheat_s: {from, to}`",
+            );
+            return None;
+        }
+        let dims = factors.len();
+        let strategy = match a.strategy.as_deref() {
+            None => crate::adaptive::Strategy::Model,
+            Some(k) => match crate::adaptive::Strategy::from_key(k) {
+                Some(s) => s,
+                None => {
+                    self.issues.push(Issue {
+                        suggestion: nearest(k, crate::adaptive::Strategy::KEYS).map(str::to_string),
+                        ..self.located(
+                            &format!("{key}.strategy"),
+                            format!(
+                                "unknown strategy `{k}`; expected one of {}",
+                                crate::adaptive::Strategy::KEYS.join(", ")
+                            ),
+                        )
+                    });
+                    return None;
+                }
+            },
+        };
+        let pilot = a.pilot.unwrap_or(if dims == 1 { 4 } else { 6 });
+        let least_pilot = if dims == 1 { 3 } else { 5 };
+        if strategy == crate::adaptive::Strategy::Model && pilot < least_pilot {
+            self.issue(
+                &format!("{key}.pilot"),
+                format!(
+                    "at least {least_pilot} pilot specimens are needed to fit the first model over {dims} parameter(s)"
+                ),
+            );
+            ok = false;
+        }
+        let budget = match a.budget {
+            None => {
+                self.issue(
+                    key,
+                    "an adaptive design needs a specimen budget: add `budget: N` (the most specimens per target angle)",
+                );
+                return None;
+            }
+            Some(0) => {
+                self.issue(&format!("{key}.budget"), "must be at least 1");
+                return None;
+            }
+            Some(b) => b,
+        };
+        if strategy == crate::adaptive::Strategy::Model && budget <= pilot {
+            self.issue(
+                &format!("{key}.budget"),
+                format!("{budget} leaves no specimen after the {pilot} pilot specimens"),
+            );
+            ok = false;
+        }
+        let step_s = a.step_s.unwrap_or(0.05);
+        if !(step_s.is_finite() && step_s > 0.0) {
+            self.issue(&format!("{key}.step_s"), "must be greater than zero");
+            ok = false;
+        }
+        let noise_deg = a.noise_deg.unwrap_or(0.8);
+        if !(noise_deg.is_finite() && noise_deg > 0.0) {
+            self.issue(&format!("{key}.noise_deg"), "must be greater than zero");
+            ok = false;
+        }
+        let (resolution_s, confidence) = match &a.stop {
+            None => (None, 0.9),
+            Some(st) => {
+                if let Some(r) = st.resolution_s
+                    && !(r.is_finite() && r > 0.0)
+                {
+                    self.issue(
+                        &format!("{key}.stop.resolution_s"),
+                        "must be greater than zero",
+                    );
+                    ok = false;
+                }
+                let c = st.confidence.unwrap_or(0.9);
+                if !(c > 0.0 && c < 1.0) {
+                    self.issue(
+                        &format!("{key}.stop.confidence"),
+                        format!("must be between 0 and 1 (got {c})"),
+                    );
+                    ok = false;
+                }
+                if st.confidence.is_some() && st.resolution_s.is_none() {
+                    self.issue(
+                        &format!("{key}.stop"),
+                        "a confidence needs the `resolution_s` it is about",
+                    );
+                    ok = false;
+                }
+                (st.resolution_s, c)
+            }
+        };
+        let mut targets = Vec::new();
+        if let Some(r) = &a.beta_deg {
+            let path = format!("{key}.beta_deg");
+            if let Some(l) = self.levels(&path, Factor::BetaDeg, r) {
+                for b in &l {
+                    if b.abs() < 3.0 {
+                        self.issue(&path, format!("{b}° is too small a target to search for"));
+                        ok = false;
+                    }
+                }
+                targets = l.clone();
+                factors.push(FactorLevels {
+                    factor: Factor::BetaDeg,
+                    levels: l,
+                });
+            } else {
+                ok = false;
+            }
+        }
+        if !ok {
+            return None;
+        }
+        Some(Design {
+            kind: DesignKind::Adaptive,
+            factors: factors.clone(),
+            replicates: 1,
+            order: Order::AsWritten,
+            offset: None,
+            control: None,
+            adaptive: Some(crate::adaptive::AdaptiveSpec {
+                factors: factors
+                    .iter()
+                    .map(|f| f.factor)
+                    .filter(|f| *f != Factor::BetaDeg)
+                    .collect(),
+                ranges,
+                // Filled in from the specimen when the design gives none.
+                targets,
+                strategy,
+                budget,
+                resolution_s,
+                confidence,
+                pilot,
+                step_s,
+                noise_deg,
+            }),
+        })
     }
 
     fn offset(&mut self, o: &RawOffsetTable) -> Option<crate::offset::OffsetSpec> {
@@ -777,61 +1003,65 @@ impl<'a> Validator<'a> {
 
     fn choose(&mut self, c: &RawChoose, design: &Design) -> Option<Choose> {
         let keys = Factor::ALL.map(|f| f.key());
-        let Some(parameter) = Factor::from_key(&c.parameter) else {
-            self.issues.push(Issue {
-                suggestion: nearest(&c.parameter, keys).map(str::to_string),
-                ..self.located(
+        let names = &c.parameter.0;
+        let mut params = Vec::new();
+        for name in names {
+            let Some(f) = Factor::from_key(name) else {
+                self.issues.push(Issue {
+                    suggestion: nearest(name, keys).map(str::to_string),
+                    ..self.located("choose.parameter", format!("unknown parameter `{name}`"))
+                });
+                return None;
+            };
+            if f == Factor::BetaDeg {
+                self.issue(
                     "choose.parameter",
-                    format!("unknown parameter `{}`", c.parameter),
-                )
-            });
-            return None;
-        };
-        if parameter == Factor::BetaDeg {
-            self.issue(
-                "choose.parameter",
-                "β is the target, not a process parameter to choose",
-            );
-            return None;
-        }
-        if !design.varies(parameter) {
-            self.issue(
-                "choose.parameter",
-                format!("the design does not vary {parameter}, so there is nothing to choose"),
-            );
-            return None;
-        }
-        let objective = match &c.objective {
-            RawObjective::LeastDeviation => Objective::LeastDeviation,
-            RawObjective::Compromise(k) => {
-                for (p, x) in [("per_deg", k.per_deg), ("per_s", k.per_s)] {
-                    let path = format!("choose.objective.compromise.{p}");
-                    if self.finite(&path, x) && x < 0.0 {
-                        self.issue(&path, "a cost cannot be negative");
-                    }
-                }
-                if k.per_deg <= 0.0 {
-                    self.issue(
-                        "choose.objective.compromise.per_deg",
-                        "must be greater than zero, or accuracy would not count",
-                    );
-                }
-                Objective::Compromise {
-                    per_deg: k.per_deg,
-                    per_s: k.per_s,
-                }
-            }
-            RawObjective::FastestWithin(t) => {
-                self.positive(
-                    "choose.objective.fastest_within.tolerance_deg",
-                    t.tolerance_deg,
-                    "°",
+                    "β is the target, not a process parameter to choose",
                 );
-                Objective::FastestWithin {
-                    tolerance_deg: t.tolerance_deg,
-                }
+                return None;
+            }
+            if !design.varies(f) {
+                self.issue(
+                    "choose.parameter",
+                    format!("the design does not vary {f}, so there is nothing to choose"),
+                );
+                return None;
+            }
+            if params.contains(&f) {
+                self.issue("choose.parameter", format!("{f} is named twice"));
+                return None;
+            }
+            params.push(f);
+        }
+        let surface = match params.len() {
+            1 => false,
+            2 => true,
+            _ => {
+                self.issue(
+                    "choose.parameter",
+                    "name one parameter, or both `[preheat_s, heating_s]`",
+                );
+                return None;
             }
         };
+        let parameter = if surface { Factor::HeatingS } else { params[0] };
+        if let Some(a) = &design.adaptive
+            && a.factors.len() != params.len()
+        {
+            self.issue(
+                "choose.parameter",
+                format!(
+                    "the adaptive design searches {}; choose the same parameter(s)",
+                    a.factors
+                        .iter()
+                        .map(|f| f.key())
+                        .collect::<Vec<_>>()
+                        .join(" and ")
+                ),
+            );
+            return None;
+        }
+        let objective = self.objective(&c.objective, "choose.objective");
         let model = match c.model.as_deref() {
             None | Some("auto") => ModelSelect::Auto,
             Some("logistic") => ModelSelect::Logistic,
@@ -859,11 +1089,46 @@ impl<'a> Validator<'a> {
         }
         Some(Choose {
             parameter,
+            surface,
             objective,
             model,
             bootstrap: c.bootstrap.unwrap_or(200),
             write: c.write.clone(),
         })
+    }
+
+    fn objective(&mut self, o: &RawObjective, key: &str) -> Objective {
+        match o {
+            RawObjective::LeastDeviation => Objective::LeastDeviation,
+            RawObjective::Compromise(k) => {
+                for (p, x) in [("per_deg", k.per_deg), ("per_s", k.per_s)] {
+                    let path = format!("{key}.compromise.{p}");
+                    if self.finite(&path, x) && x < 0.0 {
+                        self.issue(&path, "a cost cannot be negative");
+                    }
+                }
+                if k.per_deg <= 0.0 {
+                    self.issue(
+                        &format!("{key}.compromise.per_deg"),
+                        "must be greater than zero, or accuracy would not count",
+                    );
+                }
+                Objective::Compromise {
+                    per_deg: k.per_deg,
+                    per_s: k.per_s,
+                }
+            }
+            RawObjective::FastestWithin(t) => {
+                self.positive(
+                    &format!("{key}.fastest_within.tolerance_deg"),
+                    t.tolerance_deg,
+                    "°",
+                );
+                Objective::FastestWithin {
+                    tolerance_deg: t.tolerance_deg,
+                }
+            }
+        }
     }
 
     fn located(&self, path: &str, message: String) -> Issue {

@@ -1,0 +1,134 @@
+//! Benchmark of the heating-time searches: each design (the fine grid over
+//! 0–2.5 s at 0.1 s, the grid at 0.5 s, and the adaptive strategies) is run
+//! with `planrun simulate` over 200 replicates whose process parameters are
+//! drawn from e50_s 2.3..3.3, springback_sat 0.02..0.08 and scatter_deg
+//! 0.3..1.0, for two objectives at preheat 3.0 s and target -45°: the
+//! compromise (1 per degree, 0.5 per second) and the fastest heating time
+//! whose expected |deviation| stays within 3°. It prints, per design,
+//! median and 90th-percentile specimens, regret and |chosen − optimum|,
+//! and how often the choice truly meets the tolerance.
+//!
+//! Run with `cargo bench --bench adaptive` (release build; a few minutes on
+//! 2 cores). `PLANRUN_BENCH_REPLICATES` changes the 200.
+
+use serde_json::Value;
+use std::process::Command;
+
+const COMPROMISE: &str = "{compromise: {per_deg: 1.0, per_s: 0.5}}";
+const WITHIN: &str = "{fastest_within: {tolerance_deg: 3.0}}";
+
+fn plan(name: &str, design: &str, objective: &str) -> String {
+    format!(
+        "version: 1\nname: {name}\ncell: sim\nmaterial: TC960\n\
+         specimen: {{length_mm: 120, l_mm: 60, alpha_deg: 0, beta_deg: -45}}\n\
+         fixed: {{preheat_s: 3.0}}\n\
+         design:\n{design}\
+         on_fault: abort\n\
+         choose:\n  parameter: heating_s\n  objective: {objective}\n"
+    )
+}
+
+fn main() {
+    let replicates: u32 = std::env::var("PLANRUN_BENCH_REPLICATES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(200);
+    let exe = env!("CARGO_BIN_EXE_planrun");
+    let dir = std::env::temp_dir().join(format!("planrun-bench-adaptive-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let grid = |step: f64, reps: u32| {
+        format!(
+            "  sweep: {{heating_s: {{from: 0.0, to: 2.5, step: {step}}}}}\n  replicates: {reps}\n  order: {{randomise: true}}\n"
+        )
+    };
+    let adaptive = |strategy: &str, budget: u32, stop: &str| {
+        format!(
+            "  adaptive:\n    heating_s: {{from: 0.0, to: 2.5}}\n    strategy: {strategy}\n    budget: {budget}\n{stop}"
+        )
+    };
+    let stop = "    stop: {resolution_s: 0.1, confidence: 0.9}\n";
+    let designs_for = |objective: &str| -> Vec<(&'static str, String)> {
+        let free = if objective == WITHIN {
+            "bisection"
+        } else {
+            "golden"
+        };
+        vec![
+            ("grid 0.1 s (26)", grid(0.1, 1)),
+            ("grid 0.5 s (6)", grid(0.5, 1)),
+            ("grid 0.5 s x2 (12)", grid(0.5, 2)),
+            ("model, budget 9", adaptive("model", 9, "")),
+            ("model, 9, stop 0.1 s", adaptive("model", 9, stop)),
+            ("model, budget 6", adaptive("model", 6, "")),
+            (
+                if free == "golden" {
+                    "golden, budget 9"
+                } else {
+                    "bisection, budget 9"
+                },
+                adaptive(free, 9, ""),
+            ),
+        ]
+    };
+    for (oname, objective) in [
+        ("compromise 1/deg + 0.5/s", COMPROMISE),
+        ("fastest within 3 deg", WITHIN),
+    ] {
+        println!(
+            "\nobjective: {oname}; {replicates} replicates; e50_s 2.3..3.3, springback_sat 0.02..0.08, scatter_deg 0.3..1.0"
+        );
+        println!(
+            "{:<22} {:>9} {:>9} {:>11} {:>11} {:>10} {:>10} {:>8} {:>7}",
+            "design",
+            "spec med",
+            "spec p90",
+            "regret med",
+            "regret p90",
+            "|err| med",
+            "|err| p90",
+            "meets",
+            "wall s"
+        );
+        for (i, (name, design)) in designs_for(objective).into_iter().enumerate() {
+            let path = dir.join(format!("d{i}.yaml"));
+            std::fs::write(&path, plan(&format!("bench{i}"), &design, objective)).unwrap();
+            let out = Command::new(exe)
+                .arg("simulate")
+                .arg(&path)
+                .args(["--replicates", &replicates.to_string()])
+                .args(["--seed", "1000"])
+                .args(["--vary", "e50_s=2.3..3.3"])
+                .args(["--vary", "springback_sat=0.02..0.08"])
+                .args(["--vary", "scatter_deg=0.3..1.0"])
+                .arg("--out")
+                .arg(dir.join("runs"))
+                .arg("--json")
+                .output()
+                .unwrap();
+            assert!(
+                out.status.success(),
+                "{name}: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+            let s = &v["summary"];
+            let f = |k: &str, q: &str| s[k][q].as_f64().unwrap_or(f64::NAN);
+            println!(
+                "{:<22} {:>9.1} {:>9.1} {:>11.4} {:>11.4} {:>10.3} {:>10.3} {:>8} {:>7.1}",
+                name,
+                f("specimens", "median"),
+                f("specimens", "p90"),
+                f("regret", "median"),
+                f("regret", "p90"),
+                f("abs_error_s", "median"),
+                f("abs_error_s", "p90"),
+                s["meets_tolerance"]
+                    .as_f64()
+                    .map(|m| format!("{:.1}%", 100.0 * m))
+                    .unwrap_or_else(|| "-".into()),
+                v["wall_time_s"].as_f64().unwrap_or(f64::NAN)
+            );
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

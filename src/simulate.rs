@@ -1,0 +1,327 @@
+//! `planrun simulate` (a plan run many times on the simulated cell, judged
+//! against the truth it knows) and `planrun choose` (fit and choose again
+//! from runs already measured).
+
+use crate::cli::{ChooseArgs, SimulateArgs};
+use crate::output;
+use anyhow::Context;
+use drivers::simulate::{self, Options, Outcome, Summary, Vary};
+use engine::plan::{self, ModelSelect};
+use indicatif::{ProgressBar, ProgressStyle};
+use results::simtable::{Table, Values};
+use results::{Manifest, rundir};
+use serde_json::json;
+use std::fmt::Write;
+
+/// The simulation's table.
+pub const TABLE: &str = "simulation.parquet";
+/// Its summary.
+pub const SUMMARY: &str = "summary.json";
+
+pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
+    let l = crate::run::load(&args.plan)?;
+    let vary = args
+        .vary
+        .iter()
+        .map(|v| Vary::parse(v))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(usage)?;
+    simulate::check(&l.plan).map_err(usage)?;
+    let seed = args
+        .plan
+        .seed
+        .or(l.plan.seed)
+        .unwrap_or_else(crate::run::clock_seed);
+    let threads = args.threads.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
+    let opts = Options {
+        replicates: args.replicates,
+        seed,
+        vary,
+        threads,
+    };
+    let bar = if args.json {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(args.replicates as u64).with_style(
+            ProgressStyle::with_template("simulating {pos}/{len} replicates [{bar:30}] {eta}")
+                .expect("a valid template")
+                .progress_chars("=> "),
+        )
+    };
+    let started = time::OffsetDateTime::now_utc();
+    let clock = std::time::Instant::now();
+    let outcomes = simulate::simulate(&l.plan, &l.cell, &opts, &|n| bar.set_position(n as u64))
+        .map_err(usage)?;
+    bar.finish_and_clear();
+    let wall_s = clock.elapsed().as_secs_f64();
+    let summary = simulate::summarise(&outcomes);
+
+    let dir = results::RunDir::create(
+        &args.out,
+        started,
+        &format!("{}-simulate", l.plan.name),
+        seed,
+    )?;
+    results::simtable::write(&dir.file(TABLE), &table(&l.plan.name, &outcomes))?;
+    let record = json!({
+        "plan": l.plan.name,
+        "plan_file": l.plan.source.file,
+        "plan_hash": l.plan.source.hash,
+        "cell": l.cell.name,
+        "seed": seed,
+        "replicates": args.replicates,
+        "vary": opts.vary,
+        "threads": threads,
+        "wall_time_s": wall_s,
+        "started_at": results::rfc3339(started),
+        "summary": summary,
+    });
+    let mut text = serde_json::to_vec_pretty(&record).context("serialising the summary")?;
+    text.push(b'\n');
+    rundir::write_atomic(&dir.file(SUMMARY), &text)?;
+
+    if args.json {
+        let mut r = record;
+        r["simulation_dir"] = json!(dir.path.display().to_string());
+        println!("{r}");
+    } else {
+        print!(
+            "{}",
+            text_summary(&l.plan, &summary, &opts, wall_s, threads)
+        );
+        println!("replicates: {}", dir.file(TABLE).display());
+    }
+    Ok(())
+}
+
+fn usage(message: String) -> anyhow::Error {
+    anyhow::anyhow!(crate::exit::RunEnded {
+        code: crate::exit::USAGE,
+        message,
+    })
+}
+
+fn text_summary(
+    plan: &plan::Plan,
+    s: &Summary,
+    opts: &Options,
+    wall_s: f64,
+    threads: usize,
+) -> String {
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "plan {}: {} replicates on the simulated cell{} ({:.1} s on {threads} threads)",
+        plan.name,
+        s.replicates,
+        if opts.vary.is_empty() {
+            String::new()
+        } else {
+            format!(
+                ", drawing {}",
+                opts.vary
+                    .iter()
+                    .map(|v| format!("{} {}..{}", v.key, v.lo, v.hi))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        },
+        wall_s
+    );
+    let _ = writeln!(
+        o,
+        "{:<22} {:>10} {:>10} {:>10} {:>10}",
+        "", "median", "90th pct", "mean", "max"
+    );
+    let row = |o: &mut String, name: &str, st: &simulate::Stat| {
+        let _ = writeln!(
+            o,
+            "{name:<22} {:>10.3} {:>10.3} {:>10.3} {:>10.3}",
+            st.median, st.p90, st.mean, st.max
+        );
+    };
+    row(&mut o, "specimens", &s.specimens);
+    row(&mut o, "cell time, s", &s.cell_time_s);
+    row(&mut o, "regret (cost)", &s.regret);
+    row(&mut o, "regret / optimum", &s.relative_regret);
+    row(&mut o, "|chosen − optimum|, s", &s.abs_error_s);
+    if let Some(m) = s.meets_tolerance {
+        let _ = writeln!(o, "choices truly within the tolerance: {:.1} %", 100.0 * m);
+    }
+    let _ = writeln!(
+        o,
+        "{} of {} choices made",
+        s.chosen,
+        s.replicates * plan_targets(plan)
+    );
+    o
+}
+
+fn plan_targets(plan: &plan::Plan) -> usize {
+    plan.design
+        .adaptive
+        .as_ref()
+        .map(|a| a.targets.len())
+        .or_else(|| {
+            plan.design
+                .factors
+                .iter()
+                .find(|f| f.factor == plan::Factor::BetaDeg)
+                .map(|f| f.levels.len())
+        })
+        .unwrap_or(1)
+}
+
+/// One row per replicate and target angle.
+fn table(plan_name: &str, outcomes: &[Outcome]) -> Table {
+    let rows: Vec<(&Outcome, &simulate::TargetOutcome)> = outcomes
+        .iter()
+        .flat_map(|o| o.targets.iter().map(move |t| (o, t)))
+        .collect();
+    let mut t = Table::default();
+    let f = |g: fn(&simulate::TargetOutcome) -> Option<f64>| {
+        Values::F64(rows.iter().map(|(_, t)| g(t)).collect())
+    };
+    t.push(
+        "plan_name",
+        Values::Str(vec![plan_name.to_string(); rows.len()]),
+    );
+    t.push(
+        "replicate",
+        Values::U64(rows.iter().map(|(o, _)| o.replicate as u64).collect()),
+    );
+    t.push(
+        "seed",
+        Values::U64(rows.iter().map(|(o, _)| o.seed).collect()),
+    );
+    t.push(
+        "status",
+        Values::Str(rows.iter().map(|(o, _)| o.status.clone()).collect()),
+    );
+    t.push(
+        "specimens",
+        Values::U64(rows.iter().map(|(o, _)| o.specimens as u64).collect()),
+    );
+    t.push(
+        "failed",
+        Values::U64(rows.iter().map(|(o, _)| o.failed as u64).collect()),
+    );
+    t.push(
+        "cell_time_s",
+        Values::F64(rows.iter().map(|(o, _)| Some(o.cell_time_s)).collect()),
+    );
+    t.push("beta_target_deg", f(|t| Some(t.beta_target_deg)));
+    t.push("chosen_preheat_s", f(|t| t.chosen_preheat_s));
+    t.push("chosen_heating_s", f(|t| t.chosen_heating_s));
+    t.push("optimum_preheat_s", f(|t| Some(t.optimum_preheat_s)));
+    t.push("optimum_heating_s", f(|t| Some(t.optimum_heating_s)));
+    t.push("true_beta_deg", f(|t| t.true_beta_deg));
+    t.push("cost_chosen", f(|t| t.cost_chosen));
+    t.push("cost_optimum", f(|t| Some(t.cost_optimum)));
+    t.push("regret", f(|t| t.regret));
+    t.push("abs_error_s", f(|t| t.abs_error_s));
+    t.push(
+        "meets_tolerance",
+        Values::Bool(rows.iter().map(|(_, t)| t.meets_tolerance).collect()),
+    );
+    // The drawn cell parameters, a column each.
+    if let Some((first, _)) = rows.first() {
+        for (k, (key, _)) in first.drawn.iter().enumerate() {
+            t.push(
+                key,
+                Values::F64(
+                    rows.iter()
+                        .map(|(o, _)| o.drawn.get(k).map(|d| d.1))
+                        .collect(),
+                ),
+            );
+        }
+    }
+    t.push(
+        "notes",
+        Values::Str(rows.iter().map(|(o, _)| o.notes.join("; ")).collect()),
+    );
+    t
+}
+
+pub fn choose(args: &ChooseArgs) -> anyhow::Result<()> {
+    let mut plans = Vec::new();
+    let mut cycles = Vec::new();
+    let mut ids = Vec::new();
+    for run in &args.runs {
+        let dir = crate::run::run_folder(run, &args.out)?;
+        let manifest = Manifest::read(&dir.file(rundir::MANIFEST))?;
+        let p = plan::parse(&manifest.plan_file, &manifest.plan_text)
+            .with_context(|| format!("run {}: its plan does not parse", dir.id))?;
+        let contents = results::journal::read_all(&dir.file(rundir::JOURNAL))?;
+        cycles.extend(contents.cycles);
+        plans.push((p, manifest.seed));
+        ids.push(dir.id);
+    }
+    let (mut base, first_seed) = plans.swap_remove(0);
+    let mut c = base.choose.clone().ok_or_else(|| {
+        usage(format!(
+            "run {}: its plan has no `choose:` section; give one with --objective",
+            ids[0]
+        ))
+    })?;
+    for (p, _) in &plans {
+        let pc = p.choose.as_ref();
+        if pc.map(|x| (x.parameter, x.surface)) != Some((c.parameter, c.surface)) {
+            return Err(usage(format!(
+                "plan `{}` does not choose {} as plan `{}` does: runs to pool must choose the same parameter",
+                p.name, c.parameter, base.name
+            )));
+        }
+    }
+    if let Some(o) = &args.objective {
+        c.objective = plan::parse_objective("--objective", o)?;
+    }
+    if let Some(m) = &args.model {
+        c.model = ModelSelect::from_key(m).ok_or_else(|| {
+            usage(format!(
+                "unknown model `{m}`; expected one of {}",
+                ModelSelect::KEYS.join(", ")
+            ))
+        })?;
+    }
+    if let Some(b) = args.bootstrap {
+        c.bootstrap = b;
+    }
+    base.choose = Some(c.clone());
+    let seed = args.seed.unwrap_or(first_seed);
+    let report = engine::fit::choose(&base, &cycles, seed)?;
+    if args.json {
+        let choices: Vec<serde_json::Value> =
+            report.choices.iter().map(output::choice_json).collect();
+        println!(
+            "{}",
+            json!({
+                "runs": ids,
+                "specimens": cycles.len(),
+                "objective": c.objective,
+                "model": c.model,
+                "choices": choices,
+                "fits": report,
+            })
+        );
+    } else {
+        println!(
+            "{} specimens from {} run(s): {}",
+            cycles.len(),
+            ids.len(),
+            ids.join(", ")
+        );
+        for ch in &report.choices {
+            println!("{}", output::choice_line(ch));
+        }
+        if report.choices.is_empty() {
+            println!("no choice: the data could not be fitted");
+        }
+    }
+    Ok(())
+}
