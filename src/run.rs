@@ -725,7 +725,7 @@ fn objective_name(o: &engine::plan::Objective) -> String {
         engine::plan::Objective::Compromise { per_deg, per_s } => {
             format!("compromise ({per_deg}/°, {per_s}/s)")
         }
-        engine::plan::Objective::FastestWithin { tolerance_deg } => {
+        engine::plan::Objective::FastestWithin { tolerance_deg, .. } => {
             format!("fastest within {tolerance_deg}°")
         }
     }

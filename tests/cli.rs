@@ -1139,3 +1139,221 @@ fn every_example_plans_report_renders_in_chromium() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn simulate_judges_a_plan_against_the_truth_and_writes_its_table() {
+    let dir = scratch("simulate");
+    let out = planrun(
+        &dir,
+        &[
+            "simulate",
+            &plan("heat_sweep.yaml"),
+            "--replicates",
+            "8",
+            "--seed",
+            "5",
+            "--vary",
+            "e50_s=2.5..3.0",
+            "--vary",
+            "measurement.beta_noise_deg=0.3..0.6",
+            "--json",
+        ],
+    );
+    let v = json(&out);
+    let s = &v["summary"];
+    assert_eq!(s["replicates"], 8);
+    assert_eq!(s["chosen"], 8);
+    assert_eq!(s["specimens"]["median"], 12.0);
+    // A heat sweep's choice is never worse than the optimum.
+    assert!(s["regret"]["median"].as_f64().unwrap() >= 0.0);
+    assert!(s["relative_regret"]["p90"].as_f64().unwrap() < 0.2, "{s}");
+    // Nothing is written to the parameter-file.
+    assert!(!dir.join("params").exists());
+    let table = dir
+        .join(v["simulation_dir"].as_str().unwrap())
+        .join("simulation.parquet");
+    let script = "import sys, polars as pl\n\
+        d = pl.read_parquet(sys.argv[1])\n\
+        assert d.height == 8, d.height\n\
+        assert d['process.e50_s'].is_between(2.5, 3.0).all()\n\
+        assert d['measurement.beta_noise_deg'].is_between(0.3, 0.6).all()\n\
+        assert (d['specimens'] == 12).all()\n\
+        assert (d['regret'] >= 0).all()\n\
+        print(d['replicate'].n_unique())\n";
+    let py = Command::new(python())
+        .args(["-c", script, table.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        py.status.success(),
+        "{}",
+        String::from_utf8_lossy(&py.stderr)
+    );
+    assert_eq!(String::from_utf8_lossy(&py.stdout).trim(), "8");
+    // The simulation's folder is not a run: `runs` lists none.
+    let listed = planrun(&dir, &["runs", "--json"]);
+    assert!(listed.status.success());
+    assert!(String::from_utf8_lossy(&listed.stdout).trim().is_empty());
+
+    // Same seed, same outcomes, whatever the threads.
+    let again = json(&planrun(
+        &dir,
+        &[
+            "simulate",
+            &plan("heat_sweep.yaml"),
+            "--replicates",
+            "8",
+            "--seed",
+            "5",
+            "--vary",
+            "e50_s=2.5..3.0",
+            "--vary",
+            "measurement.beta_noise_deg=0.3..0.6",
+            "--threads",
+            "1",
+            "--json",
+        ],
+    ));
+    assert_eq!(again["summary"], v["summary"]);
+}
+
+#[test]
+fn simulate_refuses_what_it_cannot_simulate() {
+    let dir = scratch("simulate-bad");
+    let bad_key = planrun(
+        &dir,
+        &["simulate", &plan("heat_sweep.yaml"), "--vary", "e50=2..3"],
+    );
+    assert_eq!(bad_key.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&bad_key.stderr).contains("process.e50_s"),
+        "{}",
+        String::from_utf8_lossy(&bad_key.stderr)
+    );
+    let bad_range = planrun(
+        &dir,
+        &["simulate", &plan("heat_sweep.yaml"), "--vary", "e50_s=3..2"],
+    );
+    assert_eq!(bad_range.status.code(), Some(2));
+    let no_choice = planrun(&dir, &["simulate", &plan("offset_table.yaml")]);
+    assert_eq!(no_choice.status.code(), Some(2));
+    assert!(run_folders(&dir).is_empty());
+}
+
+#[test]
+fn an_adaptive_run_records_its_search_and_resumes_after_a_kill() {
+    let dir = scratch("adaptive");
+    let v = json(&planrun(
+        &dir,
+        &[&plan("adaptive_heating.yaml"), "--seed", "4", "--json"],
+    ));
+    assert_eq!(v["status"], "completed");
+    let n = v["specimens"].as_u64().unwrap();
+    assert!((4..=9).contains(&n), "{n}");
+    let run = dir.join(v["run_dir"].as_str().unwrap());
+    let choice: Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("choice.json")).unwrap()).unwrap();
+    let search = choice["search"].as_array().unwrap();
+    assert!(!search.is_empty());
+    assert!(search.last().unwrap()["message"].as_str().unwrap().len() > 5);
+    let h = v["choice"]["heating_s"].as_f64().unwrap();
+    assert!((0.0..=2.5).contains(&h));
+
+    // An adaptive run's journal rebuilds its search: a truncated journal
+    // resumes to the same specimens.
+    let copy = dir.join("runs").join("truncated");
+    std::fs::create_dir_all(&copy).unwrap();
+    let journal = std::fs::read_to_string(run.join("journal.jsonl")).unwrap();
+    let lines: Vec<&str> = journal.lines().collect();
+    let cut = lines
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| l.contains("\"cycle\""))
+        .nth(4)
+        .map(|(i, _)| i + 1)
+        .unwrap();
+    std::fs::write(copy.join("journal.jsonl"), lines[..cut].join("\n") + "\n").unwrap();
+    let mut manifest: Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("manifest.json")).unwrap()).unwrap();
+    manifest["status"] = Value::from("running");
+    manifest["run_id"] = Value::from("truncated");
+    std::fs::write(copy.join("manifest.json"), manifest.to_string()).unwrap();
+    let resumed = json(&planrun(
+        &dir,
+        &["resume", copy.to_str().unwrap(), "--json"],
+    ));
+    assert_eq!(resumed["status"], "completed");
+    let a: Vec<Value> = journal_cycles(&run).iter().map(outcome_of).collect();
+    let b: Vec<Value> = journal_cycles(&copy).iter().map(outcome_of).collect();
+    assert_eq!(a, b);
+}
+
+#[test]
+fn an_adaptive_search_with_no_bend_in_range_says_so_and_writes_nothing() {
+    let dir = scratch("adaptive-flat");
+    std::fs::write(
+        dir.join("cold.yaml"),
+        "version: 1\nname: cold\nkind: sim\nprocess: {e50_s: 6.5}\n",
+    )
+    .unwrap();
+    let out = planrun(
+        &dir,
+        &[&plan("adaptive_heating.yaml"), "--cell", "cold.yaml"],
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("no threshold in range"), "{text}");
+    assert!(
+        text.contains("left unchanged") || text.contains("no choice"),
+        "{text}"
+    );
+    assert!(!dir.join("params").exists());
+}
+
+#[test]
+fn choose_fits_a_run_again_with_other_costs() {
+    let dir = scratch("choose");
+    let v = json(&planrun(
+        &dir,
+        &[&plan("heat_sweep.yaml"), "--seed", "3", "--json"],
+    ));
+    let id = v["run_id"].as_str().unwrap().to_string();
+    let before = v["choice"]["heating_s"].as_f64().unwrap();
+    let same = json(&planrun(&dir, &["choose", &id, "--json"]));
+    assert_eq!(same["choices"][0]["heating_s"].as_f64().unwrap(), before);
+    // Time costing four times as much: a shorter heating time.
+    let cheap = json(&planrun(
+        &dir,
+        &[
+            "choose",
+            &id,
+            "--objective",
+            "{compromise: {per_deg: 1.0, per_s: 2.0}}",
+            "--json",
+        ],
+    ));
+    let after = cheap["choices"][0]["heating_s"].as_f64().unwrap();
+    assert!(after < before, "{after} vs {before}");
+    assert_eq!(cheap["specimens"], 12);
+    // Two runs pooled.
+    let v2 = json(&planrun(
+        &dir,
+        &[&plan("heat_sweep.yaml"), "--seed", "4", "--json"],
+    ));
+    let pooled = json(&planrun(
+        &dir,
+        &["choose", &id, v2["run_id"].as_str().unwrap(), "--json"],
+    ));
+    assert_eq!(pooled["specimens"], 24);
+    // A bad objective names itself.
+    let bad = planrun(
+        &dir,
+        &[
+            "choose",
+            &id,
+            "--objective",
+            "{compromise: {per_deg: -1, per_s: 1}}",
+        ],
+    );
+    assert_eq!(bad.status.code(), Some(3));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("per_deg"));
+}

@@ -392,7 +392,7 @@ pub fn judge(
     let opt = candidates[i];
     let cost = |p: f64, h: f64| objective_cost(objective, dev(p, h), p + h);
     let tol = match objective {
-        Objective::FastestWithin { tolerance_deg } => Some(*tolerance_deg),
+        Objective::FastestWithin { tolerance_deg, .. } => Some(*tolerance_deg),
         _ => None,
     };
     TargetOutcome {

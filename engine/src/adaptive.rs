@@ -315,18 +315,19 @@ impl AdaptiveSearch {
                 })
                 .collect()
         } else {
-            // A space-filling set over the box (a rotated lattice), low
-            // doses and high doses both represented.
+            // The box's high-preheat edge carries the cheapest doses (preheat
+            // counts fully, heating only by its weight), so it is measured
+            // from the start; the low corner shows the threshold.
             let pts = [
-                [0.1, 0.1],
-                [0.9, 0.9],
+                [1.0, 1.0],
+                [1.0, 0.0],
+                [0.0, 1.0],
                 [0.5, 0.5],
-                [0.9, 0.1],
-                [0.1, 0.9],
-                [0.3, 0.7],
-                [0.7, 0.3],
-                [0.5, 0.0],
-                [0.0, 0.5],
+                [1.0, 0.5],
+                [0.25, 0.25],
+                [0.75, 0.25],
+                [0.25, 0.75],
+                [0.0, 0.0],
             ];
             (0..n)
                 .map(|i| {
@@ -499,7 +500,14 @@ impl AdaptiveSearch {
             let y: Vec<f64> = preds.iter().map(|p| p[i]).collect();
             reduction(&[&decisions], &y, &weights, sigma2)
         };
+        // Measure where the decision may plausibly lie (its bootstrap 5–95 %
+        // range, widened by two candidate steps): there a specimen informs
+        // the decision whatever the true curve's form, while far points
+        // inform it only through the models' shape, which may be wrong.
+        let (q_lo, q_hi) = weighted_range(&decisions, &weights, 0.05, 0.95);
+        let margin = 2.0 * self.spec.step_s + 1e-9;
         let pick = (0..cands.len())
+            .filter(|i| cands[*i] >= q_lo - margin && cands[*i] <= q_hi + margin)
             .map(|i| (i, score(i)))
             .max_by(|a, b| {
                 a.1.total_cmp(&b.1).then(
@@ -629,7 +637,18 @@ impl AdaptiveSearch {
         }
         let dp: Vec<f64> = decided.iter().map(|x| x[0]).collect();
         let dh: Vec<f64> = decided.iter().map(|x| x[1]).collect();
+        // As over one parameter: measure where the decision may lie.
+        let (p_lo, p_hi) = weighted_range(&dp, &weights, 0.05, 0.95);
+        let (h_lo, h_hi) = weighted_range(&dh, &weights, 0.05, 0.95);
+        let margin = 2.0 * self.spec.step_s + 1e-9;
+        let near = |pt: &[f64; 2]| {
+            pt[0] >= p_lo - margin
+                && pt[0] <= p_hi + margin
+                && pt[1] >= h_lo - margin
+                && pt[1] <= h_hi + margin
+        };
         let pick = (0..grid.len())
+            .filter(|i| near(&grid[*i]))
             .map(|i| {
                 let y: Vec<f64> = boots
                     .iter()
@@ -788,7 +807,7 @@ impl AdaptiveSearch {
     }
 
     fn bisect_step(&mut self) -> Option<Vec<f64>> {
-        let Objective::FastestWithin { tolerance_deg } = self.objective else {
+        let Objective::FastestWithin { tolerance_deg, .. } = self.objective else {
             self.note("bisection needs the fastest_within objective".into());
             return None;
         };
@@ -908,6 +927,24 @@ fn initial_mode(s: Strategy) -> Mode {
     }
 }
 
+/// The weighted `lo` and `hi` quantiles of `v`.
+fn weighted_range(v: &[f64], w: &[f64], lo: f64, hi: f64) -> (f64, f64) {
+    let mut idx: Vec<usize> = (0..v.len()).collect();
+    idx.sort_by(|a, b| v[*a].total_cmp(&v[*b]));
+    let total: f64 = w.iter().sum();
+    let q = |p: f64| {
+        let mut acc = 0.0;
+        for i in &idx {
+            acc += w[*i];
+            if acc >= p * total {
+                return v[*i];
+            }
+        }
+        v[*idx.last().expect("non-empty")]
+    };
+    (q(lo), q(hi))
+}
+
 /// How much measuring y (predicted per ensemble member, plus noise σ²)
 /// reduces the variance of the decisions (one slice per decided
 /// coordinate), in the linear-Gaussian update: Σ Cov(d, y)² / (Var y + σ²).
@@ -1002,7 +1039,10 @@ mod tests {
 
     #[test]
     fn strategies_refuse_objectives_they_cannot_serve() {
-        let within = Objective::FastestWithin { tolerance_deg: 3.0 };
+        let within = Objective::FastestWithin {
+            tolerance_deg: 3.0,
+            confidence: 0.9,
+        };
         let comp = Objective::Compromise {
             per_deg: 1.0,
             per_s: 0.5,

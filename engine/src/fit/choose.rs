@@ -83,8 +83,19 @@ pub fn choose(plan: &Plan, cycles: &[CycleRecord], seed: u64) -> Result<ChoiceRe
         .as_ref()
         .ok_or_else(|| Error::Fit("the plan has no `choose:` section".into()))?;
     if c.surface {
-        let surfaces =
-            super::surface::choose_surface(&c.objective, c.model, c.bootstrap, cycles, seed);
+        let bounds = plan
+            .design
+            .adaptive
+            .as_ref()
+            .and_then(|a| (a.ranges.len() == 2).then(|| [a.ranges[0], a.ranges[1]]));
+        let surfaces = super::surface::choose_surface(
+            &c.objective,
+            c.model,
+            c.bootstrap,
+            cycles,
+            seed,
+            bounds,
+        );
         let choices = surfaces.iter().filter_map(|g| g.choice.clone()).collect();
         return Ok(ChoiceReport {
             parameter: c.parameter,
@@ -185,6 +196,13 @@ fn fit_group(
         .iter()
         .map(|r| r.beta_cmd_deg.abs())
         .fold(0.0, f64::max);
+    let top = data.mean.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    if top < 0.1 * target.abs() {
+        g.note = Some(format!(
+            "no specimen bent (largest |β| {top:.1}° for a {target}° target): nothing to choose from; the doses are below the threshold"
+        ));
+        return g;
+    }
     let mut fits = fit_models(&data, u_max);
     let (lo, hi) = (data.x[0], data.x[data.x.len() - 1]);
     for f in fits.iter_mut() {
@@ -253,11 +271,26 @@ fn fit_group(
     // Every objective is a function of it (the compromise is linear in it).
     let mut expected = vec![0.0; grid.len()];
     let mut decisions: Vec<(f64, f64)> = Vec::new();
+    // For `fastest_within`: the weighted share of the bootstrap whose
+    // deviation is within the tolerance, per grid point.
+    let mut within = vec![0.0; grid.len()];
     for (fit, weight) in &ensemble {
         let (devs, replicates) =
             bootstrap_deviation(fit, &data, u_max, c.bootstrap, &dev_curve, rng);
         for (e, v) in expected.iter_mut().zip(devs) {
             *e += weight * v;
+        }
+        if let Objective::FastestWithin { tolerance_deg, .. } = c.objective {
+            let own = dev_curve(&fit.curve);
+            let all: Vec<&Vec<f64>> = replicates.iter().chain(std::iter::once(&own)).collect();
+            let each = weight / all.len() as f64;
+            for d in all {
+                for (w, v) in within.iter_mut().zip(d) {
+                    if *v <= tolerance_deg {
+                        *w += each;
+                    }
+                }
+            }
         }
         let each = weight / replicates.len().max(1) as f64;
         decisions.extend(
@@ -266,7 +299,17 @@ fn fit_group(
                 .map(|d| (grid[decide(&c.objective, d, &times).0], each)),
         );
     }
-    let (i, feasible) = decide(&c.objective, &expected, &times);
+    let (i, feasible) = match c.objective {
+        // The shortest time that meets the tolerance with the asked
+        // confidence: a choice on the expected deviation alone would sit on
+        // the tolerance's edge and miss it about half the time.
+        Objective::FastestWithin { confidence, .. } => (0..grid.len())
+            .filter(|i| within[*i] >= confidence - 1e-12)
+            .min_by(|a, b| times[*a].total_cmp(&times[*b]))
+            .map(|i| (i, true))
+            .unwrap_or_else(|| decide(&c.objective, &expected, &times)),
+        _ => decide(&c.objective, &expected, &times),
+    };
     let x = grid[i];
     let u: f64 = ensemble.iter().map(|(f, w)| w * f.curve.eval(x)).sum();
     let interval = if decisions.len() >= 10 {
@@ -410,7 +453,7 @@ pub fn objective_cost(o: &Objective, dev: f64, t: f64) -> f64 {
 /// within tolerance, or, when none is, the least deviation.
 pub fn decide(o: &Objective, dev: &[f64], times: &[f64]) -> (usize, bool) {
     match o {
-        Objective::FastestWithin { tolerance_deg } => {
+        Objective::FastestWithin { tolerance_deg, .. } => {
             let within = (0..dev.len())
                 .filter(|i| dev[*i] <= *tolerance_deg)
                 .min_by(|a, b| times[*a].total_cmp(&times[*b]));

@@ -364,8 +364,8 @@ pub fn bootstrap(
     out
 }
 
-/// Where the choice may go: the measured box, no longer lamp-on than
-/// measured, and below any dose that overheated a specimen.
+/// Where the choice may go: the measured (or searched) box, no longer
+/// lamp-on than measured (or searched), and below any dose that overheated a specimen.
 #[derive(Debug, Clone)]
 pub struct Region {
     pub preheat: [f64; 2],
@@ -439,13 +439,16 @@ pub struct SurfaceGroup {
     pub note: Option<String>,
 }
 
-/// Fits and chooses over both parameters for every target angle in `cycles`.
+/// Fits and chooses over both parameters for every target angle in `cycles`,
+/// within `bounds` ([preheat, heating] ranges of an adaptive search, which
+/// the plan's check kept within the lamp limit) or else the measured box.
 pub fn choose_surface(
     objective: &Objective,
     model: ModelSelect,
     bootstrap_n: u32,
     cycles: &[CycleRecord],
     seed: u64,
+    bounds: Option<[[f64; 2]; 2]>,
 ) -> Vec<SurfaceGroup> {
     let mut targets: Vec<f64> = Vec::new();
     for c in cycles {
@@ -462,7 +465,7 @@ pub fn choose_surface(
                 .iter()
                 .filter(|c| (c.beta_target_deg - t).abs() < 1e-9)
                 .collect();
-            group(objective, model, bootstrap_n, t, &members, &mut rng)
+            group(objective, model, bootstrap_n, t, &members, bounds, &mut rng)
         })
         .collect()
 }
@@ -473,6 +476,7 @@ fn group(
     bootstrap_n: u32,
     target: f64,
     members: &[&CycleRecord],
+    bounds: Option<[[f64; 2]; 2]>,
     rng: &mut ChaCha8Rng,
 ) -> SurfaceGroup {
     let sign = if target < 0.0 { -1.0 } else { 1.0 };
@@ -514,13 +518,21 @@ fn group(
         return g;
     }
     g.selected = ens.iter().map(|(f, w)| (f.model, *w)).collect();
+    let measured_box = [
+        range(members.iter().map(|r| r.preheat_s)),
+        range(members.iter().map(|r| r.heating_s)),
+    ];
+    let [preheat, heating] = bounds.unwrap_or(measured_box);
     let region = Region {
-        preheat: range(members.iter().map(|r| r.preheat_s)),
-        heating: range(members.iter().map(|r| r.heating_s)),
-        max_lamp_on_s: members
-            .iter()
-            .map(|r| r.preheat_s + r.heating_s)
-            .fold(0.0, f64::max),
+        preheat,
+        heating,
+        max_lamp_on_s: match bounds {
+            Some(b) => b[0][1] + b[1][1],
+            None => members
+                .iter()
+                .map(|r| r.preheat_s + r.heating_s)
+                .fold(0.0, f64::max),
+        },
         overheated: members
             .iter()
             .filter(|r| r.status == CycleStatus::Overheated)

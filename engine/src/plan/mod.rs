@@ -184,8 +184,9 @@ pub enum Objective {
     /// time is the overall heating time (preheat + heating), the part of the
     /// cycle the parameters change.
     Compromise { per_deg: f64, per_s: f64 },
-    /// The shortest process time whose |expected deviation| ≤ tolerance.
-    FastestWithin { tolerance_deg: f64 },
+    /// The shortest process time whose |expected deviation| ≤ tolerance,
+    /// with `confidence` over the fit's uncertainty (its bootstrap).
+    FastestWithin { tolerance_deg: f64, confidence: f64 },
 }
 
 /// Which fitted model the choice uses.

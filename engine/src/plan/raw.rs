@@ -140,7 +140,7 @@ pub struct RawAdaptive {
     /// Stop early once the decision is known well enough.
     #[serde(default)]
     pub stop: Option<RawStop>,
-    /// Space-filling specimens before the first model fit (default 4 for one
+    /// Space-filling specimens before the first model fit (default 3 for one
     /// parameter, 6 for two).
     #[serde(default)]
     pub pilot: Option<u32>,
@@ -556,6 +556,12 @@ pub struct RawCompromise {
 pub struct RawFastest {
     #[schemars(extend("exclusiveMinimum" = 0))]
     pub tolerance_deg: f64,
+    /// How sure the choice must be, over the fit's uncertainty, that the
+    /// expected deviation is within the tolerance (default 0.9; 0.5 takes
+    /// the fit's best estimate).
+    #[serde(default)]
+    #[schemars(extend("exclusiveMinimum" = 0, "exclusiveMaximum" = 1))]
+    pub confidence: Option<f64>,
 }
 
 /// The plan files' JSON Schema, generated from these types.

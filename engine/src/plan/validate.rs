@@ -636,7 +636,7 @@ impl<'a> Validator<'a> {
                 }
             },
         };
-        let pilot = a.pilot.unwrap_or(if dims == 1 { 4 } else { 6 });
+        let pilot = a.pilot.unwrap_or(if dims == 1 { 3 } else { 6 });
         let least_pilot = if dims == 1 { 3 } else { 5 };
         if strategy == crate::adaptive::Strategy::Model && pilot < least_pilot {
             self.issue(
@@ -1124,8 +1124,16 @@ impl<'a> Validator<'a> {
                     t.tolerance_deg,
                     "°",
                 );
+                let confidence = t.confidence.unwrap_or(0.9);
+                if !(confidence > 0.0 && confidence < 1.0) {
+                    self.issue(
+                        &format!("{key}.fastest_within.confidence"),
+                        format!("must be between 0 and 1 (got {confidence})"),
+                    );
+                }
                 Objective::FastestWithin {
                     tolerance_deg: t.tolerance_deg,
+                    confidence,
                 }
             }
         }
