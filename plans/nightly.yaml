@@ -18,5 +18,5 @@ design:
     params: params/TC960.yaml
     offsets: params/TC960.offsets.yaml
     ewma: {lambda: 0.3, limit_sigma: 3.0}
-    recalibrate: [plans/heat_sweep.yaml, plans/offset_table_nightly.yaml]
+    recalibrate: [plans/adaptive_heating.yaml, plans/offset_table_nightly.yaml]
 on_fault: {retries: 2, then: abort}

@@ -928,7 +928,11 @@ fn a_two_week_campaign_keeps_production_within_a_degree() {
             "campaign-none"
         });
         std::fs::create_dir_all(dir.join("plans")).unwrap();
-        for p in ["heat_sweep.yaml", "offset_table_nightly.yaml"] {
+        for p in [
+            "heat_sweep.yaml",
+            "adaptive_heating.yaml",
+            "offset_table_nightly.yaml",
+        ] {
             std::fs::copy(plan(p), dir.join("plans").join(p)).unwrap();
         }
         let nightly = std::fs::read_to_string(plan("nightly.yaml")).unwrap();
@@ -936,7 +940,7 @@ fn a_two_week_campaign_keeps_production_within_a_degree() {
             nightly
         } else {
             nightly.replace(
-                "recalibrate: [plans/heat_sweep.yaml, plans/offset_table_nightly.yaml]",
+                "recalibrate: [plans/adaptive_heating.yaml, plans/offset_table_nightly.yaml]",
                 "recalibrate: []",
             )
         };

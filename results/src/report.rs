@@ -164,6 +164,15 @@ pub fn render(d: &RunData) -> String {
         o.push_str(&control_plot(&d.cycles, c));
     } else if let Some(off) = &d.offsets {
         o.push_str(&offset_plots(off));
+    } else if let Some(surfaces) = d
+        .choice
+        .as_ref()
+        .and_then(|c| c["surfaces"].as_array())
+        .filter(|s| !s.is_empty())
+    {
+        for plot in surface_plots(d, surfaces) {
+            o.push_str(&plot);
+        }
     } else if let Some(p) = &parameter {
         for plot in response_plots(d, p) {
             o.push_str(&plot);
@@ -337,6 +346,75 @@ fn response_plots(d: &RunData, parameter: &str) -> Vec<String> {
             Plot {
                 title: format!("β against {parameter}: target {target}°, {other} = {ov}"),
                 x_label: format!("{parameter} (s)"),
+                y_label: "measured β (°)".into(),
+                items,
+            }
+            .render(),
+        );
+    }
+    out
+}
+
+/// A choice over both times: per target, the measured β against the heat
+/// dose p + w·h of the fitted surface (which collapses the two times onto
+/// one curve), the fitted curve, and the chosen point.
+fn surface_plots(d: &RunData, surfaces: &[Value]) -> Vec<String> {
+    let mut out = Vec::new();
+    for g in surfaces {
+        let (Some(target), Some(w)) = (g["beta_target_deg"].as_f64(), g["dose_weight"].as_f64())
+        else {
+            continue;
+        };
+        let pts: Vec<[f64; 2]> = d
+            .cycles
+            .iter()
+            .filter(|c| (c.beta_target_deg - target).abs() < 1e-9)
+            .filter_map(|c| {
+                c.measured_beta_deg
+                    .map(|b| [c.preheat_s + w * c.heating_s, b])
+            })
+            .collect();
+        let mut items = vec![Item::HLine {
+            y: target,
+            color: "#777".into(),
+            dashed: true,
+            label: format!("target {target}°"),
+        }];
+        let curve: Vec<[f64; 2]> = g["dose_samples"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|p| Some([p[0].as_f64()?, p[1].as_f64()?]))
+            .collect();
+        items.push(Item::Line {
+            pts: curve,
+            color: PALETTE[1].into(),
+            dashed: false,
+            label: "fitted surface".into(),
+        });
+        if let Some(ch) = g["choice"].as_object()
+            && let (Some(p), Some(h), Some(b)) = (
+                ch["preheat_s"].as_f64(),
+                ch["heating_s"].as_f64(),
+                ch["expected_beta_deg"].as_f64(),
+            )
+        {
+            items.push(Item::Marker {
+                x: p + w * h,
+                y: b,
+                color: "#ff7f0e".into(),
+                label: format!("chosen {p:.2} + {h:.2} s"),
+            });
+        }
+        items.push(Item::Points {
+            pts,
+            color: PALETTE[0].into(),
+            label: "measured".into(),
+        });
+        out.push(
+            Plot {
+                title: format!("β against the heat dose: target {target}°"),
+                x_label: format!("dose preheat_s + {w:.2}·heating_s (s)"),
                 y_label: "measured β (°)".into(),
                 items,
             }

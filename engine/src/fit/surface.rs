@@ -437,6 +437,10 @@ pub struct SurfaceGroup {
     pub selected: Vec<(SurfaceKind, f64)>,
     pub choice: Option<Chosen>,
     pub note: Option<String>,
+    /// The weight of heating in the dose of the heaviest model, and that
+    /// model's β against the dose p + w·h over the measured doses (plots).
+    pub dose_weight: Option<f64>,
+    pub dose_samples: Vec<[f64; 2]>,
 }
 
 /// Fits and chooses over both parameters for every target angle in `cycles`,
@@ -496,6 +500,8 @@ fn group(
         selected: Vec::new(),
         choice: None,
         note: None,
+        dose_weight: None,
+        dose_samples: Vec::new(),
     };
     if d.points.len() < 5 {
         g.note = Some(format!(
@@ -518,6 +524,23 @@ fn group(
         return g;
     }
     g.selected = ens.iter().map(|(f, w)| (f.model, *w)).collect();
+    if let Some(s) = ens
+        .iter()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .and_then(|e| e.0.surface)
+    {
+        let doses: Vec<f64> = d.points.iter().map(|pt| s.dose(pt[0], pt[1])).collect();
+        let lo = doses.iter().cloned().fold(f64::INFINITY, f64::min);
+        let hi = doses.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        g.dose_weight = Some(s.w);
+        g.dose_samples = (0..=100)
+            .map(|i| {
+                let e = lo + (hi - lo) * i as f64 / 100.0;
+                // u depends on the dose only: evaluate at p = e, h = 0.
+                [e, sign * s.eval(e, 0.0)]
+            })
+            .collect();
+    }
     let measured_box = [
         range(members.iter().map(|r| r.preheat_s)),
         range(members.iter().map(|r| r.heating_s)),
