@@ -131,6 +131,9 @@ pub struct SearchNote {
 /// Bootstrap replicates drawn per step of the model strategy.
 const BOOT_1D: usize = 48;
 const BOOT_2D: usize = 32;
+/// Best-model RMS error, in units of the assumed noise, beyond which the
+/// model strategy stops trusting the models.
+const LACK_OF_FIT: f64 = 3.0;
 /// z for "clearly different" in the model-free strategies.
 const CLEAR_Z: f64 = 1.0;
 /// Most specimens at one point of a model-free search.
@@ -431,6 +434,20 @@ impl AdaptiveSearch {
         let ens = ensemble(&fits, self.model);
         if ens.is_empty() {
             return Step::Fallback("no model could be fitted".into());
+        }
+        // The shape assumption fails when even the best model misses the
+        // measurements by far more than their noise (a response that falls
+        // again, a step, a fault in the cell): then no model can be trusted
+        // to say where to measure.
+        let best_rmse = ens
+            .iter()
+            .map(|(f, _)| f.rmse_deg)
+            .fold(f64::INFINITY, f64::min);
+        if best_rmse > LACK_OF_FIT * self.spec.noise_deg {
+            return Step::Fallback(format!(
+                "the models miss the measurements by {best_rmse:.1}° RMS (noise ~{:.1}°): the response does not have the assumed shape",
+                self.spec.noise_deg
+            ));
         }
         let cap = self.overheat_cap().map(|c| c[0]).unwrap_or(f64::INFINITY);
         let cands: Vec<f64> = self.axis(0, 200).into_iter().filter(|x| *x < cap).collect();

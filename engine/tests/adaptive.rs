@@ -166,6 +166,37 @@ fn no_bend_in_range_stops_the_search_and_says_so() {
 }
 
 #[test]
+fn a_response_without_the_assumed_shape_sends_the_search_model_free() {
+    // β rises, then falls again (say, a damaged matrix): no saturating model
+    // fits, so the search says so and goes on by golden section.
+    let (cycles, d) = drive(
+        BASE,
+        |_, h, b| {
+            b * if h <= 1.3 {
+                0.7 + 0.25 * h
+            } else {
+                1.0 - 0.5 * (h - 1.3)
+            }
+        },
+        1,
+    );
+    let notes: Vec<&str> = d
+        .search_notes()
+        .iter()
+        .map(|n| n.message.as_str())
+        .collect();
+    assert!(
+        notes
+            .iter()
+            .any(|n| n.contains("does not have the assumed shape")
+                && n.contains("continuing model-free (golden section)")),
+        "{notes:?}\n{}",
+        render(&cycles, &d)
+    );
+    assert!(cycles.len() <= 9);
+}
+
+#[test]
 fn golden_section_brackets_the_compromise_optimum() {
     // Noise-free: the bracket must close around the true optimum.
     let text = BASE
