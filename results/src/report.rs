@@ -144,6 +144,7 @@ pub fn render(d: &RunData) -> String {
 
     if let Some(c) = &d.choice {
         choice_section(&mut o, c);
+        search_section(&mut o, c);
     }
     o.push_str("<h2>Plots</h2><div class=\"plots\">");
     let parameter = d
@@ -199,6 +200,24 @@ pub fn render(d: &RunData) -> String {
     );
     o.push_str("</body></html>\n");
     o
+}
+
+/// What an adaptive search decided or ran into, in order.
+fn search_section(o: &mut String, c: &Value) {
+    let Some(notes) = c["search"].as_array().filter(|n| !n.is_empty()) else {
+        return;
+    };
+    o.push_str("<h2>Search</h2><table class=\"search\"><tr><th>target β</th><th>specimens</th><th class=\"l\">what the search decided</th></tr>");
+    for n in notes {
+        let _ = write!(
+            o,
+            "<tr><td>{}°</td><td>{}</td><td class=\"l\">{}</td></tr>",
+            f(n["beta_target_deg"].as_f64(), 1),
+            n["specimens"].as_u64().unwrap_or(0),
+            esc(n["message"].as_str().unwrap_or(""))
+        );
+    }
+    o.push_str("</table>");
 }
 
 fn choice_section(o: &mut String, c: &Value) {
