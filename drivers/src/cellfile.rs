@@ -1,7 +1,9 @@
-//! Cell files: which cell to drive and its parameters. This issue's cells are
-//! simulated (`kind: sim`); the real cell's keys (robot address, CAN endpoint,
-//! cameras) join [`CellFile`] later. Every key has the documented default, so
-//! a cell file names only what it changes; unknown keys are refused.
+//! Cell files: which cell to drive and its parameters: the simulated cell
+//! (`kind: sim`, its process model) or a cell reached over the network
+//! (`kind: remote`: the robot's KukaVarProxy address, the supply unit's CAN
+//! interface or socketcand endpoint, the camera, timeouts; the real cell or
+//! the cell simulator). Every key has the documented default, so a cell file
+//! names only what it changes; unknown keys are refused.
 
 use crate::Error;
 use engine::cell::{CellLimits, Timing};
@@ -38,6 +40,10 @@ pub struct CellFile {
     pub measurement: MeasurementConfig,
     #[serde(default)]
     pub faults: Faults,
+    /// Where the parts of a `kind: remote` cell are (required for it, refused
+    /// for a simulated cell).
+    #[serde(default)]
+    pub remote: Option<RemoteConfig>,
     /// Wall-clock seconds per simulated second: 0 runs as fast as it can, 1
     /// in real time (demonstrations, and tests that must catch a run
     /// mid-cycle).
@@ -55,12 +61,111 @@ pub struct CellFile {
 #[serde(rename_all = "snake_case")]
 pub enum CellKind {
     Sim,
+    /// The robot over KukaVarProxy, the supply unit over CAN, the camera:
+    /// the real cell, or `planrun cell-sim` standing in for it.
+    Remote,
 }
 
 impl CellKind {
     pub fn as_str(&self) -> &'static str {
         match self {
             CellKind::Sim => "sim",
+            CellKind::Remote => "remote",
+        }
+    }
+}
+
+/// The parts of a remote cell (cells/real.yaml documents every key).
+#[derive(Debug, Clone, PartialEq, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RemoteConfig {
+    pub robot: RobotConfig,
+    pub can: CanConfig,
+    pub camera: CameraConfig,
+    #[serde(default)]
+    pub timeouts: RemoteTimeouts,
+}
+
+/// The robot controller, running krl/planrun_bend.src, behind KukaVarProxy.
+#[derive(Debug, Clone, PartialEq, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RobotConfig {
+    /// `host:port` of KukaVarProxy (port 7000 on the controller).
+    pub address: String,
+    /// A REAL variable that holds the cell's clock in seconds; without it the
+    /// cell's clock is this computer's (seconds since the cell was opened).
+    /// The cell simulator publishes its simulated clock as `PR_CLOCK`.
+    #[serde(default)]
+    pub clock_var: Option<String>,
+}
+
+/// The supply unit's CAN bus: a local SocketCAN interface or a socketcand
+/// daemon (exactly one of `socketcan` and `socketcand`).
+#[derive(Debug, Clone, PartialEq, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CanConfig {
+    /// A local SocketCAN interface, e.g. `can0` (needs planrun built with the
+    /// drivers' `socketcan` feature, as the shipped binary is).
+    #[serde(default)]
+    pub socketcan: Option<String>,
+    /// `host:port` of a socketcand daemon (port 29536), or of `planrun cell-sim`.
+    #[serde(default)]
+    pub socketcand: Option<String>,
+    /// The bus socketcand opens for us.
+    #[serde(default = "default_bus")]
+    pub bus: String,
+}
+
+fn default_bus() -> String {
+    "can0".into()
+}
+
+/// Where the measurement comes from (exactly one).
+#[derive(Debug, Clone, PartialEq, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CameraConfig {
+    /// `host:port` of the cell simulator's sim camera endpoint.
+    #[serde(default)]
+    pub sim: Option<String>,
+    /// The stereo camera (issue 3; not in this build yet: such a cell opens
+    /// with an error that says so).
+    #[serde(default)]
+    pub stereo: Option<StereoConfig>,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct StereoConfig {
+    /// The left and right camera devices, e.g. `/dev/video0`, `/dev/video2`.
+    pub devices: Vec<String>,
+    /// The stereo calibration file (OpenCV YAML).
+    pub calibration: String,
+}
+
+/// How long the remote cell waits, s. A step that takes longer faults.
+#[derive(Debug, Clone, PartialEq, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct RemoteTimeouts {
+    /// Opening a TCP connection.
+    pub connect_s: f64,
+    /// One KukaVarProxy or sim-camera reply.
+    pub reply_s: f64,
+    /// A supply-unit ack, beyond the command's own duration.
+    pub ack_s: f64,
+    /// A robot motion's completion, beyond its planned duration.
+    pub motion_margin_s: f64,
+    /// How often the driver sends the supply unit its keep-alive.
+    pub keepalive_period_s: f64,
+}
+
+impl Default for RemoteTimeouts {
+    fn default() -> Self {
+        RemoteTimeouts {
+            connect_s: 3.0,
+            reply_s: 1.0,
+            ack_s: 1.0,
+            motion_margin_s: 5.0,
+            keepalive_period_s: 0.1,
         }
     }
 }
@@ -352,6 +457,7 @@ fn check(c: &CellFile, text: &str) -> Vec<Issue> {
     if !(c.real_time.is_finite() && c.real_time >= 0.0) {
         bad("real_time", "must be a non-negative factor".into());
     }
+    check_remote(c, &mut bad);
     let m = &c.measurement;
     if m.mode == MeasurementMode::Stereo {
         bad(
@@ -372,6 +478,68 @@ fn check(c: &CellFile, text: &str) -> Vec<Issue> {
         }
     }
     issues
+}
+
+fn check_remote(c: &CellFile, bad: &mut impl FnMut(&str, String)) {
+    let Some(r) = &c.remote else {
+        if c.kind == CellKind::Remote {
+            bad(
+                "kind",
+                "a `kind: remote` cell needs a `remote:` section (robot, can, camera)".into(),
+            );
+        }
+        return;
+    };
+    if c.kind != CellKind::Remote {
+        bad(
+            "remote",
+            "only a `kind: remote` cell has a `remote:` section".into(),
+        );
+    }
+    let address = |s: &str| {
+        s.rsplit_once(':')
+            .is_some_and(|(h, p)| !h.is_empty() && p.parse::<u16>().is_ok())
+    };
+    if !address(&r.robot.address) {
+        bad(
+            "remote.robot.address",
+            format!("`{}` is not host:port", r.robot.address),
+        );
+    }
+    match (&r.can.socketcan, &r.can.socketcand) {
+        (Some(_), None) => {}
+        (None, Some(a)) if address(a) => {}
+        (None, Some(a)) => bad("remote.can.socketcand", format!("`{a}` is not host:port")),
+        _ => bad(
+            "remote.can",
+            "name exactly one of `socketcan` (an interface) and `socketcand` (host:port)".into(),
+        ),
+    }
+    match (&r.camera.sim, &r.camera.stereo) {
+        (Some(a), None) if !address(a) => {
+            bad("remote.camera.sim", format!("`{a}` is not host:port"))
+        }
+        (Some(_), None) | (None, Some(_)) => {}
+        _ => bad(
+            "remote.camera",
+            "name exactly one of `sim` (host:port) and `stereo`".into(),
+        ),
+    }
+    let t = &r.timeouts;
+    for (k, v) in [
+        ("connect_s", t.connect_s),
+        ("reply_s", t.reply_s),
+        ("ack_s", t.ack_s),
+        ("motion_margin_s", t.motion_margin_s),
+        ("keepalive_period_s", t.keepalive_period_s),
+    ] {
+        if !(v.is_finite() && v > 0.0 && v <= 600.0) {
+            bad(
+                &format!("remote.timeouts.{k}"),
+                format!("must be in (0, 600] s (got {v})"),
+            );
+        }
+    }
 }
 
 #[cfg(test)]
@@ -411,6 +579,30 @@ mod tests {
         };
         assert_eq!(issues[0].line, Some(5));
         assert_eq!(issues[0].suggestion.as_deref(), Some("e50_s"));
+    }
+
+    #[test]
+    fn remote_cells_name_their_parts() {
+        let ok = "version: 1\nname: r\nkind: remote\nremote:\n  robot: {address: \"10.0.0.2:7000\"}\n  can: {socketcand: \"127.0.0.1:29536\"}\n  camera: {sim: \"127.0.0.1:7010\"}\n";
+        let c = parse("r.yaml", ok).unwrap();
+        let r = c.remote.unwrap();
+        assert_eq!(r.can.bus, "can0");
+        assert_eq!(r.timeouts, RemoteTimeouts::default());
+        let issues = |text: &str| match parse("r.yaml", text).unwrap_err() {
+            Error::CellFile(engine::Error::Invalid { issues, .. }) => {
+                issues.into_iter().map(|i| i.path).collect::<Vec<_>>()
+            }
+            e => panic!("{e}"),
+        };
+        assert_eq!(issues("version: 1\nname: r\nkind: remote\n"), ["kind"]);
+        let both = ok.replace("{socketcand:", "{socketcan: can0, socketcand:");
+        assert_eq!(issues(&both), ["remote.can"]);
+        let port = ok.replace("10.0.0.2:7000", "10.0.0.2");
+        assert_eq!(issues(&port), ["remote.robot.address"]);
+        let sim = ok.replace("kind: remote", "kind: sim");
+        assert_eq!(issues(&sim), ["remote"]);
+        let t = format!("{ok}  timeouts: {{ack_s: 0}}\n");
+        assert_eq!(issues(&t), ["remote.timeouts.ack_s"]);
     }
 
     #[test]

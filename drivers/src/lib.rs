@@ -1,9 +1,13 @@
 //! Implementations of the engine's cell ports. This crate has the simulated
 //! cell (the digital twin of ../shared/PROCESS_MODEL.md) and the cell-file
-//! loader; the robot, CAN, camera and OpenCV measurement drivers join it behind
-//! their own features, so that none of them is built where it is not needed.
+//! loader; the robot and CAN drivers, the remote cell and the cell simulator
+//! are behind the feature `remote` (SocketCAN behind `socketcan`), the camera
+//! and OpenCV measurement drivers behind their own features, so that none of
+//! them is built where it is not needed.
 
 pub mod cellfile;
+#[cfg(feature = "remote")]
+pub mod real;
 pub mod sim;
 
 pub use cellfile::{CellFile, load_cell};

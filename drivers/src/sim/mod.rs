@@ -267,6 +267,13 @@ impl Cell for SimCell {
 }
 
 impl SimCell {
+    /// The bend stopped outside the simulated process (the cell simulator's
+    /// robot stopped answering): the piece is scrap, as after a robot fault,
+    /// and the next feed starts a new one.
+    pub fn abandon_bend(&mut self) {
+        self.faulted = true;
+    }
+
     /// Whether the simulated lamp is on (for safety tests).
     pub fn lamp_on(&self) -> bool {
         self.lamp_on
