@@ -11,7 +11,7 @@ use std::path::PathBuf;
     about = "Run declarative experiment plans on a CFRP tape bending cell"
 )]
 #[command(
-    after_help = "`planrun PLAN` is short for `planrun run PLAN`.\n\nExit codes: 0 done; 2 bad usage; 3 invalid plan or cell file; 4 the run was aborted by a cell fault; 5 a file could not be read or written; 6 the cell is in use by another run; 130 interrupted."
+    after_help = "`planrun PLAN` is short for `planrun run PLAN`.\n\nExit codes: 0 done; 2 bad usage; 3 invalid plan or cell file; 4 the run was aborted by a cell fault; 5 a file could not be read or written; 6 the cell is in use by another run; 7 the cell (or a part of it) cannot be reached or is in fault; 130 interrupted."
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -38,6 +38,10 @@ pub enum Command {
     Schedule(ScheduleArgs),
     /// Write a run's HTML report (or, with --history, the history of all runs).
     Report(ReportArgs),
+    /// The cell: `planrun cell check CELL` connects to each part and reports its state, moving nothing.
+    Cell(crate::remote::CellArgs),
+    /// Serve the simulated cell on loopback over the real cell's protocols (KukaVarProxy, socketcand, a sim camera).
+    CellSim(crate::remote::CellSimArgs),
     /// Print the JSON Schema of plan files, cell files or geometry-files (as shipped in schema/).
     Schema {
         #[arg(value_enum)]

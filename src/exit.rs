@@ -6,6 +6,8 @@ pub const INVALID: u8 = 3;
 pub const ABORTED: u8 = 4;
 pub const IO: u8 = 5;
 pub const BUSY: u8 = 6;
+/// The cell, or a part of it, cannot be reached or is in fault.
+pub const CELL: u8 = 7;
 pub const INTERRUPTED: u8 = 130;
 
 /// A run that ended but did not complete.
@@ -37,6 +39,7 @@ fn code_of(e: &anyhow::Error) -> u8 {
             return match d {
                 drivers::Error::Read { .. } => IO,
                 drivers::Error::CellFile(_) => INVALID,
+                drivers::Error::Open { .. } => CELL,
             };
         }
         if let Some(results::Error::Busy { .. }) = cause.downcast_ref::<results::Error>() {

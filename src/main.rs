@@ -5,6 +5,7 @@
 mod cli;
 mod exit;
 mod output;
+mod remote;
 mod run;
 
 use clap::Parser;
@@ -21,6 +22,8 @@ fn main() -> std::process::ExitCode {
         cli::Command::Params(a) => run::params(&a),
         cli::Command::Schedule(a) => run::schedule(&a),
         cli::Command::Report(a) => run::report(&a),
+        cli::Command::Cell(a) => remote::cell(&a),
+        cli::Command::CellSim(a) => remote::cell_sim(&a),
         cli::Command::Schema { kind } => run::schema(kind),
     };
     exit::finish(result)

@@ -121,6 +121,7 @@ struct Session {
 fn journal_policy(cell: &CellFile) -> SyncPolicy {
     match cell.kind {
         drivers::cellfile::CellKind::Sim => SyncPolicy::Grouped(1000),
+        drivers::cellfile::CellKind::Remote => SyncPolicy::EveryCycle,
     }
 }
 
@@ -323,12 +324,13 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         None => PlanDesign::new(&plan, seed),
     };
     production_times(&plan, &mut schedule)?;
+    // Opened before the run folder: a cell that cannot be reached leaves none.
+    let mut sim = crate::remote::open_cell(&cell, seed)?;
     let mut session = Session::start(&args.out, &src, &cell, seed, args.json)?;
-    let mut sim = SimCell::new(cell.clone(), seed);
     let summary = interpreter::run(
         &plan,
         &mut schedule,
-        &mut sim,
+        &mut *sim,
         &mut session.journal,
         &mut session.hooks,
     );
@@ -467,6 +469,15 @@ pub fn resume(args: &ResumeArgs) -> anyhow::Result<()> {
     let plan = plan::parse(&manifest.plan_file, &manifest.plan_text)
         .context("only plan runs can be resumed (the run's plan does not parse)")?;
     let mut cell = drivers::cellfile::parse(&manifest.cell_file, &manifest.cell_text)?;
+    if cell.kind != drivers::cellfile::CellKind::Sim {
+        anyhow::bail!(RunEnded {
+            code: crate::exit::INVALID,
+            message: format!(
+                "run {} ran on the remote cell `{}`: resuming needs the journal's cycles replayed on a deterministic cell, so only simulated runs can be resumed yet",
+                dir.id, cell.name
+            ),
+        });
+    }
     // An injected crash happens once: the resumed run is past it.
     cell.faults.crash_after_cycles = None;
     let seed = manifest.seed;
@@ -588,10 +599,10 @@ pub fn bend(args: &BendArgs) -> anyhow::Result<()> {
         tape_batch: None,
         planned: Some(program.steps.len()),
     };
+    let mut sim = crate::remote::open_cell(&cell, seed)?;
     let mut session = Session::start(&args.out, &src, &cell, seed, args.json)?;
-    let mut sim = SimCell::new(cell.clone(), seed);
     let summary =
-        interpreter::run_program(&program, &mut sim, &mut session.journal, &mut session.hooks);
+        interpreter::run_program(&program, &mut *sim, &mut session.journal, &mut session.hooks);
     let (dir, mut manifest, cycles, _lock) = session.record_cycles()?;
     close(
         &dir,

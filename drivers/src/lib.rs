@@ -24,4 +24,10 @@ pub enum Error {
     },
     #[error(transparent)]
     CellFile(#[from] engine::Error),
+    /// A remote cell (or one of its parts) could not be reached.
+    #[error("cannot open cell `{cell}`: {fault}")]
+    Open {
+        cell: String,
+        fault: engine::cell::CellFault,
+    },
 }

@@ -81,7 +81,9 @@ pub fn camera_for(r: &RemoteConfig) -> Result<Box<dyn MeasurementSource>, CellFa
 }
 
 impl RemoteCell {
-    /// Connects to every part; fails (moving nothing) if one cannot be reached.
+    /// Connects to every part; fails (moving nothing) if one cannot be
+    /// reached. Opening sends no command, so a second planrun that finds the
+    /// cell busy has touched nothing.
     pub fn open(cfg: &CellFile) -> Result<RemoteCell, CellFault> {
         let r = cfg
             .remote
@@ -90,7 +92,7 @@ impl RemoteCell {
         let camera = camera_for(r)?;
         let robot = Robot::connect(&r.robot.address, r.robot.clock_var.clone(), r.timeouts.clone())?;
         let supply = SupplyUnit::open(can_connect(r)?, r.timeouts.clone())?;
-        let mut cell = RemoteCell {
+        Ok(RemoteCell {
             info: CellInfo {
                 name: cfg.name.clone(),
                 kind: cfg.kind.as_str().into(),
@@ -102,10 +104,7 @@ impl RemoteCell {
             camera,
             opened: Instant::now(),
             last_clock: std::cell::Cell::new(0.0),
-        };
-        // A cell left with its lamp on by an earlier run is made safe first.
-        cell.supply.lamp_off()?;
-        Ok(cell)
+        })
     }
 
     fn supply(&mut self, cmd: Command, expected_s: f64) -> Result<(), CellFault> {

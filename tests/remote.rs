@@ -1,0 +1,286 @@
+//! End-to-end tests of the real cell's path: `planrun cell-sim` on loopback,
+//! `planrun run` through the TCP robot driver and the socketcand CAN driver
+//! (its cycles and choice equal the in-process simulated cell's, seed for
+//! seed), a fault through the processes, `planrun cell check`, and
+//! python-can's socketcand client talking to the simulator's CAN side.
+
+use serde_json::Value;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("planrun-remote-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn planrun(cwd: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_planrun"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("planrun runs")
+}
+
+fn python() -> String {
+    std::env::var("PLANRUN_PYTHON").unwrap_or_else(|_| "python3".into())
+}
+
+/// A `planrun cell-sim` process, killed when dropped.
+struct Sim {
+    child: Child,
+    robot: String,
+    can: String,
+    camera: String,
+    lines: Arc<Mutex<Vec<String>>>,
+}
+
+impl Sim {
+    fn start(extra: &[&str]) -> Sim {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_planrun"))
+            .args([
+                "cell-sim",
+                "--seed",
+                "5",
+                "--robot",
+                "127.0.0.1:0",
+                "--can",
+                "127.0.0.1:0",
+                "--camera",
+                "127.0.0.1:0",
+            ])
+            .args(extra)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("cell-sim starts");
+        let mut out = BufReader::new(child.stdout.take().unwrap());
+        let (mut robot, mut can, mut camera) = (String::new(), String::new(), String::new());
+        loop {
+            let mut line = String::new();
+            assert!(out.read_line(&mut line).unwrap() > 0, "cell-sim ended");
+            let w: Vec<&str> = line.split_whitespace().collect();
+            match w.as_slice() {
+                ["robot", a] => robot = a.to_string(),
+                ["can", a, _bus] => can = a.to_string(),
+                ["camera", a] => camera = a.to_string(),
+                ["ready"] => break,
+                _ => panic!("unexpected `{line}`"),
+            }
+        }
+        let lines = Arc::new(Mutex::new(Vec::new()));
+        let keep = lines.clone();
+        std::thread::spawn(move || {
+            for l in out.lines().map_while(Result::ok) {
+                keep.lock().unwrap().push(l);
+            }
+        });
+        Sim {
+            child,
+            robot,
+            can,
+            camera,
+            lines,
+        }
+    }
+
+    fn cell_file(&self, dir: &Path, timeouts: &str) -> String {
+        let text = format!(
+            "version: 1\nname: cell-sim\nkind: remote\nremote:\n  robot: {{address: \"{}\", clock_var: PR_CLOCK}}\n  can: {{socketcand: \"{}\", bus: can0}}\n  camera: {{sim: \"{}\"}}\n  timeouts: {{{timeouts}}}\n",
+            self.robot, self.can, self.camera
+        );
+        let p = dir.join("remote.yaml");
+        std::fs::write(&p, text).unwrap();
+        p.display().to_string()
+    }
+
+    /// The simulator's events so far, waiting up to `wait` for `until`.
+    fn events_until(&self, until: &str, wait: Duration) -> Vec<String> {
+        let start = Instant::now();
+        loop {
+            let l = self.lines.lock().unwrap().clone();
+            if l.iter().any(|e| e.contains(until)) || start.elapsed() > wait {
+                return l;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+impl Drop for Sim {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+const FAST: &str = "connect_s: 1.0, reply_s: 0.3, ack_s: 0.3, motion_margin_s: 1.0, keepalive_period_s: 0.05";
+
+fn only_run(dir: &Path) -> PathBuf {
+    let runs: Vec<PathBuf> = std::fs::read_dir(dir.join("runs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_dir())
+        .collect();
+    assert_eq!(runs.len(), 1, "{runs:?}");
+    runs[0].clone()
+}
+
+/// The journal's cycles, without the cell's name (the cell files differ in
+/// it, by design).
+fn cycles(run: &Path) -> Vec<Value> {
+    std::fs::read_to_string(run.join("journal.jsonl"))
+        .unwrap()
+        .lines()
+        .filter_map(|l| serde_json::from_str::<Value>(l).unwrap().get("cycle").cloned())
+        .map(|mut c| {
+            if let Some(o) = c.as_object_mut() {
+                o.remove("cell");
+            }
+            c
+        })
+        .collect()
+}
+
+fn choice(run: &Path) -> Value {
+    let v: Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("choice.json")).unwrap()).unwrap();
+    v
+}
+
+#[test]
+fn heat_sweep_through_the_cell_simulator_equals_the_in_process_cell() {
+    let plan = repo().join("plans/heat_sweep.yaml").display().to_string();
+    let local = scratch("local");
+    let out = planrun(&local, &[&plan, "--seed", "5", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+
+    let sim = Sim::start(&[]);
+    let remote = scratch("remote");
+    let cell = sim.cell_file(&remote, "");
+    let out = planrun(&remote, &[&plan, "--seed", "5", "--json", "--cell", &cell]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let summary: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(summary["status"], "completed");
+
+    let (a, b) = (only_run(&local), only_run(&remote));
+    let (ca, cb) = (cycles(&a), cycles(&b));
+    assert_eq!(ca.len(), 12);
+    assert_eq!(ca, cb);
+    assert_eq!(choice(&a), choice(&b));
+    // The same parameter-file entry, but for when and by which run.
+    let params = |d: &Path| -> Vec<String> {
+        std::fs::read_to_string(d.join("params/TC960.yaml"))
+            .unwrap()
+            .lines()
+            .filter(|l| !l.contains("run_id:") && !l.contains("updated_at:"))
+            .map(String::from)
+            .collect()
+    };
+    assert!(params(&local).iter().any(|l| l.contains("heating_s:")));
+    assert_eq!(params(&local), params(&remote));
+    let manifest: Value =
+        serde_json::from_str(&std::fs::read_to_string(b.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["cell_kind"], "remote");
+}
+
+#[test]
+fn a_robot_that_stops_answering_aborts_the_run_with_the_lamp_off() {
+    let sim = Sim::start(&["--robot-hang-at-bend", "2"]);
+    let dir = scratch("hang");
+    let cell = sim.cell_file(&dir, FAST);
+    let plan = repo().join("plans/heat_sweep.yaml").display().to_string();
+    let started = Instant::now();
+    let out = planrun(&dir, &[&plan, "--seed", "5", "--cell", &cell]);
+    assert!(started.elapsed() < Duration::from_secs(10));
+    assert_eq!(out.status.code(), Some(4), "{}", String::from_utf8_lossy(&out.stderr));
+    let c = cycles(&only_run(&dir));
+    assert_eq!(c.len(), 3);
+    assert_eq!(c[2]["status"], "fault");
+    assert!(c[2]["reason"].as_str().unwrap().contains("no reply"));
+    // An aborted run writes no parameter-file.
+    assert!(!dir.join("params/TC960.yaml").exists());
+    let ev = sim.events_until("lamp off (LAMP_OFF)", Duration::from_secs(2));
+    let hang = ev.iter().position(|e| e.contains("stops answering")).unwrap();
+    assert!(
+        ev[hang..].iter().any(|e| e == "event: lamp off (LAMP_OFF)"),
+        "{ev:?}"
+    );
+}
+
+#[test]
+fn cell_check_reports_each_part_and_an_unreachable_cell_runs_nothing() {
+    let sim = Sim::start(&[]);
+    let dir = scratch("check");
+    let cell = sim.cell_file(&dir, FAST);
+    let out = planrun(&dir, &["cell", "check", &cell, "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let parts: Vec<Value> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let names: Vec<&str> = parts.iter().map(|p| p["part"].as_str().unwrap()).collect();
+    assert_eq!(names, ["robot", "supply", "camera"]);
+    assert!(parts.iter().all(|p| p["ok"] == true), "{parts:?}");
+    let ev = sim.events_until("lamp on", Duration::from_millis(200));
+    assert!(!ev.iter().any(|e| e.contains("lamp on")), "{ev:?}");
+
+    drop(sim);
+    let out = planrun(&dir, &["cell", "check", &cell]);
+    assert_eq!(out.status.code(), Some(7));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("robot   FAIL"), "{text}");
+    let plan = repo().join("plans/heat_sweep.yaml").display().to_string();
+    let out = planrun(&dir, &[&plan, "--cell", &cell]);
+    assert_eq!(out.status.code(), Some(7));
+    assert!(!dir.join("runs").exists());
+}
+
+#[test]
+fn the_shipped_remote_cell_files_validate() {
+    let plan = repo().join("plans/heat_sweep.yaml").display().to_string();
+    for cell in ["cells/real.yaml", "cells/cell-sim.yaml"] {
+        let path = repo().join(cell).display().to_string();
+        let out = planrun(&repo(), &["validate", &plan, "--cell", &path]);
+        assert!(out.status.success(), "{cell}: {}", String::from_utf8_lossy(&out.stderr));
+    }
+}
+
+#[test]
+fn python_cans_socketcand_client_speaks_with_the_simulator() {
+    let sim = Sim::start(&[]);
+    let (host, port) = sim.can.rsplit_once(':').unwrap();
+    let out = Command::new(python())
+        .arg(repo().join("tests/socketcand_python.py"))
+        .args([host, port, "can0"])
+        .output()
+        .expect("python runs");
+    assert!(
+        out.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: Value = serde_json::from_slice(&out.stdout).unwrap();
+    // The unit's heartbeat came as a frame python-can parsed.
+    assert_eq!(r["heartbeat_id"], 0x711);
+    // A STATUS command: the status frame, then its ack (seq 9, opcode 8, done).
+    assert_eq!(r["status"], serde_json::json!([0, 0, 0, 0, 0, 0]));
+    assert_eq!(r["status_ack"], serde_json::json!([9, 8, 0, 0]));
+    // A FEED of 120 mm is done; a frame with an unknown opcode is refused as not understood.
+    assert_eq!(r["feed_ack"], serde_json::json!([10, 1, 0, 0]));
+    assert_eq!(r["bad_ack"], serde_json::json!([11, 0x7F, 3, 6]));
+    // The feed reached the simulated unit: its status counts it.
+    assert_eq!(r["status_after_feed"], serde_json::json!([0, 0, 0, 0, 1, 0]));
+    let ev = sim.events_until("connection closed", Duration::from_secs(2));
+    assert!(ev.iter().any(|e| e.contains("can: connection closed")), "{ev:?}");
+}
