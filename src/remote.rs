@@ -95,7 +95,8 @@ pub fn cell(args: &CellArgs) -> anyhow::Result<()> {
     };
     for p in &parts {
         if *json {
-            let v = serde_json::json!({"cell": cfg.name, "part": p.part, "ok": p.ok, "state": p.state});
+            let v =
+                serde_json::json!({"cell": cfg.name, "part": p.part, "ok": p.ok, "state": p.state});
             println!("{v}");
         } else {
             println!(

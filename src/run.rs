@@ -601,8 +601,12 @@ pub fn bend(args: &BendArgs) -> anyhow::Result<()> {
     };
     let mut sim = crate::remote::open_cell(&cell, seed)?;
     let mut session = Session::start(&args.out, &src, &cell, seed, args.json)?;
-    let summary =
-        interpreter::run_program(&program, &mut *sim, &mut session.journal, &mut session.hooks);
+    let summary = interpreter::run_program(
+        &program,
+        &mut *sim,
+        &mut session.journal,
+        &mut session.hooks,
+    );
     let (dir, mut manifest, cycles, _lock) = session.record_cycles()?;
     close(
         &dir,

@@ -122,7 +122,8 @@ impl Drop for Sim {
     }
 }
 
-const FAST: &str = "connect_s: 1.0, reply_s: 0.3, ack_s: 0.3, motion_margin_s: 1.0, keepalive_period_s: 0.05";
+const FAST: &str =
+    "connect_s: 1.0, reply_s: 0.3, ack_s: 0.3, motion_margin_s: 1.0, keepalive_period_s: 0.05";
 
 fn only_run(dir: &Path) -> PathBuf {
     let runs: Vec<PathBuf> = std::fs::read_dir(dir.join("runs"))
@@ -140,7 +141,12 @@ fn cycles(run: &Path) -> Vec<Value> {
     std::fs::read_to_string(run.join("journal.jsonl"))
         .unwrap()
         .lines()
-        .filter_map(|l| serde_json::from_str::<Value>(l).unwrap().get("cycle").cloned())
+        .filter_map(|l| {
+            serde_json::from_str::<Value>(l)
+                .unwrap()
+                .get("cycle")
+                .cloned()
+        })
         .map(|mut c| {
             if let Some(o) = c.as_object_mut() {
                 o.remove("cell");
@@ -161,13 +167,21 @@ fn heat_sweep_through_the_cell_simulator_equals_the_in_process_cell() {
     let plan = repo().join("plans/heat_sweep.yaml").display().to_string();
     let local = scratch("local");
     let out = planrun(&local, &[&plan, "--seed", "5", "--json"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 
     let sim = Sim::start(&[]);
     let remote = scratch("remote");
     let cell = sim.cell_file(&remote, "");
     let out = planrun(&remote, &[&plan, "--seed", "5", "--json", "--cell", &cell]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let summary: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(summary["status"], "completed");
 
@@ -201,7 +215,12 @@ fn a_robot_that_stops_answering_aborts_the_run_with_the_lamp_off() {
     let started = Instant::now();
     let out = planrun(&dir, &[&plan, "--seed", "5", "--cell", &cell]);
     assert!(started.elapsed() < Duration::from_secs(10));
-    assert_eq!(out.status.code(), Some(4), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(4),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let c = cycles(&only_run(&dir));
     assert_eq!(c.len(), 3);
     assert_eq!(c[2]["status"], "fault");
@@ -209,7 +228,10 @@ fn a_robot_that_stops_answering_aborts_the_run_with_the_lamp_off() {
     // An aborted run writes no parameter-file.
     assert!(!dir.join("params/TC960.yaml").exists());
     let ev = sim.events_until("lamp off (LAMP_OFF)", Duration::from_secs(2));
-    let hang = ev.iter().position(|e| e.contains("stops answering")).unwrap();
+    let hang = ev
+        .iter()
+        .position(|e| e.contains("stops answering"))
+        .unwrap();
     assert!(
         ev[hang..].iter().any(|e| e == "event: lamp off (LAMP_OFF)"),
         "{ev:?}"
@@ -222,7 +244,11 @@ fn cell_check_reports_each_part_and_an_unreachable_cell_runs_nothing() {
     let dir = scratch("check");
     let cell = sim.cell_file(&dir, FAST);
     let out = planrun(&dir, &["cell", "check", &cell, "--json"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let parts: Vec<Value> = String::from_utf8(out.stdout)
         .unwrap()
         .lines()
@@ -251,7 +277,11 @@ fn the_shipped_remote_cell_files_validate() {
     for cell in ["cells/real.yaml", "cells/cell-sim.yaml"] {
         let path = repo().join(cell).display().to_string();
         let out = planrun(&repo(), &["validate", &plan, "--cell", &path]);
-        assert!(out.status.success(), "{cell}: {}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{cell}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
     }
 }
 
@@ -280,7 +310,13 @@ fn python_cans_socketcand_client_speaks_with_the_simulator() {
     assert_eq!(r["feed_ack"], serde_json::json!([10, 1, 0, 0]));
     assert_eq!(r["bad_ack"], serde_json::json!([11, 0x7F, 3, 6]));
     // The feed reached the simulated unit: its status counts it.
-    assert_eq!(r["status_after_feed"], serde_json::json!([0, 0, 0, 0, 1, 0]));
+    assert_eq!(
+        r["status_after_feed"],
+        serde_json::json!([0, 0, 0, 0, 1, 0])
+    );
     let ev = sim.events_until("connection closed", Duration::from_secs(2));
-    assert!(ev.iter().any(|e| e.contains("can: connection closed")), "{ev:?}");
+    assert!(
+        ev.iter().any(|e| e.contains("can: connection closed")),
+        "{ev:?}"
+    );
 }

@@ -18,7 +18,8 @@ use std::time::{Duration, Instant};
 const SEED: u64 = 11;
 /// Short timeouts, so that a fault test ends quickly; each test also checks
 /// its own duration.
-const FAST: &str = "connect_s: 1.0, reply_s: 0.3, ack_s: 0.3, motion_margin_s: 1.0, keepalive_period_s: 0.05";
+const FAST: &str =
+    "connect_s: 1.0, reply_s: 0.3, ack_s: 0.3, motion_margin_s: 1.0, keepalive_period_s: 0.05";
 
 fn heat_sweep(on_fault: Option<&str>) -> Plan {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../plans/heat_sweep.yaml");
@@ -157,10 +158,16 @@ fn the_can_endpoint_drops() {
     assert_eq!(cycles[0].status, CycleStatus::Ok);
     assert_eq!(cycles[1].status, CycleStatus::Fault);
     let why = cycles[1].reason.as_deref().unwrap();
-    assert!(why.contains("lamp: connection to the supply unit lost"), "{why}");
+    assert!(
+        why.contains("lamp: connection to the supply unit lost"),
+        "{why}"
+    );
     // The driver reconnected to switch the lamp off.
     let events = server.events();
-    assert!(lamp_went_off_after(&events, "connection dropped"), "{events:?}");
+    assert!(
+        lamp_went_off_after(&events, "connection dropped"),
+        "{events:?}"
+    );
     assert!(took < Duration::from_secs(4), "{took:?}");
 }
 

@@ -108,7 +108,8 @@ impl SimCamera {
             self.conn = Some(BufReader::new(s));
         }
         let conn = self.conn.as_mut().expect("connected");
-        conn.get_mut().write_all(format!("{request}\n").as_bytes())?;
+        conn.get_mut()
+            .write_all(format!("{request}\n").as_bytes())?;
         let mut line = String::new();
         if conn.read_line(&mut line)? == 0 {
             return Err(io::Error::new(
@@ -166,7 +167,12 @@ mod tests {
             parse_measurement_line("ERROR nothing to measure\n").unwrap(),
             Err("nothing to measure".into())
         );
-        for bad in ["MEASURED 1 2", "MEASURED 1 2 x", "MEASURED 1 2 NaN", "HELLO"] {
+        for bad in [
+            "MEASURED 1 2",
+            "MEASURED 1 2 x",
+            "MEASURED 1 2 NaN",
+            "HELLO",
+        ] {
             assert!(parse_measurement_line(bad).is_err(), "{bad}");
         }
     }

@@ -59,16 +59,27 @@ pub struct FrameError(pub String);
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Command {
     /// Push `um` micrometres of tape beyond the clamp edge.
-    Feed { um: u32 },
-    Clamp { closed: bool },
+    Feed {
+        um: u32,
+    },
+    Clamp {
+        closed: bool,
+    },
     /// The measurement cover (against stray light).
-    Cover { closed: bool },
+    Cover {
+        closed: bool,
+    },
     /// Lamp on; the ack comes after `preheat_ms`, and the lamp stays on
     /// (never longer than `cap_ms` in all: the unit's own limit).
-    LampOn { preheat_ms: u32, cap_ms: u16 },
+    LampOn {
+        preheat_ms: u32,
+        cap_ms: u16,
+    },
     /// Keep the lamp on `heat_ms` more, then off (timed by the unit); acked
     /// at once, so the robot's motion starts with the heating.
-    LampHeat { heat_ms: u32 },
+    LampHeat {
+        heat_ms: u32,
+    },
     LampOff,
     /// Cut the tape at the clamp and open the clamp.
     Cut,
@@ -191,7 +202,10 @@ impl Status {
 /// Any frame of the set, decoded.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Message {
-    Command { seq: u8, command: Command },
+    Command {
+        seq: u8,
+        command: Command,
+    },
     Ack {
         seq: u8,
         opcode: u8,
@@ -199,8 +213,13 @@ pub enum Message {
         detail: u8,
     },
     Status(Status),
-    KeepAlive { counter: u8 },
-    Heartbeat { counter: u8, flags: u8 },
+    KeepAlive {
+        counter: u8,
+    },
+    Heartbeat {
+        counter: u8,
+        flags: u8,
+    },
 }
 
 pub fn encode(m: &Message) -> CanFrame {
@@ -280,11 +299,15 @@ pub fn decode(f: &CanFrame) -> Result<Message, FrameError> {
                 }
                 0x02 => {
                     need(f, 3, "clamp")?;
-                    Command::Clamp { closed: flag(d[2])? }
+                    Command::Clamp {
+                        closed: flag(d[2])?,
+                    }
                 }
                 0x03 => {
                     need(f, 3, "cover")?;
-                    Command::Cover { closed: flag(d[2])? }
+                    Command::Cover {
+                        closed: flag(d[2])?,
+                    }
                 }
                 0x04 => {
                     need(f, 8, "lamp_on")?;

@@ -62,7 +62,9 @@ pub fn can_connect(r: &RemoteConfig) -> Result<Connect, CellFault> {
     {
         Err(open_fault(
             "supply",
-            format!("SocketCAN {iface}: this planrun was built without the drivers' `socketcan` feature"),
+            format!(
+                "SocketCAN {iface}: this planrun was built without the drivers' `socketcan` feature"
+            ),
         ))
     }
 }
@@ -90,7 +92,11 @@ impl RemoteCell {
             .as_ref()
             .ok_or_else(|| open_fault("cell", "not a remote cell".into()))?;
         let camera = camera_for(r)?;
-        let robot = Robot::connect(&r.robot.address, r.robot.clock_var.clone(), r.timeouts.clone())?;
+        let robot = Robot::connect(
+            &r.robot.address,
+            r.robot.clock_var.clone(),
+            r.timeouts.clone(),
+        )?;
         let supply = SupplyUnit::open(can_connect(r)?, r.timeouts.clone())?;
         Ok(RemoteCell {
             info: CellInfo {
@@ -137,7 +143,11 @@ impl Cell for RemoteCell {
     }
 
     fn feed(&mut self, length_mm: f64) -> Result<(), CellFault> {
-        let um = range("supply", &format!("a feed of {length_mm} mm"), can::mm_to_um(length_mm))?;
+        let um = range(
+            "supply",
+            &format!("a feed of {length_mm} mm"),
+            can::mm_to_um(length_mm),
+        )?;
         let t = self.info.timing.feed_s(length_mm);
         self.supply(Command::Feed { um }, t)
     }
@@ -153,13 +163,23 @@ impl Cell for RemoteCell {
     }
 
     fn preheat(&mut self, preheat_s: f64) -> Result<(), CellFault> {
-        let preheat_ms = range("lamp", &format!("a preheat of {preheat_s} s"), can::s_to_ms(preheat_s))?;
-        let cap_ms = (self.info.limits.max_lamp_on_s * 1000.0).round().min(u16::MAX as f64) as u16;
+        let preheat_ms = range(
+            "lamp",
+            &format!("a preheat of {preheat_s} s"),
+            can::s_to_ms(preheat_s),
+        )?;
+        let cap_ms = (self.info.limits.max_lamp_on_s * 1000.0)
+            .round()
+            .min(u16::MAX as f64) as u16;
         self.supply(Command::LampOn { preheat_ms, cap_ms }, preheat_s)
     }
 
     fn bend(&mut self, cmd: &BendCommand) -> Result<BendReport, CellFault> {
-        let heat_ms = range("lamp", &format!("a heating of {} s", cmd.heating_s), can::s_to_ms(cmd.heating_s))?;
+        let heat_ms = range(
+            "lamp",
+            &format!("a heating of {} s", cmd.heating_s),
+            can::s_to_ms(cmd.heating_s),
+        )?;
         self.supply(Command::LampHeat { heat_ms }, 0.0)?;
         let move_s = self.info.timing.bend_s(cmd.bend.beta_deg, cmd.heating_s);
         match self.robot.get_mut().bend(cmd, move_s) {
@@ -223,8 +243,12 @@ pub fn check(cfg: &CellFile) -> Vec<PartCheck> {
         }];
     };
     let mut out = Vec::new();
-    let robot = Robot::connect(&r.robot.address, r.robot.clock_var.clone(), r.timeouts.clone())
-        .and_then(|mut rb| rb.state());
+    let robot = Robot::connect(
+        &r.robot.address,
+        r.robot.clock_var.clone(),
+        r.timeouts.clone(),
+    )
+    .and_then(|mut rb| rb.state());
     out.push(match robot {
         Ok(s) => PartCheck {
             part: "robot",
@@ -258,8 +282,16 @@ pub fn check(cfg: &CellFile) -> Vec<PartCheck> {
             state: format!(
                 "{d}: lamp {}, clamp {}, cover {}, fault {}, {} feeds",
                 if s.lamp_on() { "ON" } else { "off" },
-                if s.flags & can::FLAG_CLAMP != 0 { "closed" } else { "open" },
-                if s.flags & can::FLAG_COVER != 0 { "closed" } else { "open" },
+                if s.flags & can::FLAG_CLAMP != 0 {
+                    "closed"
+                } else {
+                    "open"
+                },
+                if s.flags & can::FLAG_COVER != 0 {
+                    "closed"
+                } else {
+                    "open"
+                },
                 s.fault,
                 s.feeds
             ),

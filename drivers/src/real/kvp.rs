@@ -134,7 +134,9 @@ pub fn decode_reply_body(id: u16, len: u16, rest: &[u8]) -> io::Result<Reply> {
     let mut at = 1;
     let value = take_str(rest, &mut at)?;
     if at != len as usize {
-        return Err(bad("a reply's value length does not match its length field"));
+        return Err(bad(
+            "a reply's value length does not match its length field",
+        ));
     }
     let tail = &rest[at..];
     if tail[..2] != [0, 1] || tail[2] > 1 {
@@ -299,7 +301,12 @@ fn serve_connection(
             continue;
         }
         let Ok(req) = decode_request_body(&body) else {
-            stream.write_all(&encode_reply(id, body.first().copied().unwrap_or(0), "", false))?;
+            stream.write_all(&encode_reply(
+                id,
+                body.first().copied().unwrap_or(0),
+                "",
+                false,
+            ))?;
             continue;
         };
         let function = matches!(req, Request::Write { .. }) as u8;

@@ -126,11 +126,7 @@ pub fn parse_frame(s: &str) -> Option<Isometry3<f64>> {
     }
     Some(Isometry3::from_parts(
         nalgebra::Translation3::new(x, y, z),
-        nalgebra::UnitQuaternion::from_euler_angles(
-            c.to_radians(),
-            b.to_radians(),
-            a.to_radians(),
-        ),
+        nalgebra::UnitQuaternion::from_euler_angles(c.to_radians(), b.to_radians(), a.to_radians()),
     ))
 }
 
@@ -268,7 +264,8 @@ impl Robot {
         // The sequence number goes last: the program starts when it changes.
         self.write(vars::SEQ, &seq.to_string())?;
         self.seq = seq;
-        let deadline = Instant::now() + Duration::from_secs_f64(expected_s.max(0.0) + self.timeouts.motion_margin_s);
+        let deadline = Instant::now()
+            + Duration::from_secs_f64(expected_s.max(0.0) + self.timeouts.motion_margin_s);
         let mut pause = Duration::from_millis(1);
         loop {
             let done = self.read_int(vars::DONE)?;
@@ -366,7 +363,10 @@ mod tests {
         for p in &t.poses {
             let text = frame_text(p);
             let q = parse_frame(&text).unwrap();
-            assert!((q.translation.vector - p.translation.vector).norm() < 1e-9, "{text}");
+            assert!(
+                (q.translation.vector - p.translation.vector).norm() < 1e-9,
+                "{text}"
+            );
             assert!(q.rotation.angle_to(&p.rotation) < 1e-9, "{text}");
         }
         let first = frame_text(&t.poses[0]);

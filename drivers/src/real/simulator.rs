@@ -12,8 +12,8 @@
 //! Every lamp change and injected fault is an event ([`CellSimulator::events`],
 //! and printed with `print_events`).
 
-use super::can::{self, AckResult, CanFrame, Command, Message};
 use super::camera;
+use super::can::{self, AckResult, CanFrame, Command, Message};
 use super::kvp::{self, Request, Response};
 use super::robot::{self, RobotCommand, vars};
 use super::socketcand::{Element, ElementReader, is_timeout};
@@ -130,7 +130,10 @@ impl Shared {
             let _ = writeln!(out, "event: {e}");
             let _ = out.flush();
         }
-        self.events.lock().unwrap_or_else(|p| p.into_inner()).push(e);
+        self.events
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .push(e);
     }
 }
 
@@ -272,10 +275,7 @@ impl CellSimulator {
 }
 
 fn value(v: String) -> Response {
-    Response::Value {
-        value: v,
-        ok: true,
-    }
+    Response::Value { value: v, ok: true }
 }
 
 fn kvp_request(sh: &Arc<Shared>, r: &Request) -> Response {
@@ -337,7 +337,9 @@ fn run_robot(sh: &Shared, seq: i64, cmd: Option<RobotCommand>) {
     let mut st = sh.state();
     let result: Result<(), (i64, String)> = match cmd {
         None => Err((3, "unknown command".into())),
-        Some(RobotCommand::Grip) => on_cell(sh, &mut st, "grip", |c| c.grip()).map_err(|f| (1, f.to_string())),
+        Some(RobotCommand::Grip) => {
+            on_cell(sh, &mut st, "grip", |c| c.grip()).map_err(|f| (1, f.to_string()))
+        }
         Some(RobotCommand::Release) => {
             on_cell(sh, &mut st, "release", |c| c.release()).map_err(|f| (1, f.to_string()))
         }
@@ -350,7 +352,8 @@ fn run_robot(sh: &Shared, seq: i64, cmd: Option<RobotCommand>) {
         Err((code, msg)) => (code, msg),
     };
     st.vars.insert(vars::FAULT.into(), code.to_string());
-    st.vars.insert(vars::MSG.into(), format!("\"{}\"", msg.replace('"', "'")));
+    st.vars
+        .insert(vars::MSG.into(), format!("\"{}\"", msg.replace('"', "'")));
     st.vars.insert(vars::DONE.into(), seq.to_string());
 }
 
@@ -530,7 +533,10 @@ fn on_command(sh: &Arc<Shared>, w: &Writer, f: CanFrame) -> bool {
             .is_some_and(|a| a.command == command.name() && a.occurrence == n)
     };
     if at(&sh.opts.faults.can_drop_at) {
-        sh.event(format!("can: connection dropped at {} {n} (injected)", command.name()));
+        sh.event(format!(
+            "can: connection dropped at {} {n} (injected)",
+            command.name()
+        ));
         return false;
     }
     let no_ack = at(&sh.opts.faults.can_no_ack_at);
@@ -568,7 +574,8 @@ fn supply_command(sh: &Shared, w: &Writer, command: Command) -> (AckResult, u8) 
         Command::Clamp { closed } => {
             st.clamp = closed;
             if closed {
-                on_cell(sh, &mut st, "clamp", |c| c.clamp()).map_or(refused(can::DETAIL_STATE), |_| done)
+                on_cell(sh, &mut st, "clamp", |c| c.clamp())
+                    .map_or(refused(can::DETAIL_STATE), |_| done)
             } else {
                 done
             }
@@ -583,8 +590,10 @@ fn supply_command(sh: &Shared, w: &Writer, command: Command) -> (AckResult, u8) 
             }
             st.keepalive_tripped = false;
             st.heat_s = None;
-            on_cell(sh, &mut st, "LAMP_ON", |c| c.preheat(preheat_ms as f64 / 1000.0))
-                .map_or(refused(can::DETAIL_LAMP_LIMIT), |_| done)
+            on_cell(sh, &mut st, "LAMP_ON", |c| {
+                c.preheat(preheat_ms as f64 / 1000.0)
+            })
+            .map_or(refused(can::DETAIL_LAMP_LIMIT), |_| done)
         }
         Command::LampHeat { heat_ms } => {
             if !st.cell.lamp_on() {
@@ -634,7 +643,9 @@ fn watchdog(sh: &Shared) {
 }
 
 fn camera_connection(sh: &Shared, stream: TcpStream) {
-    let Ok(mut w) = stream.try_clone() else { return };
+    let Ok(mut w) = stream.try_clone() else {
+        return;
+    };
     let mut r = BufReader::new(stream);
     let mut line = String::new();
     loop {
@@ -649,7 +660,10 @@ fn camera_connection(sh: &Shared, stream: TcpStream) {
                 let m = on_cell(sh, &mut st, "measure", |c| c.measure()).map_err(|f| f.message);
                 camera::measurement_line(&m)
             }
-            "STATUS" => format!("OK simulated camera of cell `{}`", sh.state().cell.config().name),
+            "STATUS" => format!(
+                "OK simulated camera of cell `{}`",
+                sh.state().cell.config().name
+            ),
             other => format!("ERROR unknown request `{other}`"),
         };
         if w.write_all(format!("{reply}\n").as_bytes()).is_err() {

@@ -32,8 +32,12 @@ impl SocketCanTransport {
 /// Says what an error opening `iface` means; the kind stays the OS's.
 pub fn open_error(iface: &str, e: io::Error) -> io::Error {
     let why = match e.raw_os_error() {
-        Some(EAFNOSUPPORT) => "this kernel has no SocketCAN support (load the `can` and `can_raw` modules, or use socketcand)",
-        Some(ENODEV) => "no such CAN interface (is the adapter plugged in and the link up: `ip link set can0 up type can bitrate 500000`?)",
+        Some(EAFNOSUPPORT) => {
+            "this kernel has no SocketCAN support (load the `can` and `can_raw` modules, or use socketcand)"
+        }
+        Some(ENODEV) => {
+            "no such CAN interface (is the adapter plugged in and the link up: `ip link set can0 up type can bitrate 500000`?)"
+        }
         _ => "cannot open the CAN interface",
     };
     io::Error::new(e.kind(), format!("SocketCAN {iface}: {why}: {e}"))
@@ -79,7 +83,12 @@ impl CanTransport for SocketCanTransport {
                         return Ok(Some(f));
                     }
                 }
-                Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => {
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut
+                    ) =>
+                {
                     return Ok(None);
                 }
                 Err(e) => return Err(e),
@@ -122,10 +131,10 @@ mod tests {
 
     #[test]
     fn extended_and_remote_frames_are_not_ours() {
-        let ext = socketcan::CanFrame::new(socketcan::ExtendedId::new(0x210).unwrap(), &[1]).unwrap();
+        let ext =
+            socketcan::CanFrame::new(socketcan::ExtendedId::new(0x210).unwrap(), &[1]).unwrap();
         assert_eq!(from_socketcan(&ext), None);
-        let remote =
-            socketcan::CanFrame::new_remote(StandardId::new(0x210).unwrap(), 0).unwrap();
+        let remote = socketcan::CanFrame::new_remote(StandardId::new(0x210).unwrap(), 0).unwrap();
         assert_eq!(from_socketcan(&remote), None);
     }
 

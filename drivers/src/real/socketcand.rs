@@ -98,7 +98,10 @@ impl Element {
                         bytes.len()
                     )));
                 }
-                let data = bytes.iter().map(|b| hex_byte(b)).collect::<io::Result<_>>()?;
+                let data = bytes
+                    .iter()
+                    .map(|b| hex_byte(b))
+                    .collect::<io::Result<_>>()?;
                 Element::Send(CanFrame {
                     id: frame_id(id)?,
                     data,
@@ -301,7 +304,10 @@ mod tests {
             id: 0x123,
             data: vec![0xde, 0xad, 0xbe, 0xef],
         };
-        assert_eq!(Element::Send(f.clone()).to_text(), "< send 123 4 DE AD BE EF >");
+        assert_eq!(
+            Element::Send(f.clone()).to_text(),
+            "< send 123 4 DE AD BE EF >"
+        );
         let text = Element::Frame(f.clone(), 12.5).to_text();
         assert_eq!(text, "< frame 123 12.500000 DEADBEEF >");
         for e in [
