@@ -5,7 +5,8 @@
 #
 #   scripts/setup.sh          build dependencies (a C compiler for zstd, ring)
 #   scripts/setup.sh --test   also Chromium (Debian's), and Python with Polars,
-#                             pyarrow, DuckDB, jsonschema, PyYAML and Playwright
+#                             pyarrow, DuckDB, jsonschema, PyYAML, Playwright
+#                             and python-can (its socketcand client)
 #                             (driving that Chromium; it downloads no browser)
 #                             in a virtual environment, for the tests
 #
@@ -46,8 +47,8 @@ if [ "$want_test" = 1 ]; then
     echo "setup: creating the Python environment $venv" >&2
     python3 -m venv "$venv"
   fi
-  if ! "$venv/bin/python" -c "import polars, pyarrow, duckdb, jsonschema, yaml, playwright" >/dev/null 2>&1; then
-    echo "setup: installing polars, pyarrow, duckdb, jsonschema, pyyaml, playwright into $venv" >&2
-    "$venv/bin/python" -m pip install -q --disable-pip-version-check polars pyarrow duckdb jsonschema pyyaml playwright
+  if ! "$venv/bin/python" -c "import polars, pyarrow, duckdb, jsonschema, yaml, playwright, can" >/dev/null 2>&1; then
+    echo "setup: installing polars, pyarrow, duckdb, jsonschema, pyyaml, playwright, python-can into $venv" >&2
+    "$venv/bin/python" -m pip install -q --disable-pip-version-check polars pyarrow duckdb jsonschema pyyaml playwright python-can
   fi
 fi
