@@ -1,7 +1,8 @@
 //! End-to-end tests of the real cell's path: `planrun cell-sim` on loopback,
 //! `planrun run` through the TCP robot driver and the socketcand CAN driver
 //! (its cycles and choice equal the in-process simulated cell's, seed for
-//! seed), a fault through the processes, `planrun cell check`, and
+//! seed), faults through the processes (a robot that stops answering, a
+//! killed planrun whose lamp the unit switches off), `planrun cell check`, and
 //! python-can's socketcand client talking to the simulator's CAN side.
 
 use serde_json::Value;
@@ -123,7 +124,7 @@ impl Drop for Sim {
 }
 
 const FAST: &str =
-    "connect_s: 1.0, reply_s: 0.3, ack_s: 0.3, motion_margin_s: 1.0, keepalive_period_s: 0.05";
+    "connect_s: 1.0, reply_s: 0.5, ack_s: 0.5, motion_margin_s: 1.0, keepalive_period_s: 0.05";
 
 fn only_run(dir: &Path) -> PathBuf {
     let runs: Vec<PathBuf> = std::fs::read_dir(dir.join("runs"))
@@ -319,4 +320,42 @@ fn python_cans_socketcand_client_speaks_with_the_simulator() {
         ev.iter().any(|e| e.contains("can: connection closed")),
         "{ev:?}"
     );
+}
+
+#[test]
+fn a_killed_planrun_leaves_the_lamp_to_the_units_keep_alive_watchdog() {
+    // The robot never bends, so the lamp stays on while planrun waits for
+    // it (up to 30 s here); planrun is then killed, with no chance to
+    // switch the lamp off itself.
+    let sim = Sim::start(&["--robot-hang-at-bend", "0", "--keepalive-timeout", "0.5"]);
+    let dir = scratch("killed");
+    let cell = sim.cell_file(
+        &dir,
+        "reply_s: 30.0, ack_s: 1.0, motion_margin_s: 1.0, keepalive_period_s: 0.05",
+    );
+    let plan = repo().join("plans/heat_sweep.yaml").display().to_string();
+    let mut run = Command::new(env!("CARGO_BIN_EXE_planrun"))
+        .args([&plan, "--seed", "5", "--cell", &cell])
+        .current_dir(&dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let ev = sim.events_until("stops answering", Duration::from_secs(10));
+    assert!(ev.iter().any(|e| e.contains("stops answering")), "{ev:?}");
+    assert!(ev.iter().any(|e| e == "event: lamp on (LAMP_ON)"), "{ev:?}");
+    assert!(
+        !ev.iter().any(|e| e.starts_with("event: lamp off")),
+        "{ev:?}"
+    );
+    run.kill().unwrap();
+    run.wait().unwrap();
+    let killed = Instant::now();
+    let ev = sim.events_until("lamp off", Duration::from_secs(3));
+    assert!(
+        ev.iter().any(|e| e == "event: lamp off (keep-alive lost)"),
+        "{ev:?}"
+    );
+    // The unit's timeout (0.5 s) and its 20 ms check, with slack for a busy machine.
+    assert!(killed.elapsed() < Duration::from_secs(2));
 }

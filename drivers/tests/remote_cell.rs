@@ -19,7 +19,7 @@ const SEED: u64 = 11;
 /// Short timeouts, so that a fault test ends quickly; each test also checks
 /// its own duration.
 const FAST: &str =
-    "connect_s: 1.0, reply_s: 0.3, ack_s: 0.3, motion_margin_s: 1.0, keepalive_period_s: 0.05";
+    "connect_s: 1.0, reply_s: 0.5, ack_s: 0.5, motion_margin_s: 1.0, keepalive_period_s: 0.05";
 
 fn heat_sweep(on_fault: Option<&str>) -> Plan {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../plans/heat_sweep.yaml");
@@ -118,7 +118,7 @@ fn the_robot_stops_answering_mid_bend() {
     let why = cycles[2].reason.as_deref().unwrap();
     assert!(why.contains("robot") && why.contains("no reply"), "{why}");
     assert!(lamp_went_off_after(&server.events(), "stops answering"));
-    // One reply timeout (0.3 s) and the abort's connect, not more.
+    // One reply timeout (0.5 s) and the abort request, not more.
     assert!(took < Duration::from_secs(4), "{took:?}");
 }
 

@@ -259,11 +259,22 @@ impl Robot {
     /// Runs one command and waits for the program to report it done, at
     /// most `expected_s` plus the cell file's motion margin.
     pub fn run(&mut self, cmd: RobotCommand, expected_s: f64) -> Result<(), CellFault> {
+        let r = self.run_inner(cmd, expected_s);
+        if r.is_err() && self.client.is_none() {
+            // The connection failed mid-command: the robot may be moving.
+            self.abort();
+        }
+        r
+    }
+
+    fn run_inner(&mut self, cmd: RobotCommand, expected_s: f64) -> Result<(), CellFault> {
         let seq = self.seq + 1;
         self.write(vars::CMD, &(cmd as i64).to_string())?;
         // The sequence number goes last: the program starts when it changes.
-        self.write(vars::SEQ, &seq.to_string())?;
+        // Counted as sent even if the write's reply is lost, so that a late
+        // completion of it is never taken for the next command's.
         self.seq = seq;
+        self.write(vars::SEQ, &seq.to_string())?;
         let deadline = Instant::now()
             + Duration::from_secs_f64(expected_s.max(0.0) + self.timeouts.motion_margin_s);
         let mut pause = Duration::from_millis(1);
@@ -273,7 +284,7 @@ impl Robot {
                 break;
             }
             if Instant::now() >= deadline {
-                self.abort();
+                self.client = None;
                 return Err(fault(format!(
                     "{} not done within {:.1} s",
                     cmd.name(),
