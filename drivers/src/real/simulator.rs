@@ -11,6 +11,12 @@
 //! bend; the CAN connection drops, or an ack is not sent, at a given command.
 //! Every lamp change and injected fault is an event ([`CellSimulator::events`],
 //! and printed with `print_events`).
+//!
+//! What the simulated unit does not do: it does not time `LAMP_HEAT` or
+//! enforce `LAMP_ON`'s cap on a clock of its own (the simulated cell switches
+//! the lamp off at the end of its bend, on its simulated clock). Its state
+//! persists across connections: a run that should equal a fresh in-process
+//! run needs a freshly started simulator.
 
 use super::camera;
 use super::can::{self, AckResult, CanFrame, Command, Message};
