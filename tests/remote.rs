@@ -46,11 +46,15 @@ struct Sim {
 
 impl Sim {
     fn start(extra: &[&str]) -> Sim {
+        Self::with_seed("5", extra)
+    }
+
+    fn with_seed(seed: &str, extra: &[&str]) -> Sim {
         let mut child = Command::new(env!("CARGO_BIN_EXE_planrun"))
             .args([
                 "cell-sim",
                 "--seed",
-                "5",
+                seed,
                 "--robot",
                 "127.0.0.1:0",
                 "--can",
@@ -358,4 +362,35 @@ fn a_killed_planrun_leaves_the_lamp_to_the_units_keep_alive_watchdog() {
     );
     // The unit's timeout (0.5 s) and its 20 ms check, with slack for a busy machine.
     assert!(killed.elapsed() < Duration::from_secs(2));
+}
+
+#[test]
+fn a_preform_bent_through_the_cell_simulator_equals_the_in_process_cell() {
+    let geometry = repo()
+        .join("plans/geometry/zigzag.yaml")
+        .display()
+        .to_string();
+    let params = "version: 1\nmaterial: TC960\nentries:\n- beta_deg: -45.0\n  preheat_s: 3.0\n  heating_s: 1.7\n  run_id: test\n  updated_at: now\n- beta_deg: 45.0\n  preheat_s: 3.0\n  heating_s: 1.7\n  run_id: test\n  updated_at: now\n";
+    let bend = |dir: &Path, cell: Option<&str>| -> Vec<Value> {
+        std::fs::create_dir_all(dir.join("params")).unwrap();
+        std::fs::write(dir.join("params/TC960.yaml"), params).unwrap();
+        let mut args = vec!["bend", &geometry, "--no-offsets", "--seed", "3", "--json"];
+        if let Some(c) = cell {
+            args.extend(["--cell", c]);
+        }
+        let out = planrun(dir, &args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        cycles(&only_run(dir))
+    };
+    let local = bend(&scratch("bend-local"), None);
+    let sim = Sim::with_seed("3", &[]);
+    let dir = scratch("bend-remote");
+    let cell = sim.cell_file(&dir, "");
+    let remote = bend(&dir, Some(&cell));
+    assert!(local.len() >= 2, "{local:?}");
+    assert_eq!(local, remote);
 }
