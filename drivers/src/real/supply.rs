@@ -237,3 +237,197 @@ impl Drop for SupplyUnit {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::real::can::CanFrame;
+    use std::collections::VecDeque;
+    use std::sync::Mutex;
+
+    /// A bus with a scripted unit: `reply` turns each command into the
+    /// frames the unit sends back.
+    struct FakeBus {
+        sent: Mutex<Vec<Message>>,
+        inbox: Mutex<VecDeque<CanFrame>>,
+        reply: Box<dyn Fn(u8, Command) -> Vec<Message> + Send + Sync>,
+        dead: AtomicBool,
+    }
+
+    impl CanTransport for FakeBus {
+        fn send(&self, f: &CanFrame) -> std::io::Result<()> {
+            if self.dead.load(Ordering::Relaxed) {
+                return Err(std::io::Error::new(std::io::ErrorKind::BrokenPipe, "gone"));
+            }
+            let m = can::decode(f).unwrap();
+            if let Message::Command { seq, command } = m {
+                let out = (self.reply)(seq, command);
+                let mut inbox = self.inbox.lock().unwrap();
+                inbox.extend(out.iter().map(can::encode));
+            }
+            self.sent.lock().unwrap().push(m);
+            Ok(())
+        }
+
+        fn recv(&self, timeout: Duration) -> std::io::Result<Option<CanFrame>> {
+            if let Some(f) = self.inbox.lock().unwrap().pop_front() {
+                return Ok(Some(f));
+            }
+            std::thread::sleep(timeout.min(Duration::from_millis(5)));
+            Ok(None)
+        }
+
+        fn describe(&self) -> String {
+            "fake".into()
+        }
+    }
+
+    fn ack(seq: u8, c: Command, result: AckResult) -> Message {
+        Message::Ack {
+            seq,
+            opcode: c.opcode(),
+            result,
+            detail: can::DETAIL_RANGE,
+        }
+    }
+
+    fn unit(
+        reply: impl Fn(u8, Command) -> Vec<Message> + Send + Sync + 'static,
+    ) -> (Arc<FakeBus>, SupplyUnit) {
+        let bus = Arc::new(FakeBus {
+            sent: Mutex::new(Vec::new()),
+            inbox: Mutex::new(VecDeque::new()),
+            reply: Box::new(reply),
+            dead: AtomicBool::new(false),
+        });
+        let b = bus.clone();
+        let timeouts = RemoteTimeouts {
+            ack_s: 0.2,
+            keepalive_period_s: 0.01,
+            ..RemoteTimeouts::default()
+        };
+        let s = SupplyUnit::open(
+            Box::new(move || Ok(b.clone() as Arc<dyn CanTransport>)),
+            timeouts,
+        )
+        .unwrap();
+        (bus, s)
+    }
+
+    fn commands(bus: &FakeBus) -> Vec<Command> {
+        bus.sent
+            .lock()
+            .unwrap()
+            .iter()
+            .filter_map(|m| match m {
+                Message::Command { command, .. } => Some(*command),
+                _ => None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_late_ack_of_an_earlier_command_is_not_taken_for_the_current_one() {
+        // The unit acks every command twice: first a stale ack (the
+        // previous sequence number), then the real one as refused for feeds.
+        let (_bus, mut s) = unit(|seq, c| {
+            vec![
+                ack(seq.wrapping_sub(1), c, AckResult::Done),
+                ack(
+                    seq,
+                    c,
+                    if matches!(c, Command::Feed { .. }) {
+                        AckResult::Refused
+                    } else {
+                        AckResult::Done
+                    },
+                ),
+            ]
+        });
+        s.command(Command::Clamp { closed: true }, 0.0).unwrap();
+        let e = s.command(Command::Feed { um: 5 }, 0.0).unwrap_err();
+        assert_eq!(e.part, "supply");
+        assert!(
+            e.message.contains("feed refused: outside the unit's range"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn no_ack_is_a_fault_after_the_commands_time_plus_the_ack_timeout() {
+        let (_bus, mut s) = unit(|_, _| vec![]);
+        let t = Instant::now();
+        let e = s.command(Command::Cut, 0.1).unwrap_err();
+        assert!(e.message.contains("no ack for cut within 0.3 s"), "{e}");
+        let took = t.elapsed();
+        assert!(
+            took >= Duration::from_millis(290) && took < Duration::from_secs(2),
+            "{took:?}"
+        );
+    }
+
+    #[test]
+    fn keep_alives_flow_and_dropping_the_driver_switches_the_lamp_off() {
+        let (bus, mut s) = unit(|seq, c| vec![ack(seq, c, AckResult::Done)]);
+        s.command(
+            Command::LampOn {
+                preheat_ms: 10,
+                cap_ms: 8000,
+            },
+            0.0,
+        )
+        .unwrap();
+        std::thread::sleep(Duration::from_millis(60));
+        drop(s);
+        let sent = bus.sent.lock().unwrap().clone();
+        let keepalives = sent
+            .iter()
+            .filter(|m| matches!(m, Message::KeepAlive { .. }))
+            .count();
+        assert!(keepalives >= 2, "{keepalives} keep-alives in 60 ms");
+        assert_eq!(commands(&bus).last(), Some(&Command::LampOff));
+    }
+
+    #[test]
+    fn a_driver_that_never_switched_the_lamp_on_sends_nothing_when_dropped() {
+        let (bus, mut s) = unit(|seq, c| vec![ack(seq, c, AckResult::Done)]);
+        s.command(Command::Clamp { closed: true }, 0.0).unwrap();
+        drop(s);
+        assert_eq!(commands(&bus), [Command::Clamp { closed: true }]);
+    }
+
+    #[test]
+    fn a_lost_connection_is_a_fault_and_the_lamp_off_reconnects() {
+        let (bus, mut s) = unit(|seq, c| vec![ack(seq, c, AckResult::Done)]);
+        s.command(
+            Command::LampOn {
+                preheat_ms: 10,
+                cap_ms: 8000,
+            },
+            0.0,
+        )
+        .unwrap();
+        bus.dead.store(true, Ordering::Relaxed);
+        let e = s
+            .command(Command::LampHeat { heat_ms: 5 }, 0.0)
+            .unwrap_err();
+        assert!(
+            e.message.contains("connection to the supply unit lost"),
+            "{e}"
+        );
+        bus.dead.store(false, Ordering::Relaxed);
+        s.lamp_off().unwrap();
+        assert_eq!(commands(&bus).last(), Some(&Command::LampOff));
+    }
+
+    #[test]
+    fn a_malformed_ack_is_a_fault() {
+        let (bus, mut s) = unit(|_, _| vec![]);
+        bus.inbox.lock().unwrap().push_back(CanFrame {
+            id: can::ID_ACK,
+            data: vec![1, 2],
+        });
+        let e = s.command(Command::Cut, 0.0).unwrap_err();
+        assert!(e.message.contains("malformed reply to cut"), "{e}");
+    }
+}
