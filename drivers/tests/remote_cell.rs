@@ -250,24 +250,35 @@ fn the_unit_switches_the_lamp_off_when_the_keep_alive_stops() {
 }
 
 #[test]
-fn dropping_the_cell_or_a_panic_switches_the_lamp_off() {
+fn dropping_the_supply_driver_or_a_panic_switches_the_lamp_off() {
+    use drivers::real::can::Command;
+    use drivers::real::supply::SupplyUnit;
     let server = simulator(SimFaults::default(), Duration::from_secs(30));
-    let lamp_on = |cell: &mut RemoteCell| {
-        cell.feed(120.0).unwrap();
-        cell.clamp().unwrap();
-        cell.grip().unwrap();
-        cell.preheat(3.0).unwrap();
+    let cfg = drivers::cellfile::parse("remote.yaml", &server.cell_file("sim", FAST)).unwrap();
+    let r = cfg.remote.clone().unwrap();
+    // The remote cell's supply unit, as RemoteCell holds it.
+    let open = || {
+        let connect = drivers::real::cell::can_connect(&r).unwrap();
+        SupplyUnit::open(connect, r.timeouts.clone()).unwrap()
     };
-    let mut cell = remote(&server, FAST);
-    lamp_on(&mut cell);
+    let lamp_on = |s: &mut SupplyUnit| {
+        s.command(Command::Feed { um: 120_000 }, 1.2).unwrap();
+        let on = Command::LampOn {
+            preheat_ms: 3000,
+            cap_ms: 8000,
+        };
+        s.command(on, 3.0).unwrap();
+    };
+    let mut s = open();
+    lamp_on(&mut s);
     assert!(server.lamp_on());
-    drop(cell);
+    drop(s);
     assert!(!server.lamp_on(), "{:?}", server.events());
 
-    let mut cell = Some(remote(&server, FAST));
+    let mut s = Some(open());
     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        let mut cell = cell.take().unwrap();
-        lamp_on(&mut cell);
+        let mut s = s.take().unwrap();
+        lamp_on(&mut s);
         assert!(server.lamp_on());
         panic!("a bug in the middle of a cycle");
     }));

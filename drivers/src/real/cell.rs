@@ -5,10 +5,17 @@
 //! lamp is switched off after every fault and whenever the cell is dropped.
 //!
 //! The steps: feed (`FEED`), clamp (`CLAMP`), grip (robot `GRIP`), preheat
-//! (`LAMP_ON`, acked after the preheat), bend (`LAMP_HEAT`, then the robot's
-//! `BEND` along the hinge trajectory), release (robot `RELEASE`), measure
+//! and bend (the hinge trajectory written into the robot's variables, then
+//! `LAMP_ON`, acked when the preheat time has passed, `LAMP_HEAT`, and the
+//! robot's `BEND` started at once), release (robot `RELEASE`), measure
 //! (`COVER` closed, the measurement, `COVER` open), cut (`CUT`, robot
 //! `HOME`), safe stop (`LAMP_OFF`).
+//!
+//! The lamp goes on only in `bend`, after the trajectory has been written:
+//! writing it takes a few dozen KukaVarProxy round trips, which would
+//! otherwise add to the preheat, and the process is sensitive to tenths of a
+//! second of heating. So `preheat` only checks and keeps the preheat time,
+//! and a lamp fault shows in a cycle's record after the phase `preheated`.
 
 use super::camera::{MeasurementSource, SimCamera};
 use super::can::{self, CanTransport, Command};
@@ -30,6 +37,8 @@ pub struct RemoteCell {
     /// The last clock reading, for when the clock cannot be read (the robot
     /// stopped answering): time never goes back.
     last_clock: std::cell::Cell<f64>,
+    /// The preheat of the coming bend.
+    preheat_ms: Option<u32>,
 }
 
 fn open_fault(part: &str, message: String) -> CellFault {
@@ -110,6 +119,7 @@ impl RemoteCell {
             camera,
             opened: Instant::now(),
             last_clock: std::cell::Cell::new(0.0),
+            preheat_ms: None,
         })
     }
 
@@ -168,21 +178,34 @@ impl Cell for RemoteCell {
             &format!("a preheat of {preheat_s} s"),
             can::s_to_ms(preheat_s),
         )?;
-        let cap_ms = (self.info.limits.max_lamp_on_s * 1000.0)
-            .round()
-            .min(u16::MAX as f64) as u16;
-        self.supply(Command::LampOn { preheat_ms, cap_ms }, preheat_s)
+        // The lamp goes on in `bend`, once the trajectory is on the
+        // controller: see the module doc.
+        self.preheat_ms = Some(preheat_ms);
+        Ok(())
     }
 
     fn bend(&mut self, cmd: &BendCommand) -> Result<BendReport, CellFault> {
+        let Some(preheat_ms) = self.preheat_ms.take() else {
+            return Err(open_fault("lamp", "bend commanded before preheat".into()));
+        };
         let heat_ms = range(
             "lamp",
             &format!("a heating of {} s", cmd.heating_s),
             can::s_to_ms(cmd.heating_s),
         )?;
-        self.supply(Command::LampHeat { heat_ms }, 0.0)?;
         let move_s = self.info.timing.bend_s(cmd.bend.beta_deg, cmd.heating_s);
-        match self.robot.get_mut().bend(cmd, move_s) {
+        self.robot.get_mut().load_bend(cmd, move_s)?;
+        let cap_ms = (self.info.limits.max_lamp_on_s * 1000.0)
+            .round()
+            .min(u16::MAX as f64) as u16;
+        let r = self
+            .supply(
+                Command::LampOn { preheat_ms, cap_ms },
+                preheat_ms as f64 / 1000.0,
+            )
+            .and_then(|_| self.supply(Command::LampHeat { heat_ms }, 0.0))
+            .and_then(|_| self.robot.get_mut().run_bend(move_s));
+        match r {
             Ok(r) => Ok(BendReport {
                 overheated: r.overheated,
                 ambient_c: r.ambient_c,
@@ -218,6 +241,7 @@ impl Cell for RemoteCell {
     }
 
     fn safe_stop(&mut self) {
+        self.preheat_ms = None;
         // Best effort: if the unit cannot be reached, its own keep-alive
         // watchdog switches the lamp off.
         let _ = self.supply.lamp_off();

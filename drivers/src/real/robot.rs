@@ -307,8 +307,10 @@ impl Robot {
         Ok(())
     }
 
-    /// Sends the bend's hinge trajectory and runs it.
-    pub fn bend(&mut self, cmd: &BendCommand, move_s: f64) -> Result<BendResult, CellFault> {
+    /// Writes a bend's inputs (the hinge trajectory, the bend, the motion's
+    /// duration) without starting it: the upload happens before the lamp
+    /// goes on, so its time never adds to the heating.
+    pub fn load_bend(&mut self, cmd: &BendCommand, move_s: f64) -> Result<(), CellFault> {
         let poses = &cmd.trajectory.poses;
         if poses.len() < 2 || poses.len() > MAX_POINTS {
             return Err(fault(format!(
@@ -323,7 +325,11 @@ impl Robot {
         self.write(vars::L, &cmd.bend.l_mm.to_string())?;
         self.write(vars::ALPHA, &cmd.bend.alpha_deg.to_string())?;
         self.write(vars::BETA, &cmd.bend.beta_deg.to_string())?;
-        self.write(vars::MOVE_S, &move_s.to_string())?;
+        self.write(vars::MOVE_S, &move_s.to_string())
+    }
+
+    /// Runs the loaded bend and reads what it reports.
+    pub fn run_bend(&mut self, move_s: f64) -> Result<BendResult, CellFault> {
         self.run(RobotCommand::Bend, move_s)?;
         let overheated = self.read_bool(vars::OVERHEAT)?;
         let ambient_c = if self.read_bool(vars::HAS_AMBIENT)? {
