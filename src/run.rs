@@ -469,15 +469,6 @@ pub fn resume(args: &ResumeArgs) -> anyhow::Result<()> {
     let plan = plan::parse(&manifest.plan_file, &manifest.plan_text)
         .context("only plan runs can be resumed (the run's plan does not parse)")?;
     let mut cell = drivers::cellfile::parse(&manifest.cell_file, &manifest.cell_text)?;
-    if cell.kind != drivers::cellfile::CellKind::Sim {
-        anyhow::bail!(RunEnded {
-            code: crate::exit::INVALID,
-            message: format!(
-                "run {} ran on the remote cell `{}`: resuming needs the journal's cycles replayed on a deterministic cell, so only simulated runs can be resumed yet",
-                dir.id, cell.name
-            ),
-        });
-    }
     // An injected crash happens once: the resumed run is past it.
     cell.faults.crash_after_cycles = None;
     let seed = manifest.seed;
@@ -486,9 +477,17 @@ pub fn resume(args: &ResumeArgs) -> anyhow::Result<()> {
     production_times(&plan, &mut design)?;
     engine::resume::rebuild(&mut design, &contents.cycles)
         .map_err(|e| anyhow::anyhow!("cannot resume {}: {e}", dir.id))?;
-    let mut sim = SimCell::new(cell.clone(), seed);
-    engine::resume::replay(&plan, &contents.cycles, &mut sim)
-        .map_err(|e| anyhow::anyhow!("cannot resume {}: {e}", dir.id))?;
+    // The simulated cell replays the ended cycles to be where the
+    // uninterrupted run would be; a remote cell simply goes on.
+    let mut sim: Box<dyn engine::cell::Cell> = match cell.kind {
+        drivers::cellfile::CellKind::Sim => {
+            let mut sim = SimCell::new(cell.clone(), seed);
+            engine::resume::replay(&plan, &contents.cycles, &mut sim)
+                .map_err(|e| anyhow::anyhow!("cannot resume {}: {e}", dir.id))?;
+            Box::new(sim)
+        }
+        drivers::cellfile::CellKind::Remote => crate::remote::open_cell(&cell, seed)?,
+    };
     let s = &plan.specimen;
     let scrapped: Vec<CycleRecord> = contents
         .unfinished
@@ -526,7 +525,7 @@ pub fn resume(args: &ResumeArgs) -> anyhow::Result<()> {
     let summary = interpreter::run_from(
         &plan,
         &mut design,
-        &mut sim,
+        &mut *sim,
         &mut session.journal,
         &mut session.hooks,
         next_seq,

@@ -2,7 +2,8 @@
 //! `planrun run` through the TCP robot driver and the socketcand CAN driver
 //! (its cycles and choice equal the in-process simulated cell's, seed for
 //! seed), faults through the processes (a robot that stops answering, a
-//! killed planrun whose lamp the unit switches off), `planrun cell check`, and
+//! killed planrun whose lamp the unit switches off), resuming a killed run
+//! on the remote cell, `planrun bend`, `planrun cell check`, and
 //! python-can's socketcand client talking to the simulator's CAN side.
 
 use serde_json::Value;
@@ -50,17 +51,16 @@ impl Sim {
     }
 
     fn with_seed(seed: &str, extra: &[&str]) -> Sim {
+        let any = "127.0.0.1:0";
+        Self::at(seed, [any, any, any], extra)
+    }
+
+    /// A simulator on the given robot, CAN and camera addresses.
+    fn at(seed: &str, addrs: [&str; 3], extra: &[&str]) -> Sim {
         let mut child = Command::new(env!("CARGO_BIN_EXE_planrun"))
             .args([
-                "cell-sim",
-                "--seed",
-                seed,
-                "--robot",
-                "127.0.0.1:0",
-                "--can",
-                "127.0.0.1:0",
-                "--camera",
-                "127.0.0.1:0",
+                "cell-sim", "--seed", seed, "--robot", addrs[0], "--can", addrs[1], "--camera",
+                addrs[2],
             ])
             .args(extra)
             .stdout(Stdio::piped())
@@ -393,4 +393,50 @@ fn a_preform_bent_through_the_cell_simulator_equals_the_in_process_cell() {
     let remote = bend(&dir, Some(&cell));
     assert!(local.len() >= 2, "{local:?}");
     assert_eq!(local, remote);
+}
+
+#[test]
+fn a_run_killed_on_the_remote_cell_resumes_there() {
+    // The robot stops answering at bend 3; planrun, waiting for it, is
+    // killed with the fourth specimen heated.
+    let sim = Sim::start(&["--robot-hang-at-bend", "3"]);
+    let dir = scratch("resume");
+    let cell = sim.cell_file(
+        &dir,
+        "reply_s: 30.0, ack_s: 1.0, motion_margin_s: 1.0, keepalive_period_s: 0.05",
+    );
+    let plan = repo().join("plans/heat_sweep.yaml").display().to_string();
+    let mut run = Command::new(env!("CARGO_BIN_EXE_planrun"))
+        .args([&plan, "--seed", "5", "--cell", &cell])
+        .current_dir(&dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let ev = sim.events_until("stops answering", Duration::from_secs(10));
+    assert!(ev.iter().any(|e| e.contains("stops answering")), "{ev:?}");
+    run.kill().unwrap();
+    run.wait().unwrap();
+    let (robot, can, camera) = (sim.robot.clone(), sim.can.clone(), sim.camera.clone());
+    drop(sim);
+    // The cell is back (on the same addresses, as the cell file says).
+    let _sim = Sim::at("5", [&robot, &can, &camera], &[]);
+    let run_dir = only_run(&dir);
+    let out = planrun(&dir, &["resume", run_dir.to_str().unwrap(), "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let c = cycles(&run_dir);
+    // Three bent before the kill, the heated one scrapped, then the rest:
+    // every one of the 12 design cycles measured once.
+    assert_eq!(c.len(), 13, "{c:?}");
+    assert_eq!(c[3]["status"], "scrap");
+    let measured = c.iter().filter(|c| c["status"] == "ok").count();
+    assert_eq!(measured, 12);
+    let manifest: Value =
+        serde_json::from_str(&std::fs::read_to_string(run_dir.join("manifest.json")).unwrap())
+            .unwrap();
+    assert_eq!(manifest["status"], "completed");
 }
