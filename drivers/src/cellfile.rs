@@ -495,6 +495,25 @@ fn check_remote(c: &CellFile, bad: &mut impl FnMut(&str, String)) {
             "remote",
             "only a `kind: remote` cell has a `remote:` section".into(),
         );
+    } else {
+        // The simulated cell's keys would be silently ignored by a remote cell.
+        for (k, set) in [
+            ("process", c.process != Process::default()),
+            ("environment", c.environment != Environment::default()),
+            ("batches", !c.batches.is_empty()),
+            ("measurement", c.measurement != MeasurementConfig::default()),
+            ("faults", c.faults != Faults::default()),
+            ("real_time", c.real_time != 0.0),
+        ] {
+            if set {
+                bad(
+                    k,
+                    format!(
+                        "`{k}` is the simulated cell's; a remote cell has none (run `planrun cell-sim --cell FILE` with it)"
+                    ),
+                );
+            }
+        }
     }
     let address = |s: &str| {
         s.rsplit_once(':')
@@ -603,6 +622,8 @@ mod tests {
         assert_eq!(issues(&sim), ["remote"]);
         let t = format!("{ok}  timeouts: {{ack_s: 0}}\n");
         assert_eq!(issues(&t), ["remote.timeouts.ack_s"]);
+        let sim_keys = format!("{ok}process: {{e50_s: 3.0}}\nreal_time: 1\n");
+        assert_eq!(issues(&sim_keys), ["process", "real_time"]);
     }
 
     #[test]
