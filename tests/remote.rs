@@ -440,3 +440,31 @@ fn a_run_killed_on_the_remote_cell_resumes_there() {
             .unwrap();
     assert_eq!(manifest["status"], "completed");
 }
+
+#[test]
+fn cell_check_through_socketcan_says_what_the_kernel_lacks() {
+    let dir = scratch("socketcan");
+    let cell = dir.join("can.yaml");
+    std::fs::write(
+        &cell,
+        "version: 1\nname: can\nkind: remote\nremote:\n  robot: {address: \"127.0.0.1:1\"}\n  can: {socketcan: vcan0}\n  camera: {sim: \"127.0.0.1:1\"}\n  timeouts: {connect_s: 0.5, ack_s: 0.5}\n",
+    )
+    .unwrap();
+    let out = planrun(&dir, &["cell", "check", cell.to_str().unwrap(), "--json"]);
+    assert_eq!(out.status.code(), Some(7));
+    let supply: Value = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str::<Value>(l).unwrap())
+        .find(|p| p["part"] == "supply")
+        .unwrap();
+    assert_eq!(supply["ok"], false);
+    let state = supply["state"].as_str().unwrap();
+    // This machine's kernel has no CAN (os error 97); one with a vcan0 but
+    // no supply unit on it gets no ack.
+    assert!(
+        (state.contains("SocketCAN vcan0") && state.contains("os error"))
+            || state.contains("no ack"),
+        "{state}"
+    );
+}
