@@ -32,13 +32,11 @@ impl SocketCanTransport {
 /// Says what an error opening `iface` means; the kind stays the OS's.
 pub fn open_error(iface: &str, e: io::Error) -> io::Error {
     let why = match e.raw_os_error() {
-        Some(EAFNOSUPPORT) => {
-            "this kernel has no SocketCAN support (load the `can` and `can_raw` modules, or use socketcand)"
-        }
-        Some(ENODEV) => {
-            "no such CAN interface (is the adapter plugged in and the link up: `ip link set can0 up type can bitrate 500000`?)"
-        }
-        _ => "cannot open the CAN interface",
+        Some(EAFNOSUPPORT) => "this kernel has no SocketCAN support (load the `can` and `can_raw` modules, or use socketcand)".to_string(),
+        Some(ENODEV) => format!(
+            "no such CAN interface (is the adapter plugged in and the link up: `ip link set {iface} up type can bitrate 500000`?)"
+        ),
+        _ => "cannot open the CAN interface".to_string(),
     };
     io::Error::new(e.kind(), format!("SocketCAN {iface}: {why}: {e}"))
 }
