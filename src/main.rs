@@ -7,6 +7,7 @@ mod exit;
 mod output;
 mod remote;
 mod run;
+mod simulate;
 
 use clap::Parser;
 
@@ -22,6 +23,8 @@ fn main() -> std::process::ExitCode {
         cli::Command::Params(a) => run::params(&a),
         cli::Command::Schedule(a) => run::schedule(&a),
         cli::Command::Report(a) => run::report(&a),
+        cli::Command::Simulate(a) => simulate::simulate(&a),
+        cli::Command::Choose(a) => simulate::choose(&a),
         cli::Command::Cell(a) => remote::cell(&a),
         cli::Command::CellSim(a) => remote::cell_sim(&a),
         cli::Command::Schema { kind } => run::schema(kind),

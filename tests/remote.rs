@@ -468,3 +468,17 @@ fn cell_check_through_socketcan_says_what_the_kernel_lacks() {
         "{state}"
     );
 }
+
+#[test]
+fn a_plan_is_not_simulated_on_a_remote_cell() {
+    let plan = repo().join("plans/heat_sweep.yaml").display().to_string();
+    let cell = repo().join("cells/cell-sim.yaml").display().to_string();
+    let dir = scratch("simulate");
+    let out = planrun(
+        &dir,
+        &["simulate", &plan, "--cell", &cell, "--replicates", "2"],
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("is a remote cell"));
+    assert!(!dir.join("runs").exists());
+}

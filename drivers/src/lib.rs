@@ -9,6 +9,7 @@ pub mod cellfile;
 #[cfg(feature = "remote")]
 pub mod real;
 pub mod sim;
+pub mod simulate;
 
 pub use cellfile::{CellFile, load_cell};
 pub use sim::SimCell;
