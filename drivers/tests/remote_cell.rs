@@ -310,3 +310,49 @@ fn cell_check_reads_every_part_and_moves_nothing() {
     assert!(!parts[0].ok && !parts[1].ok && parts[2].ok, "{parts:?}");
     assert!(started.elapsed() < Duration::from_secs(5));
 }
+
+/// The simulated cell's own robot fault reaches the driver as the KRL
+/// program's `PR_FAULT` and `PR_MSG[]`: the same cycles as in-process,
+/// the fault at the same specimen, the message passed on.
+#[test]
+fn a_fault_the_robot_reports_is_read_and_recorded() {
+    let cfg = drivers::cellfile::parse(
+        "faulty.yaml",
+        "version: 1\nname: sim\nkind: sim\nfaults: {robot_at_specimens: [2]}\n",
+    )
+    .unwrap();
+    let plan = heat_sweep(Some("{retries: 1, then: abort}"));
+    let mut sim = SimCell::new(cfg.clone(), SEED);
+    let (status, expected) = run_on(&plan, &mut sim);
+    assert_eq!(status, RunStatus::Completed);
+
+    let server = CellSimulator::start(
+        cfg,
+        SimOptions {
+            seed: SEED,
+            keepalive_timeout: Duration::from_secs(5),
+            ..SimOptions::default()
+        },
+    )
+    .unwrap();
+    let mut cell = remote(&server, FAST);
+    let (status, got) = run_on(&plan, &mut cell);
+    assert_eq!(status, RunStatus::Completed);
+    assert_eq!(got.len(), expected.len());
+    assert_eq!(got.len(), 13);
+    for (g, e) in got.iter().zip(&expected) {
+        if e.status == CycleStatus::Fault {
+            assert_eq!(g.status, CycleStatus::Fault);
+            assert_eq!((g.seq, g.phase, g.retried), (e.seq, e.phase, e.retried));
+            let why = g.reason.as_deref().unwrap();
+            assert!(why.contains("bend fault 1"), "{why}");
+            assert!(
+                why.contains("injected fault: motion stopped during the bend"),
+                "{why}"
+            );
+        } else {
+            assert_eq!(g, e);
+        }
+    }
+    assert!(!server.lamp_on());
+}
