@@ -482,3 +482,47 @@ fn a_plan_is_not_simulated_on_a_remote_cell() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("is a remote cell"));
     assert!(!dir.join("runs").exists());
 }
+
+#[test]
+fn ctrl_c_stops_a_remote_run_between_cycles_with_the_lamp_off() {
+    let dir = scratch("sigint");
+    // A paced simulated cell: a heat_sweep cycle takes about 0.6 s.
+    std::fs::write(
+        dir.join("paced.yaml"),
+        "version: 1\nname: paced\nkind: sim\nreal_time: 0.05\n",
+    )
+    .unwrap();
+    let paced = dir.join("paced.yaml").display().to_string();
+    let sim = Sim::start(&["--cell", &paced]);
+    let cell = sim.cell_file(&dir, FAST);
+    let plan = repo().join("plans/heat_sweep.yaml").display().to_string();
+    let mut run = Command::new(env!("CARGO_BIN_EXE_planrun"))
+        .args([&plan, "--seed", "5", "--cell", &cell])
+        .current_dir(&dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let ev = sim.events_until("lamp on", Duration::from_secs(10));
+    assert!(ev.iter().any(|e| e.contains("lamp on")), "{ev:?}");
+    let kill = Command::new("kill")
+        .args(["-INT", &run.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let started = Instant::now();
+    let status = loop {
+        if let Some(s) = run.try_wait().unwrap() {
+            break s;
+        }
+        assert!(started.elapsed() < Duration::from_secs(10), "still running");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert_eq!(status.code(), Some(130));
+    let c = cycles(&only_run(&dir));
+    assert!(!c.is_empty() && c.len() < 12, "{}", c.len());
+    assert!(c.iter().all(|c| c["status"] == "ok"));
+    let ev = sim.events_until("can: connection closed", Duration::from_secs(2));
+    let last_lamp = ev.iter().rev().find(|e| e.contains("lamp ")).unwrap();
+    assert!(last_lamp.starts_with("event: lamp off"), "{ev:?}");
+}
