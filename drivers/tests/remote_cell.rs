@@ -356,3 +356,35 @@ fn a_fault_the_robot_reports_is_read_and_recorded() {
     }
     assert!(!server.lamp_on());
 }
+
+#[test]
+fn the_unit_refuses_heating_beyond_its_lamp_limit_and_the_lamp_goes_off() {
+    use engine::cell::BendCommand;
+    use engine::kinematics::{Bend, HingeTrajectory};
+    let server = simulator(SimFaults::default(), Duration::from_secs(30));
+    let mut cell = remote(&server, FAST);
+    cell.feed(120.0).unwrap();
+    cell.clamp().unwrap();
+    cell.grip().unwrap();
+    // 6 s + 3 s beyond the cell's 8 s: a plan would be refused before it
+    // ran; the unit refuses it too.
+    cell.preheat(6.0).unwrap();
+    let bend = Bend {
+        l_mm: 60.0,
+        alpha_deg: 0.0,
+        beta_deg: -45.0,
+    };
+    let cmd = BendCommand {
+        bend,
+        heating_s: 3.0,
+        trajectory: HingeTrajectory::standard(&bend, 120.0, 10.0),
+    };
+    let e = cell.bend(&cmd).unwrap_err();
+    assert_eq!(e.part, "lamp");
+    assert!(
+        e.message
+            .contains("lamp_heat refused: lamp-on time beyond the unit's limit"),
+        "{e}"
+    );
+    assert!(!server.lamp_on(), "{:?}", server.events());
+}

@@ -13,8 +13,9 @@
 //! and printed with `print_events`).
 //!
 //! What the simulated unit does not do: it does not time `LAMP_HEAT` or
-//! enforce `LAMP_ON`'s cap on a clock of its own (the simulated cell switches
-//! the lamp off at the end of its bend, on its simulated clock). Its state
+//! `LAMP_ON`'s cap on a clock of its own (the simulated cell switches the
+//! lamp off at the end of its bend, on its simulated clock); it refuses a
+//! `LAMP_HEAT` that would take the on-phase beyond the cap. Its state
 //! persists across connections: a run that should equal a fresh in-process
 //! run needs a freshly started simulator.
 
@@ -109,6 +110,8 @@ struct State {
     vars: HashMap<String, String>,
     /// The heating the lamp was told for the coming bend.
     heat_s: Option<f64>,
+    /// The current lamp-on phase's preheat and cap, ms (the unit's limit).
+    lamp_phase: Option<(u32, u16)>,
     bends: u32,
     /// CAN commands seen, by opcode.
     counts: HashMap<u8, u32>,
@@ -188,6 +191,7 @@ impl CellSimulator {
                 cell: SimCell::new(cell, opts.seed),
                 vars,
                 heat_s: None,
+                lamp_phase: None,
                 bends: 0,
                 counts: HashMap::new(),
                 clamp: false,
@@ -596,6 +600,7 @@ fn supply_command(sh: &Shared, w: &Writer, command: Command) -> (AckResult, u8) 
             }
             st.keepalive_tripped = false;
             st.heat_s = None;
+            st.lamp_phase = Some((preheat_ms, cap_ms));
             on_cell(sh, &mut st, "LAMP_ON", |c| {
                 c.preheat(preheat_ms as f64 / 1000.0)
             })
@@ -604,6 +609,12 @@ fn supply_command(sh: &Shared, w: &Writer, command: Command) -> (AckResult, u8) 
         Command::LampHeat { heat_ms } => {
             if !st.cell.lamp_on() {
                 return refused(can::DETAIL_STATE);
+            }
+            // The unit's own limit: the whole on-phase within LAMP_ON's cap.
+            if let Some((p, cap)) = st.lamp_phase
+                && u64::from(p) + u64::from(heat_ms) > u64::from(cap)
+            {
+                return refused(can::DETAIL_LAMP_LIMIT);
             }
             st.heat_s = Some(heat_ms as f64 / 1000.0);
             done
