@@ -36,6 +36,7 @@ pub struct CellSimArgs {
     /// The simulated cell's file (kind: sim; default: the embedded one).
     #[arg(long, value_name = "FILE", default_value = "sim")]
     pub cell: String,
+    /// The simulated cell's seed: give the plan run the same `--seed` to get the in-process run's cycles.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Where the KukaVarProxy server listens (port 0: chosen by the OS and printed).
