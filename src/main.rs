@@ -5,6 +5,7 @@
 mod cli;
 mod exit;
 mod output;
+mod remote;
 mod run;
 mod simulate;
 
@@ -24,6 +25,8 @@ fn main() -> std::process::ExitCode {
         cli::Command::Report(a) => run::report(&a),
         cli::Command::Simulate(a) => simulate::simulate(&a),
         cli::Command::Choose(a) => simulate::choose(&a),
+        cli::Command::Cell(a) => remote::cell(&a),
+        cli::Command::CellSim(a) => remote::cell_sim(&a),
         cli::Command::Schema { kind } => run::schema(kind),
     };
     exit::finish(result)

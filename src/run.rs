@@ -166,6 +166,7 @@ struct Session {
 fn journal_policy(cell: &CellFile) -> SyncPolicy {
     match cell.kind {
         drivers::cellfile::CellKind::Sim => SyncPolicy::Grouped(1000),
+        drivers::cellfile::CellKind::Remote => SyncPolicy::EveryCycle,
     }
 }
 
@@ -368,12 +369,13 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         None => PlanDesign::new(&plan, seed),
     };
     production_times(&plan, &mut schedule)?;
+    // Opened before the run folder: a cell that cannot be reached leaves none.
+    let mut sim = crate::remote::open_cell(&cell, seed)?;
     let mut session = Session::start(&args.out, &src, &cell, seed, args.json)?;
-    let mut sim = SimCell::new(cell.clone(), seed);
     let summary = interpreter::run(
         &plan,
         &mut schedule,
-        &mut sim,
+        &mut *sim,
         &mut session.journal,
         &mut session.hooks,
     );
@@ -526,9 +528,17 @@ pub fn resume(args: &ResumeArgs) -> anyhow::Result<()> {
     production_times(&plan, &mut design)?;
     engine::resume::rebuild(&mut design, &contents.cycles)
         .map_err(|e| anyhow::anyhow!("cannot resume {}: {e}", dir.id))?;
-    let mut sim = SimCell::new(cell.clone(), seed);
-    engine::resume::replay(&plan, &contents.cycles, &mut sim)
-        .map_err(|e| anyhow::anyhow!("cannot resume {}: {e}", dir.id))?;
+    // The simulated cell replays the ended cycles to be where the
+    // uninterrupted run would be; a remote cell simply goes on.
+    let mut sim: Box<dyn engine::cell::Cell> = match cell.kind {
+        drivers::cellfile::CellKind::Sim => {
+            let mut sim = SimCell::new(cell.clone(), seed);
+            engine::resume::replay(&plan, &contents.cycles, &mut sim)
+                .map_err(|e| anyhow::anyhow!("cannot resume {}: {e}", dir.id))?;
+            Box::new(sim)
+        }
+        drivers::cellfile::CellKind::Remote => crate::remote::open_cell(&cell, seed)?,
+    };
     let s = &plan.specimen;
     let scrapped: Vec<CycleRecord> = contents
         .unfinished
@@ -566,7 +576,7 @@ pub fn resume(args: &ResumeArgs) -> anyhow::Result<()> {
     let summary = interpreter::run_from(
         &plan,
         &mut design,
-        &mut sim,
+        &mut *sim,
         &mut session.journal,
         &mut session.hooks,
         next_seq,
@@ -639,10 +649,14 @@ pub fn bend(args: &BendArgs) -> anyhow::Result<()> {
         tape_batch: None,
         planned: Some(program.steps.len()),
     };
+    let mut sim = crate::remote::open_cell(&cell, seed)?;
     let mut session = Session::start(&args.out, &src, &cell, seed, args.json)?;
-    let mut sim = SimCell::new(cell.clone(), seed);
-    let summary =
-        interpreter::run_program(&program, &mut sim, &mut session.journal, &mut session.hooks);
+    let summary = interpreter::run_program(
+        &program,
+        &mut *sim,
+        &mut session.journal,
+        &mut session.hooks,
+    );
     let (dir, mut manifest, cycles, _lock) = session.record_cycles()?;
     close(
         &dir,

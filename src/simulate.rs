@@ -27,6 +27,12 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
         .collect::<Result<Vec<_>, _>>()
         .map_err(usage)?;
     simulate::check(&l.plan).map_err(usage)?;
+    if l.cell.kind != drivers::cellfile::CellKind::Sim {
+        return Err(usage(format!(
+            "cell `{}` is a remote cell: a plan is simulated on a simulated cell (kind: sim)",
+            l.cell.name
+        )));
+    }
     let seed = args
         .plan
         .seed
