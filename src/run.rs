@@ -180,10 +180,8 @@ impl Session {
     ) -> anyhow::Result<Session> {
         let mut lock = rundir::CellLock::acquire(out, &cell.name)?;
         let started = time::OffsetDateTime::now_utc();
-        let dir = RunDir::create(out, started, src.name, seed)?;
-        lock.name(&dir.id)?;
-        let manifest = Manifest {
-            run_id: dir.id.clone(),
+        let manifest_of = |id: &str| Manifest {
+            run_id: id.to_string(),
             program_version: VERSION.into(),
             plan_name: src.name.into(),
             plan_file: src.file.into(),
@@ -206,8 +204,17 @@ impl Session {
             failed: 0,
             params_written: None,
         };
-        manifest.write(&dir.file(rundir::MANIFEST))?;
-        let journal = Journal::create(&dir.file(rundir::JOURNAL), journal_policy(cell))?;
+        // The folder appears with its manifest and (empty) journal, or not
+        // at all: a kill at any moment leaves a run that can be resumed.
+        let dir = RunDir::create_with(out, started, src.name, seed, |d| {
+            manifest_of(&d.id).write(&d.file(rundir::MANIFEST))?;
+            Journal::create(&d.file(rundir::JOURNAL), journal_policy(cell))?;
+            Ok(())
+        })?;
+        lock.name(&dir.id)?;
+        let manifest = manifest_of(&dir.id);
+        let journal =
+            Journal::append_to(&dir.file(rundir::JOURNAL), journal_policy(cell), Vec::new())?;
         Ok(Self::attach(dir, manifest, started, journal, lock, json))
     }
 

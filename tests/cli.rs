@@ -740,11 +740,15 @@ fn a_killed_run_resumes_to_the_uninterrupted_result() {
         std::thread::sleep(at);
         let _ = child.kill(); // SIGKILL
         let _ = child.wait();
-        let Some(run) = std::fs::read_dir(dir.join(&out))
-            .ok()
-            .and_then(|mut d| d.find(|e| e.as_ref().unwrap().path().is_dir()))
-        else {
-            continue; // killed before the run folder existed: nothing to resume
+        // A hidden folder is a run folder being made (it appears, renamed,
+        // with its manifest): killed before that, there is nothing to resume.
+        let Some(run) = std::fs::read_dir(dir.join(&out)).ok().and_then(|mut d| {
+            d.find(|e| {
+                let e = e.as_ref().unwrap();
+                e.path().is_dir() && !e.file_name().to_string_lossy().starts_with('.')
+            })
+        }) else {
+            continue;
         };
         let run = run.unwrap().path();
         let resumed = planrun(&dir, &["resume", run.to_str().unwrap(), "--json"]);

@@ -42,11 +42,13 @@ pub(crate) fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> Error
     }
 }
 
-/// A time as RFC 3339 UTC to the millisecond, for records.
+/// A time as RFC 3339 UTC to the millisecond, for records. Always three
+/// fractional digits, so that the strings sort as the times do (the
+/// well-known format drops a zero fraction, and `38Z` sorts after `38.5Z`).
 pub fn rfc3339(t: time::OffsetDateTime) -> String {
-    let t = t
-        .replace_nanosecond(t.millisecond() as u32 * 1_000_000)
-        .expect("a whole number of milliseconds is a valid nanosecond");
-    t.format(&time::format_description::well_known::Rfc3339)
-        .expect("an OffsetDateTime always formats as RFC 3339")
+    let t = t.to_offset(time::UtcOffset::UTC);
+    t.format(time::macros::format_description!(
+        "[year]-[month]-[day]T[hour]:[minute]:[second].[subsecond digits:3]Z"
+    ))
+    .expect("an OffsetDateTime always formats")
 }

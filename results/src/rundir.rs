@@ -48,6 +48,61 @@ impl RunDir {
         })
     }
 
+    /// Creates a run folder with its first files in one step: `fill` writes
+    /// them into a hidden folder, which is then renamed into place. A
+    /// process killed before the rename leaves only the hidden folder (not a
+    /// run, and never listed), so a run folder always has its manifest.
+    pub fn create_with(
+        out: &Path,
+        started: time::OffsetDateTime,
+        plan: &str,
+        seed: u64,
+        mut fill: impl FnMut(&RunDir) -> Result<(), Error>,
+    ) -> Result<RunDir, Error> {
+        std::fs::create_dir_all(out).map_err(io(out))?;
+        let base = format!("{}-{plan}-s{seed}", stamp(started));
+        for n in 0..1000 {
+            let id = if n == 0 {
+                base.clone()
+            } else {
+                format!("{base}-{n}")
+            };
+            let path = out.join(&id);
+            if path.exists() {
+                continue;
+            }
+            let partial = out.join(format!(".{id}.partial-{}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&partial);
+            std::fs::create_dir(&partial).map_err(io(&partial))?;
+            if let Err(e) = fill(&RunDir {
+                id: id.clone(),
+                path: partial.clone(),
+            }) {
+                let _ = std::fs::remove_dir_all(&partial);
+                return Err(e);
+            }
+            match std::fs::rename(&partial, &path) {
+                Ok(()) => {
+                    // The rename reaches the disk with the folder's parent.
+                    if let Ok(d) = std::fs::File::open(out) {
+                        let _ = d.sync_all();
+                    }
+                    return Ok(RunDir { id, path });
+                }
+                // Taken meanwhile: the next name, with files naming it.
+                Err(_) if path.exists() => {
+                    let _ = std::fs::remove_dir_all(&partial);
+                    continue;
+                }
+                Err(e) => return Err(io(&path)(e)),
+            }
+        }
+        Err(Error::Format {
+            path: out.display().to_string(),
+            message: format!("too many runs named {base}"),
+        })
+    }
+
     pub fn file(&self, name: &str) -> PathBuf {
         self.path.join(name)
     }
@@ -78,6 +133,10 @@ pub fn list(out: &Path) -> Result<Vec<(RunDir, crate::Manifest)>, Error> {
     let mut runs = Vec::new();
     for entry in entries {
         let entry = entry.map_err(io(out))?;
+        // Hidden folders are partial run folders (or not planrun's).
+        if entry.file_name().to_string_lossy().starts_with('.') {
+            continue;
+        }
         let path = entry.path();
         let Ok(m) = crate::Manifest::read(&path.join(MANIFEST)) else {
             continue;
