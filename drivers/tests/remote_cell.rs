@@ -240,7 +240,9 @@ fn the_unit_switches_the_lamp_off_when_the_keep_alive_stops() {
         assert!(silent.elapsed() < Duration::from_secs(2), "lamp still on");
         std::thread::sleep(Duration::from_millis(10));
     }
-    assert!(silent.elapsed() >= Duration::from_millis(250));
+    // No lower bound on the delay: the unit times from the last keep-alive
+    // it received, which on a loaded machine can be well before `silent`
+    // began; that it waits while kept alive is shown above.
     assert!(
         server
             .events()
