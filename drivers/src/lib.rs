@@ -5,6 +5,8 @@
 
 pub mod cellfile;
 pub mod sim;
+#[cfg(feature = "stereo")]
+pub mod stereo;
 
 pub use cellfile::{CellFile, load_cell};
 pub use sim::SimCell;
@@ -20,4 +22,18 @@ pub enum Error {
     },
     #[error(transparent)]
     CellFile(#[from] engine::Error),
+    /// A stereo calibration file that is missing, malformed or does not fit
+    /// the images (../shared/GEOMETRY.md).
+    #[error("calibration file {path}: {message}")]
+    Calibration { path: String, message: String },
+    /// A stereo pair that cannot be read or written, or whose images do not
+    /// fit together.
+    #[error("{message}")]
+    Images { message: String },
+    /// A camera that cannot be opened or grabbed from.
+    #[error("camera {device}: {message}")]
+    Camera { device: String, message: String },
+    /// An OpenCV call failed where no input explains it.
+    #[error("OpenCV: {0}")]
+    OpenCv(String),
 }

@@ -1,0 +1,136 @@
+//! The stereo measurement's accuracy on rendered pairs (issue 3's table):
+//! median and max |β error| and |α error| by group of |β|, and the
+//! too-small statuses below 10°.
+//!
+//!     cargo bench -p planrun-drivers --features stereo --bench stereo_accuracy
+//!
+//! `-- --step N` measures every Nth case of the grid; `-- --cases` prints
+//! every case; `-- --debug DIR` writes each case's debug images to DIR/NNNN.
+
+use drivers::stereo::debug::write_debug;
+use drivers::stereo::pipeline::{Status, image_to_mat};
+use drivers::stereo::render::render_pair;
+use drivers::stereo::render::{Conditions, Rig};
+use drivers::stereo::testset;
+
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 { v[n / 2] } else { (v[n / 2 - 1] + v[n / 2]) / 2.0 }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let step = args
+        .iter()
+        .position(|a| a == "--step")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1);
+    let show_cases = args.iter().any(|a| a == "--cases");
+    let debug_dir = args
+        .iter()
+        .position(|a| a == "--debug")
+        .and_then(|i| args.get(i + 1))
+        .map(std::path::PathBuf::from);
+    let rig = Rig::standard();
+    let cond = Conditions::default();
+    let mut pipeline = testset::standard_pipeline(&rig).expect("pipeline");
+    let cases = testset::grid(step);
+    // (group label, |β| range)
+    let groups: [(&str, f64, f64); 5] = [
+        ("3 <= |b| < 10", 3.0, 10.0),
+        ("10 <= |b| < 20", 10.0, 20.0),
+        ("20 <= |b| <= 60", 20.0, 60.0),
+        ("60 < |b| <= 70", 60.0, 70.0),
+        ("70 < |b| <= 80", 70.0, 80.0),
+    ];
+    let mut rows: Vec<(f64, f64, Status, Option<f64>, Option<f64>, Option<f64>)> = Vec::new();
+    for (i, c) in cases.iter().enumerate() {
+        let b = c.specimen.bend;
+        let m = match &debug_dir {
+            None => testset::measure_case(&rig, &mut pipeline, c, &cond).expect("measure"),
+            Some(dir) => {
+                let (l, r) = render_pair(&rig, &c.specimen, &cond, c.seed);
+                let (m, d) = pipeline
+                    .measure(&image_to_mat(&l).unwrap(), &image_to_mat(&r).unwrap(), true)
+                    .expect("measure");
+                write_debug(&dir.join(format!("{i:04}")), &d.unwrap(), &m).expect("debug images");
+                m
+            }
+        };
+        let eb = m.beta_deg.map(|x| x - b.beta_deg);
+        let ea = m.alpha_deg.map(|x| x - b.alpha_deg);
+        let el = m.l_mm.map(|x| x - b.l_mm);
+        if show_cases {
+            println!(
+                "alpha {:6.1} beta {:6.1} l {:5.1} -> {:>15} beta_err {:>8} alpha_err {:>8} l_err {:>8} pts {} / {} rms {:.2?} {:.2?}",
+                b.alpha_deg,
+                b.beta_deg,
+                b.l_mm,
+                m.status.as_str(),
+                eb.map_or("-".into(), |e| format!("{e:+.3}")),
+                ea.map_or("-".into(), |e| format!("{e:+.3}")),
+                el.map_or("-".into(), |e| format!("{e:+.2}")),
+                m.quality.fixed_points,
+                m.quality.free_points,
+                m.quality.fixed_rms_mm,
+                m.quality.free_rms_mm,
+            );
+        }
+        rows.push((b.alpha_deg, b.beta_deg, m.status, eb, ea, el));
+    }
+    println!(
+        "\n{} rendered pairs (1280x720, 500 mm, noise sd {} grey levels), alpha -30..30 deg",
+        rows.len(),
+        cond.noise_sd
+    );
+    println!(
+        "{:<18} {:>5} {:>5} {:>10} {:>10} {:>10} {:>10} {:>9} {:>11}",
+        "group", "pairs", "ok", "med|b err|", "max|b err|", "med|a err|", "max|a err|", "max|l err|", "too_small"
+    );
+    for (label, lo, hi) in groups {
+        let sel: Vec<_> = rows
+            .iter()
+            .filter(|r| {
+                let a = r.1.abs();
+                a >= lo && (a < hi || (hi > 20.0 && a <= hi)) && !(lo > 20.0 && a <= lo)
+            })
+            .collect();
+        let mut eb: Vec<f64> = sel.iter().filter_map(|r| r.3.map(f64::abs)).collect();
+        let mut ea: Vec<f64> = sel.iter().filter_map(|r| r.4.map(f64::abs)).collect();
+        let el: Vec<f64> = sel.iter().filter_map(|r| r.5.map(f64::abs)).collect();
+        let too_small = sel.iter().filter(|r| r.2 == Status::BetaTooSmall).count();
+        let maxb = eb.iter().cloned().fold(f64::NAN, f64::max);
+        let maxa = ea.iter().cloned().fold(f64::NAN, f64::max);
+        let maxl = el.iter().cloned().fold(f64::NAN, f64::max);
+        println!(
+            "{:<18} {:>5} {:>5} {:>10.3} {:>10.3} {:>10.3} {:>10.3} {:>9.2} {:>11}",
+            label,
+            sel.len(),
+            eb.len(),
+            median(&mut eb),
+            maxb,
+            median(&mut ea),
+            maxa,
+            maxl,
+            too_small
+        );
+    }
+    println!("\nThe paper's Table 3 angles (all alpha):");
+    println!("{:>6} {:>5} {:>10} {:>10}", "beta", "ok", "med b err", "max|b err|");
+    for tb in testset::TABLE3_BETA {
+        let sel: Vec<_> = rows.iter().filter(|r| r.1 == tb).collect();
+        let mut e: Vec<f64> = sel.iter().filter_map(|r| r.3).collect();
+        let max = e.iter().map(|x| x.abs()).fold(f64::NAN, f64::max);
+        println!("{:>6.0} {:>5} {:>+10.3} {:>10.3}", tb, e.len(), median(&mut e), max);
+    }
+    let not_ok: Vec<_> = rows.iter().filter(|r| r.2 != Status::Ok && r.1.abs() >= 10.0).collect();
+    println!("\npairs with |beta| >= 10 not measured: {}", not_ok.len());
+    for r in not_ok {
+        println!("  alpha {} beta {}: {}", r.0, r.1, r.2.as_str());
+    }
+}

@@ -1,0 +1,387 @@
+//! The geometry half of the measurement, pure Rust on nalgebra: plane fits
+//! (least squares and RANSAC with a least-squares refinement), the split of a
+//! tape's point cloud into its two sides (the paper's iterative split, taken
+//! over split lines of every direction, with the smallest normalised error),
+//! and (l, α, β) from the two planes exactly as ../shared/GEOMETRY.md defines
+//! them. Every input here is in the supply frame, in mm.
+
+use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+pub type P3 = Vector3<f64>;
+
+/// A fitted plane: unit normal, a point on it (the centroid of its points),
+/// its points' RMS distance and how many points it was fitted to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plane {
+    pub normal: P3,
+    pub point: P3,
+    pub rms_mm: f64,
+    pub n: usize,
+    /// Spread of the points along the plane's narrower in-plane direction,
+    /// mm (standard deviation): how well the normal is pinned down.
+    pub spread_mm: f64,
+}
+
+impl Plane {
+    pub fn distance(&self, p: &P3) -> f64 {
+        (p - self.point).dot(&self.normal)
+    }
+    /// The same plane with its normal turned to point along `towards`.
+    pub fn oriented(mut self, towards: &P3) -> Plane {
+        if self.normal.dot(towards) < 0.0 {
+            self.normal = -self.normal;
+        }
+        self
+    }
+}
+
+/// Sums of the points and their products: planes of any union of groups in
+/// O(1) (the split search's prefix sums). Coordinates are taken relative to a
+/// fixed origin for numerical headroom.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Moments {
+    n: f64,
+    s: [f64; 3],
+    ss: [f64; 6],
+}
+
+impl Moments {
+    pub fn add(&mut self, p: &P3) {
+        self.n += 1.0;
+        for i in 0..3 {
+            self.s[i] += p[i];
+        }
+        self.ss[0] += p.x * p.x;
+        self.ss[1] += p.x * p.y;
+        self.ss[2] += p.x * p.z;
+        self.ss[3] += p.y * p.y;
+        self.ss[4] += p.y * p.z;
+        self.ss[5] += p.z * p.z;
+    }
+    pub fn plus(&self, o: &Moments) -> Moments {
+        let mut r = *self;
+        r.n += o.n;
+        for i in 0..3 {
+            r.s[i] += o.s[i];
+        }
+        for i in 0..6 {
+            r.ss[i] += o.ss[i];
+        }
+        r
+    }
+    pub fn minus(&self, o: &Moments) -> Moments {
+        let mut r = *self;
+        r.n -= o.n;
+        for i in 0..3 {
+            r.s[i] -= o.s[i];
+        }
+        for i in 0..6 {
+            r.ss[i] -= o.ss[i];
+        }
+        r
+    }
+    pub fn count(&self) -> usize {
+        self.n.round() as usize
+    }
+    /// The least-squares plane and its sum of squared distances.
+    pub fn plane(&self) -> Option<(Plane, f64)> {
+        if self.n < 3.0 {
+            return None;
+        }
+        let n = self.n;
+        let c = P3::new(self.s[0] / n, self.s[1] / n, self.s[2] / n);
+        let ss = &self.ss;
+        let cov = Matrix3::new(
+            ss[0] / n - c.x * c.x,
+            ss[1] / n - c.x * c.y,
+            ss[2] / n - c.x * c.z,
+            ss[1] / n - c.x * c.y,
+            ss[3] / n - c.y * c.y,
+            ss[4] / n - c.y * c.z,
+            ss[2] / n - c.x * c.z,
+            ss[4] / n - c.y * c.z,
+            ss[5] / n - c.z * c.z,
+        );
+        let eig = SymmetricEigen::new(cov);
+        let mut idx = [0usize, 1, 2];
+        idx.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+        let lmin = eig.eigenvalues[idx[0]].max(0.0);
+        let lmid = eig.eigenvalues[idx[1]].max(0.0);
+        let normal = eig.eigenvectors.column(idx[0]).into_owned().normalize();
+        if !normal.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        Some((
+            Plane {
+                normal,
+                point: c,
+                rms_mm: lmin.sqrt(),
+                n: self.count(),
+                spread_mm: lmid.sqrt(),
+            },
+            lmin * n,
+        ))
+    }
+}
+
+/// The least-squares plane of `points`.
+pub fn fit_ls(points: &[P3]) -> Option<Plane> {
+    let mut m = Moments::default();
+    for p in points {
+        m.add(p);
+    }
+    m.plane().map(|(p, _)| p)
+}
+
+/// A robust plane: RANSAC on three-point samples (scored on at most 4000
+/// points), then least squares on the inliers, twice.
+pub fn fit_robust(points: &[P3], threshold_mm: f64, seed: u64) -> Option<Plane> {
+    if points.len() < 10 {
+        return fit_ls(points);
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let stride = (points.len() / 4000).max(1);
+    let probe: Vec<&P3> = points.iter().step_by(stride).collect();
+    let mut best: Option<(usize, P3, P3)> = None;
+    for _ in 0..150 {
+        let a = points[rng.random_range(0..points.len())];
+        let b = points[rng.random_range(0..points.len())];
+        let c = points[rng.random_range(0..points.len())];
+        let n = (b - a).cross(&(c - a));
+        let norm = n.norm();
+        if norm < 1e-6 {
+            continue;
+        }
+        let n = n / norm;
+        let count = probe
+            .iter()
+            .filter(|p| (**p - a).dot(&n).abs() < threshold_mm)
+            .count();
+        if best.as_ref().is_none_or(|(k, _, _)| count > *k) {
+            best = Some((count, n, a));
+        }
+    }
+    let (_, mut normal, mut point) = best?;
+    let mut plane = None;
+    for _ in 0..2 {
+        let inliers: Vec<P3> = points
+            .iter()
+            .filter(|p| (*p - point).dot(&normal).abs() < threshold_mm)
+            .copied()
+            .collect();
+        let Some(p) = fit_ls(&inliers) else { break };
+        normal = p.normal;
+        point = p.point;
+        plane = Some(p);
+    }
+    plane
+}
+
+/// The best split line of a cloud: direction, offset and the error curve.
+#[derive(Debug, Clone)]
+pub struct Split {
+    /// Angle of the split line's normal m = (cos a, sin a, 0) in the supply
+    /// frame, rad: the line is {p : p·m = offset}.
+    pub angle: f64,
+    pub offset_mm: f64,
+    /// Normalised error (mean squared plane distance of both sides, mm²) of
+    /// the best split over the offsets, for the chosen angle: the paper's
+    /// Fig. 8.
+    pub curve: Vec<(f64, f64)>,
+    pub error: f64,
+    /// The normalised error of one plane through all points.
+    pub single_error: f64,
+}
+
+/// Searches split lines over directions within ±`max_angle` and offsets in
+/// `bin_mm` steps, each side keeping at least `min_side` points.
+pub fn find_split(points: &[P3], max_angle: f64, bin_mm: f64, min_side: usize) -> Option<Split> {
+    if points.len() < 2 * min_side {
+        return None;
+    }
+    let origin = points.iter().sum::<P3>() / points.len() as f64;
+    let local: Vec<P3> = points.iter().map(|p| p - origin).collect();
+    let mut all = Moments::default();
+    for p in &local {
+        all.add(p);
+    }
+    let (_, sse_all) = all.plane()?;
+    let total = points.len() as f64;
+    let eval = |angle: f64, keep_curve: bool| -> Option<(f64, f64, Vec<(f64, f64)>)> {
+        let m = P3::new(angle.cos(), angle.sin(), 0.0);
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for p in &local {
+            let u = p.dot(&m);
+            lo = lo.min(u);
+            hi = hi.max(u);
+        }
+        let bins = (((hi - lo) / bin_mm).ceil() as usize).max(1);
+        let mut hist = vec![Moments::default(); bins];
+        for p in &local {
+            let i = (((p.dot(&m) - lo) / bin_mm) as usize).min(bins - 1);
+            hist[i].add(p);
+        }
+        let mut prefix = Moments::default();
+        let mut best: Option<(f64, f64)> = None;
+        let mut curve = Vec::new();
+        for (i, h) in hist.iter().enumerate().take(bins - 1) {
+            prefix = prefix.plus(h);
+            let suffix = all.minus(&prefix);
+            if prefix.count() < min_side || suffix.count() < min_side {
+                continue;
+            }
+            let (Some((_, a)), Some((_, b))) = (prefix.plane(), suffix.plane()) else {
+                continue;
+            };
+            let e = (a + b) / total;
+            let at = lo + (i + 1) as f64 * bin_mm + origin.dot(&m);
+            if keep_curve {
+                curve.push((at, e));
+            }
+            if best.is_none_or(|(be, _)| e < be) {
+                best = Some((e, at));
+            }
+        }
+        best.map(|(e, at)| (e, at, curve))
+    };
+    let mut best: Option<(f64, f64)> = None; // (error, angle)
+    let coarse = 3f64.to_radians();
+    let steps = (max_angle / coarse).round() as i32;
+    for k in -steps..=steps {
+        let a = k as f64 * coarse;
+        if let Some((e, _, _)) = eval(a, false)
+            && best.is_none_or(|(be, _)| e < be)
+        {
+            best = Some((e, a));
+        }
+    }
+    let (_, a0) = best?;
+    let fine = 0.25f64.to_radians();
+    let mut best_fine = (f64::INFINITY, a0);
+    for k in -12..=12 {
+        let a = a0 + k as f64 * fine;
+        if let Some((e, _, _)) = eval(a, false)
+            && e < best_fine.0
+        {
+            best_fine = (e, a);
+        }
+    }
+    let angle = best_fine.1;
+    let (error, offset_mm, curve) = eval(angle, true)?;
+    Some(Split {
+        angle,
+        offset_mm,
+        curve,
+        error,
+        single_error: sse_all / total,
+    })
+}
+
+/// (l, α, β) from the fixed side's and the free side's planes, per
+/// GEOMETRY.md. `None` where the planes are (numerically) parallel.
+pub fn bend_from_planes(fixed: &Plane, free: &Plane) -> Option<(f64, f64, f64)> {
+    let z = P3::z();
+    let x = P3::x();
+    let n1 = fixed.normal * fixed.normal.dot(&z).signum();
+    let n2 = free.normal * free.normal.dot(&n1).signum();
+    let xp = (x - n1 * x.dot(&n1)).try_normalize(1e-9)?;
+    let yp = n1.cross(&xp);
+    let c = n1.cross(&n2);
+    let mut d = c.try_normalize(1e-12)?;
+    if d.dot(&yp) < 0.0 {
+        d = -d;
+    }
+    let beta = (-c.dot(&d)).atan2(n1.dot(&n2));
+    let alpha = (-d.dot(&xp)).atan2(d.dot(&yp));
+    let l = l_on_axis(fixed, &n1, &xp, free.point, &n2)?;
+    Some((l, alpha, beta))
+}
+
+/// Where the line {p in the fixed plane : p·n = n·q} crosses the middle axis
+/// (the supply origin projected onto the fixed plane, along x'), measured
+/// along x'.
+fn l_on_axis(fixed: &Plane, n1: &P3, xp: &P3, q: P3, n: &P3) -> Option<f64> {
+    let o = -n1 * (-fixed.point).dot(n1);
+    let den = n.dot(xp);
+    if den.abs() < 1e-9 {
+        return None;
+    }
+    Some((q - o).dot(n) / den)
+}
+
+/// (l, α) from a split line {p·m = offset} instead of the planes' crossing:
+/// for small |β|, where the normals cannot carry the bending line's direction.
+pub fn bend_line_from_split(fixed: &Plane, split: &Split) -> Option<(f64, f64)> {
+    let z = P3::z();
+    let n1 = fixed.normal * fixed.normal.dot(&z).signum();
+    let xp = (P3::x() - n1 * n1.x).try_normalize(1e-9)?;
+    let yp = n1.cross(&xp);
+    let m = P3::new(split.angle.cos(), split.angle.sin(), 0.0);
+    // The line's direction in the fixed plane: normal to m and to n1.
+    let mut d = n1.cross(&m).try_normalize(1e-9)?;
+    if d.dot(&yp) < 0.0 {
+        d = -d;
+    }
+    let alpha = (-d.dot(&xp)).atan2(d.dot(&yp));
+    let q = m * split.offset_mm;
+    let l = l_on_axis(fixed, &n1, &xp, q, &m)?;
+    Some((l, alpha))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use engine::kinematics;
+
+    fn bent_cloud(l: f64, alpha_deg: f64, beta_deg: f64, noise: f64) -> Vec<P3> {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let bend = kinematics::Bend {
+            l_mm: l,
+            alpha_deg,
+            beta_deg,
+        };
+        let mut out = Vec::new();
+        for i in 0..240 {
+            for j in 0..30 {
+                let p = nalgebra::Point3::new(i as f64 * 0.5, j as f64 - 14.5, 0.0);
+                let e: f64 = rng.random_range(-1.0..1.0);
+                out.push(bend.apply(&p).coords + P3::new(0.0, 0.0, noise * e));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn planes_give_the_bend_back() {
+        for &(l, a, b) in &[
+            (60.0, 0.0, 45.0),
+            (60.0, 20.0, -60.0),
+            (50.0, -30.0, 80.0),
+            (70.0, 10.0, -20.0),
+        ] {
+            let pts = bent_cloud(l, a, b, 0.05);
+            let split = find_split(&pts, 45f64.to_radians(), 1.0, 100).unwrap();
+            let m = P3::new(split.angle.cos(), split.angle.sin(), 0.0);
+            let (fixed, free): (Vec<P3>, Vec<P3>) = pts
+                .iter()
+                .filter(|p| (p.dot(&m) - split.offset_mm).abs() > 3.0)
+                .partition(|p| p.dot(&m) < split.offset_mm);
+            let p1 = fit_robust(&fixed, 0.3, 1).unwrap();
+            let p2 = fit_robust(&free, 0.3, 2).unwrap();
+            let (lm, am, bm) = bend_from_planes(&p1, &p2).unwrap();
+            assert!((bm.to_degrees() - b).abs() < 0.2, "{b}: {}", bm.to_degrees());
+            assert!((am.to_degrees() - a).abs() < 0.3, "{a}: {}", am.to_degrees());
+            assert!((lm - l).abs() < 0.5, "{l}: {lm}");
+            assert!((split.angle.to_degrees() - a).abs() < 3.0);
+        }
+    }
+
+    #[test]
+    fn a_flat_tape_has_no_split_to_speak_of() {
+        let pts = bent_cloud(60.0, 0.0, 0.0, 0.05);
+        let split = find_split(&pts, 45f64.to_radians(), 1.0, 100).unwrap();
+        assert!(split.error > 0.5 * split.single_error);
+    }
+}

@@ -1,0 +1,8 @@
+//! The stereo measurement system (feature `stereo`).
+
+pub mod fit;
+pub mod calib;
+pub mod render;
+pub mod pipeline;
+pub mod testset;
+pub mod debug;

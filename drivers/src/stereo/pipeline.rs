@@ -1,0 +1,730 @@
+//! The measurement pipeline of one stereo pair (the paper's section 4.3,
+//! made reliable): rectify (only the region the tape can be in), semi-global
+//! block matching over the disparity range that region implies, segmentation
+//! of the dark tape by grey value and position (largest connected region,
+//! median-filtered disparity), the point cloud in the supply frame, the split
+//! into the two sides and the plane fits (fit.rs), and (l, α, β) with their
+//! quality. A pair it cannot measure reliably gets a status and a reason
+//! instead of numbers.
+
+use super::calib::{Calibration, cv, m3, row, v3, values};
+use super::fit::{self, P3, Plane, Split};
+use super::render::Image;
+use crate::Error;
+use nalgebra::{Matrix3, Matrix4, Vector4};
+use opencv::calib3d::{self, StereoMatcherTrait, StereoSGBM};
+use opencv::core::{self, Mat, MatTraitConst, MatTraitConstManual, Ptr, Rect, Size};
+use opencv::imgproc;
+use std::time::Instant;
+
+/// The box (supply frame, mm) the tape can be in: the "known geometry" that
+/// limits the matching region and the disparity range, and the segmentation's
+/// distance test.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Region {
+    pub x_mm: (f64, f64),
+    pub y_mm: (f64, f64),
+    pub z_mm: (f64, f64),
+}
+
+impl Default for Region {
+    fn default() -> Self {
+        Region {
+            x_mm: (2.0, 185.0),
+            y_mm: (-55.0, 55.0),
+            z_mm: (-75.0, 75.0),
+        }
+    }
+}
+
+impl Region {
+    fn contains(&self, p: &P3) -> bool {
+        p.x >= self.x_mm.0
+            && p.x <= self.x_mm.1
+            && p.y >= self.y_mm.0
+            && p.y <= self.y_mm.1
+            && p.z >= self.z_mm.0
+            && p.z <= self.z_mm.1
+    }
+    fn corners(&self) -> Vec<P3> {
+        let mut out = Vec::new();
+        for x in [self.x_mm.0, self.x_mm.1] {
+            for y in [self.y_mm.0, self.y_mm.1] {
+                for z in [self.z_mm.0, self.z_mm.1] {
+                    out.push(P3::new(x, y, z));
+                }
+            }
+        }
+        out
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FitMethod {
+    LeastSquares,
+    /// RANSAC, then least squares on the inliers.
+    Robust,
+}
+
+/// The pipeline's settings; the defaults suit the cell's camera at 500 mm.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Options {
+    pub region: Region,
+    /// Tape pixels are darker than this (grey value, on a 5x5 mean).
+    pub grey_max: f64,
+    pub block_size: i32,
+    pub min_points: usize,
+    pub min_side_points: usize,
+    pub fit: FitMethod,
+    pub ransac_threshold_mm: f64,
+    /// Points this close to the split line belong to neither side.
+    pub band_mm: f64,
+    /// |β| below this (or below 4 standard errors) is reported as too small.
+    pub min_beta_deg: f64,
+    /// Below this |β|, α and l come from the split line, not the normals.
+    pub normals_min_beta_deg: f64,
+    /// A side whose plane residual is larger than this is no plane.
+    pub max_rms_mm: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            region: Region::default(),
+            grey_max: 55.0,
+            block_size: 5,
+            min_points: 1500,
+            min_side_points: 300,
+            fit: FitMethod::Robust,
+            ransac_threshold_mm: 0.8,
+            band_mm: 2.0,
+            min_beta_deg: 3.0,
+            normals_min_beta_deg: 8.0,
+            max_rms_mm: 1.2,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    Ok,
+    TooFewPoints,
+    NoSplit,
+    BetaTooSmall,
+    PoorFit,
+}
+
+impl Status {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Status::Ok => "ok",
+            Status::TooFewPoints => "too_few_points",
+            Status::NoSplit => "no_split",
+            Status::BetaTooSmall => "beta_too_small",
+            Status::PoorFit => "poor_fit",
+        }
+    }
+}
+
+/// How good a measurement is.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct Quality {
+    pub points: usize,
+    pub fixed_points: usize,
+    pub free_points: usize,
+    pub fixed_rms_mm: Option<f64>,
+    pub free_rms_mm: Option<f64>,
+    /// Standard error of β from the two planes' fits, degrees.
+    pub beta_sd_deg: Option<f64>,
+    /// The best two-plane split's normalised error over one plane's.
+    pub split_error_ratio: Option<f64>,
+    /// β as estimated, also when the status withholds it.
+    pub beta_estimate_deg: Option<f64>,
+    /// Where α and l come from: "normals" or "split_line".
+    pub direction_from: Option<&'static str>,
+}
+
+/// Milliseconds per stage.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct Timings {
+    pub rectify_ms: f64,
+    pub matching_ms: f64,
+    pub segmentation_ms: f64,
+    pub fit_ms: f64,
+}
+
+impl Timings {
+    pub fn total_ms(&self) -> f64 {
+        self.rectify_ms + self.matching_ms + self.segmentation_ms + self.fit_ms
+    }
+}
+
+/// One pair's result: the bend only where the status is `ok`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct StereoMeasurement {
+    pub l_mm: Option<f64>,
+    pub alpha_deg: Option<f64>,
+    pub beta_deg: Option<f64>,
+    pub status: Status,
+    pub reason: String,
+    pub quality: Quality,
+    pub timings: Timings,
+}
+
+/// What `--debug` shows: the intermediate images and the fit.
+pub struct DebugData {
+    /// The matched region, rectified (left, right), its disparity (px) and mask.
+    pub left: Mat,
+    pub right: Mat,
+    pub disparity: Mat,
+    pub mask: Mat,
+    pub split: Option<Split>,
+    pub sides: Option<(Vec<P3>, Vec<P3>, Plane, Plane)>,
+}
+
+/// A calibration made ready for measuring: rectification maps for the
+/// region, its crop, the disparity range and the matcher.
+pub struct Pipeline {
+    pub calib: Calibration,
+    pub opts: Options,
+    maps: [(Mat, Mat); 2],
+    crop: Rect,
+    min_disp: i32,
+    num_disp: i32,
+    /// Homogeneous (crop column, crop row, disparity, 1) → supply frame.
+    to_supply: Matrix4<f64>,
+    sgbm: Ptr<StereoSGBM>,
+}
+
+fn cv_size(c: &Calibration) -> Size {
+    Size::new(c.image_width as i32, c.image_height as i32)
+}
+
+fn m4(m: &Mat) -> Result<Matrix4<f64>, Error> {
+    let (_, _, v) = values(m)?;
+    Ok(Matrix4::from_row_slice(&v))
+}
+
+fn m34(m: &Mat) -> Result<nalgebra::Matrix3x4<f64>, Error> {
+    let (_, _, v) = values(m)?;
+    Ok(nalgebra::Matrix3x4::from_row_slice(&v))
+}
+
+impl Pipeline {
+    pub fn new(calib: Calibration, opts: Options) -> Result<Pipeline, Error> {
+        let size = cv_size(&calib);
+        let (k1, d1, k2, d2) = (m3(&calib.k1)?, row(&calib.d1)?, m3(&calib.k2)?, row(&calib.d2)?);
+        let (r, t) = (m3(&calib.r)?, v3(&calib.t)?);
+        let (mut r1, mut r2, mut p1, mut p2, mut q) =
+            (Mat::default(), Mat::default(), Mat::default(), Mat::default(), Mat::default());
+        calib3d::stereo_rectify(
+            &k1,
+            &d1,
+            &k2,
+            &d2,
+            size,
+            &r,
+            &t,
+            &mut r1,
+            &mut r2,
+            &mut p1,
+            &mut p2,
+            &mut q,
+            calib3d::CALIB_ZERO_DISPARITY,
+            0.0,
+            size,
+            None,
+            None,
+        )
+        .map_err(cv)?;
+        let (r1n, p1n, p2n) = (Matrix3::from_row_slice(&values(&r1)?.2), m34(&p1)?, m34(&p2)?);
+        // The region's corners in the rectified images bound the crop and
+        // the disparities.
+        let cam1_from_supply = calib
+            .t_supply_cam1
+            .try_inverse()
+            .ok_or_else(|| Error::OpenCv("T_supply_cam1 is singular".into()))?;
+        let (mut u0, mut u1, mut v0, mut v1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        let (mut d0, mut d1v) = (f64::INFINITY, f64::NEG_INFINITY);
+        for c in opts.region.corners() {
+            let x1 = cam1_from_supply * Vector4::new(c.x, c.y, c.z, 1.0);
+            let xr = r1n * x1.xyz();
+            if xr.z <= 1.0 {
+                return Err(Error::Calibration {
+                    path: "<calibration>".into(),
+                    message: "the tape's region is not in front of camera 1 (check T_supply_cam1)".into(),
+                });
+            }
+            let h = Vector4::new(xr.x, xr.y, xr.z, 1.0);
+            let (a, b) = (p1n * h, p2n * h);
+            let (ul, vl, ur) = (a.x / a.z, a.y / a.z, b.x / b.z);
+            u0 = u0.min(ul);
+            u1 = u1.max(ul);
+            v0 = v0.min(vl);
+            v1 = v1.max(vl);
+            d0 = d0.min(ul - ur);
+            d1v = d1v.max(ul - ur);
+        }
+        let min_disp = (d0.floor() as i32 - 2).max(0);
+        let num_disp = (((d1v.ceil() as i32 + 2 - min_disp) + 15) / 16 * 16).max(16);
+        let pad = opts.block_size;
+        let (w, h) = (size.width, size.height);
+        let cx0 = ((u0.floor() as i32) - min_disp - num_disp - pad).clamp(0, w - 1);
+        let cx1 = ((u1.ceil() as i32) + pad).clamp(cx0 + 1, w);
+        let cy0 = ((v0.floor() as i32) - pad).clamp(0, h - 1);
+        let cy1 = ((v1.ceil() as i32) + pad).clamp(cy0 + 1, h);
+        let crop = Rect::new(cx0, cy0, cx1 - cx0, cy1 - cy0);
+        let mut maps = [(Mat::default(), Mat::default()), (Mat::default(), Mat::default())];
+        for (i, (k, d, rr, p)) in [(&k1, &d1, &r1, &p1), (&k2, &d2, &r2, &p2)].into_iter().enumerate() {
+            let (mut m1, mut m2) = (Mat::default(), Mat::default());
+            calib3d::init_undistort_rectify_map(k, d, rr, p, size, core::CV_16SC2, &mut m1, &mut m2).map_err(cv)?;
+            maps[i] = (
+                Mat::roi(&m1, crop).map_err(cv)?.try_clone().map_err(cv)?,
+                Mat::roi(&m2, crop).map_err(cv)?.try_clone().map_err(cv)?,
+            );
+        }
+        let mut rect_back = Matrix4::identity();
+        rect_back.fixed_view_mut::<3, 3>(0, 0).copy_from(&r1n.transpose());
+        let mut shift = Matrix4::identity();
+        shift[(0, 3)] = cx0 as f64;
+        shift[(1, 3)] = cy0 as f64;
+        let to_supply = calib.t_supply_cam1 * rect_back * m4(&q)? * shift;
+        let b = opts.block_size;
+        let sgbm = StereoSGBM::create(
+            min_disp,
+            num_disp,
+            b,
+            8 * b * b,
+            32 * b * b,
+            1,
+            31,
+            5,
+            100,
+            2,
+            calib3d::StereoSGBM_MODE_SGBM_3WAY,
+        )
+        .map_err(cv)?;
+        Ok(Pipeline {
+            calib,
+            opts,
+            maps,
+            crop,
+            min_disp,
+            num_disp,
+            to_supply,
+            sgbm,
+        })
+    }
+
+    /// The matched region of the rectified images, and the disparity range.
+    pub fn matching_window(&self) -> (Rect, i32, i32) {
+        (self.crop, self.min_disp, self.num_disp)
+    }
+
+    /// Measures one pair (8-bit grey or BGR images, of the calibrated size).
+    pub fn measure(&mut self, left: &Mat, right: &Mat, want_debug: bool) -> Result<(StereoMeasurement, Option<DebugData>), Error> {
+        let (ls, rs) = (left.size().map_err(cv)?, right.size().map_err(cv)?);
+        if ls != rs {
+            return Err(Error::Images {
+                message: format!(
+                    "the left image is {}x{} but the right one is {}x{}",
+                    ls.width, ls.height, rs.width, rs.height
+                ),
+            });
+        }
+        self.calib.check_size("<calibration>", ls.width as u32, ls.height as u32)?;
+        let t0 = Instant::now();
+        let mut rect = [Mat::default(), Mat::default()];
+        for (i, img) in [left, right].into_iter().enumerate() {
+            let grey = to_grey(img)?;
+            imgproc::remap(
+                &grey,
+                &mut rect[i],
+                &self.maps[i].0,
+                &self.maps[i].1,
+                imgproc::INTER_LINEAR,
+                core::BORDER_CONSTANT,
+                core::Scalar::all(0.0),
+            )
+            .map_err(cv)?;
+        }
+        let t1 = Instant::now();
+        let mut disp16 = Mat::default();
+        self.sgbm.compute(&rect[0], &rect[1], &mut disp16).map_err(cv)?;
+        let t2 = Instant::now();
+        let (cloud, mask, disp) = self.segment(&rect[0], &rect[1], &disp16)?;
+        let t3 = Instant::now();
+        let (mut result, split, sides) = self.fit(&cloud);
+        let t4 = Instant::now();
+        let ms = |a: Instant, b: Instant| (b - a).as_secs_f64() * 1000.0;
+        result.timings = Timings {
+            rectify_ms: ms(t0, t1),
+            matching_ms: ms(t1, t2),
+            segmentation_ms: ms(t2, t3),
+            fit_ms: ms(t3, t4),
+        };
+        let debug = want_debug.then(|| {
+            let [l, r] = rect;
+            DebugData {
+                left: l,
+                right: r,
+                disparity: disp,
+                mask,
+                split,
+                sides,
+            }
+        });
+        Ok((result, debug))
+    }
+
+    /// Tape pixels: dark, matched, inside the region; the largest connected
+    /// region of them; their points in the supply frame.
+    fn segment(&self, left: &Mat, right: &Mat, disp16: &Mat) -> Result<(Vec<P3>, Mat, Mat), Error> {
+        let mut disp = Mat::default();
+        disp16.convert_to(&mut disp, core::CV_32F, 1.0 / 16.0, 0.0).map_err(cv)?;
+        let mut smooth = Mat::default();
+        imgproc::median_blur(&disp, &mut smooth, 5).map_err(cv)?;
+        let mut mean = Mat::default();
+        imgproc::blur(&left, &mut mean, Size::new(5, 5), core::Point::new(-1, -1), core::BORDER_REPLICATE).map_err(cv)?;
+        let (w, h) = (left.cols() as usize, left.rows() as usize);
+        let raw = disp.data_typed::<f32>().map_err(cv)?;
+        let sm = smooth.data_typed::<f32>().map_err(cv)?;
+        let grey = mean.data_typed::<u8>().map_err(cv)?;
+        let valid_min = self.min_disp as f32;
+        let m = &self.to_supply;
+        let point = |i: usize, d: f64| -> P3 {
+            let hv = m * Vector4::new((i % w) as f64, (i / w) as f64, d, 1.0);
+            hv.xyz() / hv.w
+        };
+        let mut cand = vec![0u8; w * h];
+        for i in 0..w * h {
+            if raw[i] < valid_min || sm[i] < valid_min || (grey[i] as f64) > self.opts.grey_max {
+                continue;
+            }
+            if self.opts.region.contains(&point(i, sm[i] as f64)) {
+                cand[i] = 255;
+            }
+        }
+        let cand_mat = Mat::new_rows_cols_with_data(h as i32, w as i32, &cand)
+            .map_err(cv)?
+            .try_clone()
+            .map_err(cv)?;
+        let (mut labels, mut stats, mut cents) = (Mat::default(), Mat::default(), Mat::default());
+        let n = imgproc::connected_components_with_stats(&cand_mat, &mut labels, &mut stats, &mut cents, 8, core::CV_32S)
+            .map_err(cv)?;
+        let mut best = (0, 0);
+        for k in 1..n {
+            let area = *stats.at_2d::<i32>(k, imgproc::CC_STAT_AREA).map_err(cv)?;
+            if area > best.1 {
+                best = (k, area);
+            }
+        }
+        let lab = labels.data_typed::<i32>().map_err(cv)?;
+        let mut mask = vec![0u8; w * h];
+        let mut cloud = Vec::with_capacity(best.1 as usize);
+        let lf = to_f32(left)?;
+        let rf = to_f32(right)?;
+        if best.0 > 0 {
+            for i in 0..w * h {
+                if lab[i] != best.0 {
+                    continue;
+                }
+                mask[i] = 255;
+                if let Some(d) = refine_disparity(&lf, &rf, w, h, i % w, i / w, sm[i] as f64) {
+                    cloud.push(point(i, d));
+                }
+            }
+        }
+        let mask = Mat::new_rows_cols_with_data(h as i32, w as i32, &mask)
+            .map_err(cv)?
+            .try_clone()
+            .map_err(cv)?;
+        Ok((cloud, mask, smooth))
+    }
+
+    /// The split, the planes and (l, α, β) with their status.
+    fn fit(&self, cloud: &[P3]) -> (StereoMeasurement, Option<Split>, Option<(Vec<P3>, Vec<P3>, Plane, Plane)>) {
+        let o = &self.opts;
+        let mut q = Quality {
+            points: cloud.len(),
+            ..Quality::default()
+        };
+        let refuse = |status: Status, reason: String, q: Quality| StereoMeasurement {
+            l_mm: None,
+            alpha_deg: None,
+            beta_deg: None,
+            status,
+            reason,
+            quality: q,
+            timings: Timings::default(),
+        };
+        if cloud.len() < o.min_points {
+            let r = format!("only {} tape points (at least {} needed): is there a tape in view?", cloud.len(), o.min_points);
+            return (refuse(Status::TooFewPoints, r, q), None, None);
+        }
+        let Some(split) = fit::find_split(cloud, 45f64.to_radians(), 1.0, o.min_side_points) else {
+            return (
+                refuse(Status::NoSplit, "no split leaves enough points on both sides".into(), q),
+                None,
+                None,
+            );
+        };
+        q.split_error_ratio = Some(split.error / split.single_error.max(1e-12));
+        let mdir = P3::new(split.angle.cos(), split.angle.sin(), 0.0);
+        let (mut fixed, mut free): (Vec<P3>, Vec<P3>) = cloud
+            .iter()
+            .filter(|p| (p.dot(&mdir) - split.offset_mm).abs() > o.band_mm)
+            .partition(|p| p.dot(&mdir) < split.offset_mm);
+        let fit_plane = |pts: &[P3], seed: u64| match o.fit {
+            FitMethod::LeastSquares => fit::fit_ls(pts),
+            FitMethod::Robust => fit::fit_robust(pts, o.ransac_threshold_mm, seed),
+        };
+        let mut planes = None;
+        for round in 0..3 {
+            if fixed.len() < o.min_side_points || free.len() < o.min_side_points {
+                break;
+            }
+            let (Some(p1), Some(p2)) = (fit_plane(&fixed, 11 + round), fit_plane(&free, 23 + round)) else {
+                break;
+            };
+            planes = Some((p1, p2));
+            let angle = p1.normal.angle(&p2.normal);
+            let angle = angle.min(std::f64::consts::PI - angle);
+            if round == 2 || angle < o.normals_min_beta_deg.to_radians() {
+                break;
+            }
+            // With a clear angle between the sides, each point goes to the
+            // plane it lies on; the bend's seam (near both) to neither.
+            let noise = p1.rms_mm.max(p2.rms_mm).max(0.05);
+            let (mut f1, mut f2) = (Vec::new(), Vec::new());
+            for p in cloud {
+                let (a, b) = (p1.distance(p).abs(), p2.distance(p).abs());
+                if a < 4.0 * noise && b > a + 3.0 * noise {
+                    f1.push(*p);
+                } else if b < 4.0 * noise && a > b + 3.0 * noise {
+                    f2.push(*p);
+                }
+            }
+            fixed = f1;
+            free = f2;
+        }
+        q.fixed_points = fixed.len();
+        q.free_points = free.len();
+        let Some((p1, p2)) = planes else {
+            let r = format!(
+                "a side has too few points (fixed {}, free {}; at least {} each)",
+                fixed.len(),
+                free.len(),
+                o.min_side_points
+            );
+            return (refuse(Status::TooFewPoints, r, q), Some(split), None);
+        };
+        let p1 = p1.oriented(&P3::z());
+        let p2 = p2.oriented(&p1.normal);
+        q.fixed_rms_mm = Some(p1.rms_mm);
+        q.free_rms_mm = Some(p2.rms_mm);
+        let se = |p: &Plane| p.rms_mm / (p.spread_mm.max(1e-6) * (p.n as f64).sqrt());
+        let beta_sd = (se(&p1).powi(2) + se(&p2).powi(2)).sqrt().to_degrees();
+        q.beta_sd_deg = Some(beta_sd);
+        let sides = Some((fixed, free, p1, p2));
+        let cross = p1.normal.cross(&p2.normal).norm();
+        let beta_mag = cross.atan2(p1.normal.dot(&p2.normal)).to_degrees();
+        if p1.rms_mm > o.max_rms_mm || p2.rms_mm > o.max_rms_mm {
+            let r = format!(
+                "the sides are not flat: plane residuals {:.2} and {:.2} mm (at most {} mm)",
+                p1.rms_mm, p2.rms_mm, o.max_rms_mm
+            );
+            return (refuse(Status::PoorFit, r, q), Some(split), sides);
+        }
+        let bend = fit::bend_from_planes(&p1, &p2);
+        let beta = match bend {
+            Some((_, _, b)) => b.to_degrees(),
+            None => 0.0,
+        };
+        q.beta_estimate_deg = Some(beta);
+        let resolvable = o.min_beta_deg.max(4.0 * beta_sd);
+        if beta_mag < resolvable {
+            let r = format!("|β| ≈ {beta_mag:.1}° is too small to resolve (below {resolvable:.1}°)");
+            return (refuse(Status::BetaTooSmall, r, q), Some(split), sides);
+        }
+        let (l, alpha) = if beta_mag >= o.normals_min_beta_deg {
+            q.direction_from = Some("normals");
+            let (l, a, _) = bend.expect("planes at an angle have a bending line");
+            (l, a)
+        } else {
+            q.direction_from = Some("split_line");
+            match fit::bend_line_from_split(&p1, &split) {
+                Some(v) => v,
+                None => {
+                    return (
+                        refuse(Status::NoSplit, "the split line does not cross the middle axis".into(), q),
+                        Some(split),
+                        sides,
+                    );
+                }
+            }
+        };
+        let m = StereoMeasurement {
+            l_mm: Some(l),
+            alpha_deg: Some(alpha.to_degrees()),
+            beta_deg: Some(beta),
+            status: Status::Ok,
+            reason: String::new(),
+            quality: q,
+            timings: Timings::default(),
+        };
+        (m, Some(split), sides)
+    }
+
+    /// Rectifies full images (for `--debug`; the measurement rectifies only
+    /// the matched region).
+    pub fn rectify_full(&self, left: &Mat, right: &Mat) -> Result<(Mat, Mat), Error> {
+        let c = &self.calib;
+        let size = cv_size(c);
+        let (k1, d1, k2, d2) = (m3(&c.k1)?, row(&c.d1)?, m3(&c.k2)?, row(&c.d2)?);
+        let (r, t) = (m3(&c.r)?, v3(&c.t)?);
+        let (mut r1, mut r2, mut p1, mut p2, mut q) =
+            (Mat::default(), Mat::default(), Mat::default(), Mat::default(), Mat::default());
+        calib3d::stereo_rectify(
+            &k1,
+            &d1,
+            &k2,
+            &d2,
+            size,
+            &r,
+            &t,
+            &mut r1,
+            &mut r2,
+            &mut p1,
+            &mut p2,
+            &mut q,
+            calib3d::CALIB_ZERO_DISPARITY,
+            0.0,
+            size,
+            None,
+            None,
+        )
+        .map_err(cv)?;
+        let mut out = [Mat::default(), Mat::default()];
+        for (i, (img, k, d, rr, p)) in [(left, &k1, &d1, &r1, &p1), (right, &k2, &d2, &r2, &p2)].into_iter().enumerate() {
+            let (mut m1, mut m2) = (Mat::default(), Mat::default());
+            calib3d::init_undistort_rectify_map(k, d, rr, p, size, core::CV_16SC2, &mut m1, &mut m2).map_err(cv)?;
+            imgproc::remap(
+                &to_grey(img)?,
+                &mut out[i],
+                &m1,
+                &m2,
+                imgproc::INTER_LINEAR,
+                core::BORDER_CONSTANT,
+                core::Scalar::all(0.0),
+            )
+            .map_err(cv)?;
+        }
+        let [a, b] = out;
+        Ok((a, b))
+    }
+}
+
+fn to_f32(m: &Mat) -> Result<Vec<f32>, Error> {
+    Ok(m.data_typed::<u8>().map_err(cv)?.iter().map(|&v| v as f32).collect())
+}
+
+/// Sub-pixel disparity by Gauss-Newton on a 5x7 window (1-D Lucas-Kanade
+/// along the epipolar line), started from the matcher's disparity: SGBM's
+/// own sub-pixel interpolation locks to whole pixels, which turns a slanted
+/// flat side into steps and biases its plane. `None` where the window has no
+/// texture or the refinement runs away.
+fn refine_disparity(l: &[f32], r: &[f32], w: usize, h: usize, x: usize, y: usize, d0: f64) -> Option<f64> {
+    const HX: i64 = 2;
+    const HY: i64 = 3;
+    let (xi, yi) = (x as i64, y as i64);
+    if yi < HY || yi + HY >= h as i64 || xi < HX || xi + HX >= w as i64 {
+        return None;
+    }
+    let mut d = d0;
+    for _ in 0..4 {
+        let (mut num, mut den) = (0.0f64, 0.0f64);
+        for dy in -HY..=HY {
+            let row = ((yi + dy) as usize) * w;
+            for dx in -HX..=HX {
+                let xr = (xi + dx) as f64 - d;
+                let x0 = xr.floor();
+                let t = (xr - x0) as f32;
+                let x0 = x0 as i64;
+                if x0 < 1 || x0 + 2 >= w as i64 {
+                    return None;
+                }
+                let k = row + x0 as usize;
+                let rv = r[k] * (1.0 - t) + r[k + 1] * t;
+                let g = 0.5 * ((r[k + 1] - r[k - 1]) * (1.0 - t) + (r[k + 2] - r[k]) * t);
+                let e = l[row + (xi + dx) as usize] - rv;
+                num += (g * e) as f64;
+                den += (g * g) as f64;
+            }
+        }
+        if den < 50.0 {
+            return None;
+        }
+        let step = -num / den;
+        d += step;
+        if (d - d0).abs() > 1.5 {
+            return None;
+        }
+        if step.abs() < 0.005 {
+            break;
+        }
+    }
+    Some(d)
+}
+
+fn to_grey(img: &Mat) -> Result<Mat, Error> {
+    match img.channels() {
+        1 => img.try_clone().map_err(cv),
+        3 => {
+            let mut g = Mat::default();
+            imgproc::cvt_color(img, &mut g, imgproc::COLOR_BGR2GRAY, 0).map_err(cv)?;
+            Ok(g)
+        }
+        n => Err(Error::Images {
+            message: format!("an image has {n} channels; grey or colour (3) expected"),
+        }),
+    }
+}
+
+/// A rendered image as an OpenCV matrix.
+pub fn image_to_mat(img: &Image) -> Result<Mat, Error> {
+    Mat::new_rows_cols_with_data(img.height as i32, img.width as i32, &img.data)
+        .map_err(cv)?
+        .try_clone()
+        .map_err(cv)
+}
+
+/// Reads one image of a pair (8-bit, grey or colour, as the file has it).
+pub fn read_image(path: &std::path::Path) -> Result<Mat, Error> {
+    let m = opencv::imgcodecs::imread(path, opencv::imgcodecs::IMREAD_UNCHANGED).map_err(cv)?;
+    if m.empty() {
+        return Err(Error::Images {
+            message: format!("cannot read image {} (missing, or not an image)", path.display()),
+        });
+    }
+    if m.depth() != core::CV_8U {
+        return Err(Error::Images {
+            message: format!("image {} is not 8-bit", path.display()),
+        });
+    }
+    Ok(m)
+}
+
+/// Writes an image; PNG by the path's extension.
+pub fn write_image(path: &std::path::Path, m: &impl core::ToInputArray) -> Result<(), Error> {
+    let ok = opencv::imgcodecs::imwrite(path, m, &core::Vector::new()).map_err(|e| Error::Images {
+        message: format!("cannot write {}: {}", path.display(), e.message),
+    })?;
+    if !ok {
+        return Err(Error::Images {
+            message: format!("cannot write {}", path.display()),
+        });
+    }
+    Ok(())
+}
