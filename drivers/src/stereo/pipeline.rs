@@ -85,6 +85,12 @@ pub struct Options {
     pub normals_min_beta_deg: f64,
     /// A side whose plane residual is larger than this is no plane.
     pub max_rms_mm: f64,
+    /// A split is a bend only if two planes' error is at most this fraction
+    /// of one plane's.
+    pub max_split_ratio: f64,
+    /// At least this fraction of the tape's points must lie on one of the
+    /// two planes.
+    pub min_explained: f64,
 }
 
 impl Default for Options {
@@ -101,6 +107,8 @@ impl Default for Options {
             min_beta_deg: 3.0,
             normals_min_beta_deg: 8.0,
             max_rms_mm: 1.2,
+            max_split_ratio: 0.5,
+            min_explained: 0.9,
         }
     }
 }
@@ -420,6 +428,16 @@ impl Pipeline {
                 best = (k, area);
             }
         }
+        // The tape's border pixels see background in their matching windows:
+        // their depths drag towards it, so only the eroded region is used.
+        let mut region = Mat::default();
+        core::compare(&labels, &core::Scalar::all(best.0 as f64), &mut region, core::CMP_EQ).map_err(cv)?;
+        let mut inner = Mat::default();
+        let kernel = imgproc::get_structuring_element(imgproc::MORPH_RECT, Size::new(7, 7), core::Point::new(-1, -1))
+            .map_err(cv)?;
+        imgproc::erode(&region, &mut inner, &kernel, core::Point::new(-1, -1), 1, core::BORDER_CONSTANT, core::Scalar::all(0.0))
+            .map_err(cv)?;
+        let inner_px = inner.data_typed::<u8>().map_err(cv)?;
         let lab = labels.data_typed::<i32>().map_err(cv)?;
         let mut mask = vec![0u8; w * h];
         let mut cloud = Vec::with_capacity(best.1 as usize);
@@ -430,8 +448,16 @@ impl Pipeline {
                 if lab[i] != best.0 {
                     continue;
                 }
-                mask[i] = 255;
-                if let Some(d) = refine_disparity(&lf, &rf, w, h, i % w, i / w, sm[i] as f64) {
+                mask[i] = 128;
+                if inner_px[i] == 0 || (raw[i] - sm[i]).abs() > 1.0 {
+                    continue;
+                }
+                // A refinement that strays from the matcher's (pixel-locked)
+                // disparity has found another minimum: an outlier.
+                if let Some(d) = refine_disparity(&lf, &rf, w, h, i % w, i / w, sm[i] as f64)
+                    && (d - sm[i] as f64).abs() < 0.75
+                {
+                    mask[i] = 255;
                     cloud.push(point(i, d));
                 }
             }
@@ -483,6 +509,7 @@ impl Pipeline {
         let mut planes = None;
         for round in 0..3 {
             if fixed.len() < o.min_side_points || free.len() < o.min_side_points {
+                planes = None;
                 break;
             }
             let (Some(p1), Some(p2)) = (fit_plane(&fixed, 11 + round), fit_plane(&free, 23 + round)) else {
@@ -520,6 +547,14 @@ impl Pipeline {
             );
             return (refuse(Status::TooFewPoints, r, q), Some(split), None);
         };
+        let ratio = split.error / split.single_error.max(1e-12);
+        if ratio > o.max_split_ratio {
+            let r = format!(
+                "no bend: two planes fit only {:.0}% better than one (|β| too small to resolve)",
+                (1.0 - ratio) * 100.0
+            );
+            return (refuse(Status::BetaTooSmall, r, q), Some(split), None);
+        }
         let p1 = p1.oriented(&P3::z());
         let p2 = p2.oriented(&p1.normal);
         q.fixed_rms_mm = Some(p1.rms_mm);
@@ -534,6 +569,20 @@ impl Pipeline {
             let r = format!(
                 "the sides are not flat: plane residuals {:.2} and {:.2} mm (at most {} mm)",
                 p1.rms_mm, p2.rms_mm, o.max_rms_mm
+            );
+            return (refuse(Status::PoorFit, r, q), Some(split), sides);
+        }
+        let noise = p1.rms_mm.max(p2.rms_mm);
+        let explained = cloud
+            .iter()
+            .filter(|p| p1.distance(p).abs().min(p2.distance(p).abs()) < 4.0 * noise)
+            .count() as f64
+            / cloud.len() as f64;
+        if explained < o.min_explained {
+            let r = format!(
+                "only {:.0}% of the tape's points lie on either plane (at least {:.0}% expected)",
+                explained * 100.0,
+                o.min_explained * 100.0
             );
             return (refuse(Status::PoorFit, r, q), Some(split), sides);
         }
