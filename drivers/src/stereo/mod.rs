@@ -6,3 +6,5 @@ pub mod render;
 pub mod pipeline;
 pub mod testset;
 pub mod debug;
+pub mod calibrate;
+pub mod source;

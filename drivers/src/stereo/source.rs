@@ -1,0 +1,163 @@
+//! Where stereo pairs come from: the `CameraSource` port (grab one
+//! synchronised pair), a source that replays pairs from a folder, and two USB
+//! webcams through OpenCV's VideoCapture (the paper's first setup).
+
+use super::calib::cv;
+use crate::Error;
+use opencv::core::{Mat, MatTraitConst};
+use opencv::prelude::{VideoCaptureTrait, VideoCaptureTraitConst};
+use opencv::videoio::{self, VideoCapture};
+use std::path::{Path, PathBuf};
+
+/// A stereo camera: each call gives the next left and right image, taken
+/// together.
+pub trait CameraSource {
+    fn grab(&mut self) -> Result<(Mat, Mat), Error>;
+}
+
+/// Pairs `NNNN_left.png` / `NNNN_right.png` (any common prefix) of a folder,
+/// in name order.
+pub struct FolderSource {
+    dir: PathBuf,
+    pairs: Vec<(PathBuf, PathBuf)>,
+    next: usize,
+}
+
+impl FolderSource {
+    pub fn open(dir: &Path) -> Result<FolderSource, Error> {
+        let err = |m: String| Error::Camera {
+            device: dir.display().to_string(),
+            message: m,
+        };
+        let entries = std::fs::read_dir(dir).map_err(|e| err(format!("cannot read the folder: {e}")))?;
+        let mut lefts: Vec<PathBuf> = entries
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.ends_with("_left.png")))
+            .collect();
+        lefts.sort();
+        let mut pairs = Vec::new();
+        for l in lefts {
+            let name = l.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+            let r = l.with_file_name(name.replace("_left.png", "_right.png"));
+            if !r.is_file() {
+                return Err(err(format!("{} has no matching {}", l.display(), r.display())));
+            }
+            pairs.push((l, r));
+        }
+        if pairs.is_empty() {
+            return Err(err("no pairs (NNNN_left.png with NNNN_right.png) in it".into()));
+        }
+        Ok(FolderSource {
+            dir: dir.to_path_buf(),
+            pairs,
+            next: 0,
+        })
+    }
+
+    pub fn pairs(&self) -> &[(PathBuf, PathBuf)] {
+        &self.pairs
+    }
+}
+
+impl CameraSource for FolderSource {
+    fn grab(&mut self) -> Result<(Mat, Mat), Error> {
+        let Some((l, r)) = self.pairs.get(self.next) else {
+            return Err(Error::Camera {
+                device: self.dir.display().to_string(),
+                message: format!("all {} pairs replayed", self.pairs.len()),
+            });
+        };
+        self.next += 1;
+        Ok((super::pipeline::read_image(l)?, super::pipeline::read_image(r)?))
+    }
+}
+
+/// Two USB webcams (V4L2 device paths), at one resolution. A grab latches
+/// both sensors first and decodes afterwards, so the two frames are as close
+/// in time as the cameras allow without a hardware trigger.
+pub struct WebcamPair {
+    names: [String; 2],
+    caps: [VideoCapture; 2],
+    size: (u32, u32),
+}
+
+impl WebcamPair {
+    pub fn open(left: &str, right: &str, width: u32, height: u32) -> Result<WebcamPair, Error> {
+        let open = |dev: &str| -> Result<VideoCapture, Error> {
+            let err = |m: String| Error::Camera {
+                device: dev.into(),
+                message: m,
+            };
+            if !Path::new(dev).exists() {
+                return Err(err("no such device (is the camera plugged in?)".into()));
+            }
+            let mut cap = VideoCapture::from_file(dev, videoio::CAP_V4L2).map_err(|e| err(e.message))?;
+            if !cap.is_opened().map_err(cv)? {
+                return Err(err("cannot open it as a V4L2 camera".into()));
+            }
+            cap.set(videoio::CAP_PROP_FRAME_WIDTH, width as f64).map_err(cv)?;
+            cap.set(videoio::CAP_PROP_FRAME_HEIGHT, height as f64).map_err(cv)?;
+            Ok(cap)
+        };
+        Ok(WebcamPair {
+            names: [left.into(), right.into()],
+            caps: [open(left)?, open(right)?],
+            size: (width, height),
+        })
+    }
+}
+
+impl CameraSource for WebcamPair {
+    fn grab(&mut self) -> Result<(Mat, Mat), Error> {
+        for (cap, name) in self.caps.iter_mut().zip(&self.names) {
+            if !cap.grab().map_err(cv)? {
+                return Err(Error::Camera {
+                    device: name.clone(),
+                    message: "grab failed".into(),
+                });
+            }
+        }
+        let mut out = [Mat::default(), Mat::default()];
+        for ((cap, name), img) in self.caps.iter_mut().zip(&self.names).zip(out.iter_mut()) {
+            if !cap.retrieve(img, 0).map_err(cv)? || img.empty() {
+                return Err(Error::Camera {
+                    device: name.clone(),
+                    message: "no frame".into(),
+                });
+            }
+            let (w, h) = (img.cols() as u32, img.rows() as u32);
+            if (w, h) != self.size {
+                return Err(Error::Camera {
+                    device: name.clone(),
+                    message: format!("delivers {w}x{h}, not the {}x{} asked for", self.size.0, self.size.1),
+                });
+            }
+        }
+        let [l, r] = out;
+        Ok((l, r))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_missing_webcam_is_a_clear_error() {
+        let Err(e) = WebcamPair::open("/dev/video-planrun-none", "/dev/video-planrun-none2", 1280, 720) else {
+            panic!("opened a camera that does not exist");
+        };
+        let m = e.to_string();
+        assert!(m.contains("/dev/video-planrun-none") && m.contains("no such device"), "{m}");
+    }
+
+    #[test]
+    fn a_folder_without_pairs_is_a_clear_error() {
+        let d = std::env::temp_dir().join(format!("planrun-nopairs-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        std::fs::write(d.join("0000_left.png"), b"x").unwrap();
+        let Err(e) = FolderSource::open(&d) else { panic!("opened") };
+        assert!(e.to_string().contains("0000_right.png"), "{e}");
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}

@@ -1,0 +1,219 @@
+//! The stereo camera's commands: `measure` (one pair: l, α, β and the
+//! quality, `--debug` images), `render` (the simulated camera's pairs with
+//! their truth and calibration, as a test set) and `camera` (calibrate from
+//! checkerboard pairs, grab pairs from two webcams).
+
+use crate::exit::RunEnded;
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand};
+use drivers::stereo::calib::Calibration;
+use drivers::stereo::pipeline::{Options, Pipeline, Status, read_image};
+use drivers::stereo::render::{Conditions, Rig};
+use drivers::stereo::{calibrate, debug, source, testset};
+use std::path::PathBuf;
+
+#[derive(Debug, Args)]
+pub struct MeasureArgs {
+    /// The stereo calibration file (OpenCV FileStorage YAML, ../shared/GEOMETRY.md).
+    #[arg(long, value_name = "FILE")]
+    pub calib: PathBuf,
+    /// The left (camera 1) image.
+    pub left: PathBuf,
+    /// The right (camera 2) image.
+    pub right: PathBuf,
+    /// Print one JSON object (alpha_deg, beta_deg, l_mm, status, reason, quality, timings).
+    #[arg(long)]
+    pub json: bool,
+    /// Write the rectified pair, disparity, mask, split-error curve and planes as PNGs into DIR.
+    #[arg(long, value_name = "DIR")]
+    pub debug: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// Folder to write the set into (calib.yaml, NNNN_left.png, NNNN_right.png, truth.csv).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// One specimen bent by this β (degrees) instead of the accuracy grid.
+    #[arg(long, allow_hyphen_values = true)]
+    pub beta: Option<f64>,
+    /// α of the one specimen, degrees.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub alpha: f64,
+    /// l of the one specimen, mm.
+    #[arg(long, default_value_t = 60.0)]
+    pub l: f64,
+    /// Every Nth case of the accuracy grid.
+    #[arg(long, default_value_t = 1)]
+    pub step: usize,
+    /// Sensor noise, grey levels (sd).
+    #[arg(long, default_value_t = 2.0)]
+    pub noise: f64,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+#[derive(Debug, Args)]
+pub struct CameraArgs {
+    #[command(subcommand)]
+    pub command: CameraCommand,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum CameraCommand {
+    /// Calibrate the stereo camera from checkerboard pairs (NNNN_left.png, NNNN_right.png in DIR).
+    Calibrate(CalibrateArgs),
+    /// Grab synchronised pairs from two USB webcams into a folder.
+    Grab(GrabArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct CalibrateArgs {
+    /// Folder of checkerboard pairs.
+    pub dir: PathBuf,
+    /// Inner corners per row and column, as COLSxROWS (e.g. 9x6).
+    #[arg(long, value_name = "COLSxROWS")]
+    pub board: String,
+    /// Side of one square, mm.
+    #[arg(long, value_name = "MM")]
+    pub square: f64,
+    /// The pair whose board lies in the supply frame (origin at the clamp
+    /// edge, x along the tape, z normal to it): it fixes T_supply_cam1.
+    #[arg(long, default_value_t = 0)]
+    pub supply_pair: usize,
+    /// The calibration file to write.
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct GrabArgs {
+    /// Left camera device (e.g. /dev/video0).
+    #[arg(long)]
+    pub left: String,
+    /// Right camera device.
+    #[arg(long)]
+    pub right: String,
+    #[arg(long, default_value_t = 1280)]
+    pub width: u32,
+    #[arg(long, default_value_t = 720)]
+    pub height: u32,
+    /// How many pairs.
+    #[arg(long, default_value_t = 1)]
+    pub count: usize,
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+pub fn measure(a: &MeasureArgs) -> Result<()> {
+    let calib = Calibration::read(&a.calib)?;
+    let left = read_image(&a.left)?;
+    let right = read_image(&a.right)?;
+    let mut pipeline = Pipeline::new(calib, Options::default())?;
+    let (m, dbg) = pipeline
+        .measure(&left, &right, a.debug.is_some())
+        .map_err(|e| match e {
+            drivers::Error::Calibration { message, .. } => drivers::Error::Calibration {
+                path: a.calib.display().to_string(),
+                message,
+            },
+            e => e,
+        })?;
+    if let (Some(dir), Some(d)) = (&a.debug, &dbg) {
+        let (fl, fr) = pipeline.rectify_full(&left, &right)?;
+        drivers::stereo::pipeline::write_image(&dir.join("rectified_full_left.png"), &fl)?;
+        drivers::stereo::pipeline::write_image(&dir.join("rectified_full_right.png"), &fr)?;
+        debug::write_debug(dir, d, &m)?;
+    }
+    if a.json {
+        println!("{}", serde_json::to_string(&m)?);
+    } else {
+        let q = &m.quality;
+        match (m.l_mm, m.alpha_deg, m.beta_deg) {
+            (Some(l), Some(al), Some(b)) => {
+                println!("l {l:.2} mm   α {al:.2}°   β {b:.2}°   ({})", m.status.as_str())
+            }
+            _ => println!("not measured ({}): {}", m.status.as_str(), m.reason),
+        }
+        println!(
+            "points {} (fixed side {}, free side {}); plane residuals {} / {} mm; β sd {}°",
+            q.points,
+            q.fixed_points,
+            q.free_points,
+            opt(q.fixed_rms_mm, 3),
+            opt(q.free_rms_mm, 3),
+            opt(q.beta_sd_deg, 3)
+        );
+        let t = &m.timings;
+        println!(
+            "time: rectify {:.1} ms, matching {:.1} ms, segmentation {:.1} ms, split and fit {:.1} ms",
+            t.rectify_ms, t.matching_ms, t.segmentation_ms, t.fit_ms
+        );
+    }
+    if m.status != Status::Ok {
+        return Err(RunEnded {
+            code: crate::exit::UNMEASURED,
+            message: format!("the pair could not be measured reliably ({}): {}", m.status.as_str(), m.reason),
+        }
+        .into());
+    }
+    Ok(())
+}
+
+fn opt(v: Option<f64>, digits: usize) -> String {
+    v.map_or("-".into(), |v| format!("{v:.digits$}"))
+}
+
+pub fn render(a: &RenderArgs) -> Result<()> {
+    let rig = Rig::standard();
+    let cond = Conditions {
+        noise_sd: a.noise,
+        ..Conditions::default()
+    };
+    let cases = match a.beta {
+        Some(b) => vec![testset::Case {
+            specimen: testset::specimen(a.l, a.alpha, b),
+            seed: a.seed,
+        }],
+        None => testset::grid(a.step),
+    };
+    testset::write_set(&a.out, &rig, &cases, &cond)?;
+    println!("wrote {} pairs, their truth and calib.yaml to {}", cases.len(), a.out.display());
+    Ok(())
+}
+
+pub fn camera(a: &CameraArgs) -> Result<()> {
+    match &a.command {
+        CameraCommand::Calibrate(c) => {
+            let (cols, rows) = c
+                .board
+                .split_once('x')
+                .and_then(|(x, y)| Some((x.parse::<i32>().ok()?, y.parse::<i32>().ok()?)))
+                .filter(|(x, y)| *x >= 2 && *y >= 2)
+                .with_context(|| format!("--board must be COLSxROWS inner corners, e.g. 9x6 (got {})", c.board))?;
+            let pairs = source::FolderSource::open(&c.dir)?.pairs().to_vec();
+            let result = calibrate::calibrate_pairs(&pairs, (cols, rows), c.square, c.supply_pair)?;
+            result.calibration.write(&c.out)?;
+            println!(
+                "calibrated from {} of {} pairs: reprojection error {:.3} px; wrote {}",
+                result.used,
+                pairs.len(),
+                result.calibration.reprojection_error_px.unwrap_or(f64::NAN),
+                c.out.display()
+            );
+            Ok(())
+        }
+        CameraCommand::Grab(g) => {
+            use source::CameraSource;
+            let mut cam = source::WebcamPair::open(&g.left, &g.right, g.width, g.height)?;
+            std::fs::create_dir_all(&g.out).with_context(|| format!("cannot create {}", g.out.display()))?;
+            for i in 0..g.count {
+                let (l, r) = cam.grab()?;
+                drivers::stereo::pipeline::write_image(&g.out.join(format!("{i:04}_left.png")), &l)?;
+                drivers::stereo::pipeline::write_image(&g.out.join(format!("{i:04}_right.png")), &r)?;
+            }
+            println!("grabbed {} pairs into {}", g.count, g.out.display());
+            Ok(())
+        }
+    }
+}
