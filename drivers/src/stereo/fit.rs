@@ -247,7 +247,7 @@ pub fn find_split(points: &[P3], max_angle: f64, bin_mm: f64, min_side: usize) -
         best.map(|(e, at)| (e, at, curve))
     };
     let mut best: Option<(f64, f64)> = None; // (error, angle)
-    let coarse = 3f64.to_radians();
+    let coarse = 5f64.to_radians();
     let steps = (max_angle / coarse).round() as i32;
     for k in -steps..=steps {
         let a = k as f64 * coarse;
@@ -258,9 +258,9 @@ pub fn find_split(points: &[P3], max_angle: f64, bin_mm: f64, min_side: usize) -
         }
     }
     let (_, a0) = best?;
-    let fine = 0.25f64.to_radians();
+    let fine = 0.5f64.to_radians();
     let mut best_fine = (f64::INFINITY, a0);
-    for k in -12..=12 {
+    for k in -5..=5 {
         let a = a0 + k as f64 * fine;
         if let Some((e, _, _)) = eval(a, false)
             && e < best_fine.0

@@ -30,9 +30,9 @@ pub struct Region {
 impl Default for Region {
     fn default() -> Self {
         Region {
-            x_mm: (2.0, 185.0),
+            x_mm: (2.0, 140.0),
             y_mm: (-55.0, 55.0),
-            z_mm: (-75.0, 75.0),
+            z_mm: (-70.0, 70.0),
         }
     }
 }
@@ -73,6 +73,8 @@ pub struct Options {
     /// Tape pixels are darker than this (grey value, on a 5x5 mean).
     pub grey_max: f64,
     pub block_size: i32,
+    /// Take every Nth pixel (in rows and columns) of the tape into the cloud.
+    pub cloud_step: usize,
     pub min_points: usize,
     pub min_side_points: usize,
     pub fit: FitMethod,
@@ -97,15 +99,16 @@ impl Default for Options {
     fn default() -> Self {
         Options {
             region: Region::default(),
-            grey_max: 55.0,
+            grey_max: 130.0,
             block_size: 5,
-            min_points: 1500,
-            min_side_points: 300,
+            cloud_step: 2,
+            min_points: 400,
+            min_side_points: 80,
             fit: FitMethod::Robust,
             ransac_threshold_mm: 0.8,
             band_mm: 2.0,
             min_beta_deg: 3.0,
-            normals_min_beta_deg: 8.0,
+            normals_min_beta_deg: 3.0,
             max_rms_mm: 1.2,
             max_split_ratio: 0.5,
             min_explained: 0.9,
@@ -180,6 +183,37 @@ pub struct StereoMeasurement {
     pub timings: Timings,
 }
 
+/// The matcher's block and the refinement's window reach this many pixels
+/// from their centre.
+const SEAM_RADIUS: usize = 4;
+
+/// The segmented tape: its sampled points with their pixels (crop index),
+/// and every tape pixel's rough point.
+struct Seg {
+    cloud: Vec<P3>,
+    pix: Vec<usize>,
+    rough: Vec<Option<P3>>,
+    w: usize,
+    h: usize,
+}
+
+impl Seg {
+    /// Whether every labelled pixel within `r` of pixel `i` has its label.
+    fn uniform(&self, labels: &[u8], i: usize, r: usize) -> bool {
+        let (x, y) = (i % self.w, i / self.w);
+        let own = labels[i];
+        for yy in y.saturating_sub(r)..(y + r + 1).min(self.h) {
+            let row = &labels[yy * self.w..(yy + 1) * self.w];
+            for &l in &row[x.saturating_sub(r)..(x + r + 1).min(self.w)] {
+                if l != 0 && l != own {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+}
+
 /// What `--debug` shows: the intermediate images and the fit.
 pub struct DebugData {
     /// The matched region, rectified (left, right), its disparity (px) and mask.
@@ -200,7 +234,7 @@ pub struct Pipeline {
     crop: Rect,
     min_disp: i32,
     num_disp: i32,
-    /// Homogeneous (crop column, crop row, disparity, 1) → supply frame.
+    /// Homogeneous (crop column, crop row, crop disparity, 1) → supply frame.
     to_supply: Matrix4<f64>,
     sgbm: Ptr<StereoSGBM>,
 }
@@ -278,18 +312,22 @@ impl Pipeline {
         let num_disp = (((d1v.ceil() as i32 + 2 - min_disp) + 15) / 16 * 16).max(16);
         let pad = opts.block_size;
         let (w, h) = (size.width, size.height);
-        let cx0 = ((u0.floor() as i32) - min_disp - num_disp - pad).clamp(0, w - 1);
+        // The right image's crop is the left one's shifted by the smallest
+        // disparity, so that the matcher searches only the region's range
+        // (from 0 in crop coordinates) and skips the columns no tape can be in.
+        let cx0 = ((u0.floor() as i32) - num_disp - pad).clamp(min_disp, w - 1);
         let cx1 = ((u1.ceil() as i32) + pad).clamp(cx0 + 1, w);
         let cy0 = ((v0.floor() as i32) - pad).clamp(0, h - 1);
         let cy1 = ((v1.ceil() as i32) + pad).clamp(cy0 + 1, h);
         let crop = Rect::new(cx0, cy0, cx1 - cx0, cy1 - cy0);
+        let crop_right = Rect::new(cx0 - min_disp, cy0, cx1 - cx0, cy1 - cy0);
         let mut maps = [(Mat::default(), Mat::default()), (Mat::default(), Mat::default())];
-        for (i, (k, d, rr, p)) in [(&k1, &d1, &r1, &p1), (&k2, &d2, &r2, &p2)].into_iter().enumerate() {
+        for (i, (k, d, rr, p, c)) in [(&k1, &d1, &r1, &p1, crop), (&k2, &d2, &r2, &p2, crop_right)].into_iter().enumerate() {
             let (mut m1, mut m2) = (Mat::default(), Mat::default());
             calib3d::init_undistort_rectify_map(k, d, rr, p, size, core::CV_16SC2, &mut m1, &mut m2).map_err(cv)?;
             maps[i] = (
-                Mat::roi(&m1, crop).map_err(cv)?.try_clone().map_err(cv)?,
-                Mat::roi(&m2, crop).map_err(cv)?.try_clone().map_err(cv)?,
+                Mat::roi(&m1, c).map_err(cv)?.try_clone().map_err(cv)?,
+                Mat::roi(&m2, c).map_err(cv)?.try_clone().map_err(cv)?,
             );
         }
         let mut rect_back = Matrix4::identity();
@@ -297,10 +335,11 @@ impl Pipeline {
         let mut shift = Matrix4::identity();
         shift[(0, 3)] = cx0 as f64;
         shift[(1, 3)] = cy0 as f64;
+        shift[(2, 3)] = min_disp as f64;
         let to_supply = calib.t_supply_cam1 * rect_back * m4(&q)? * shift;
         let b = opts.block_size;
         let sgbm = StereoSGBM::create(
-            min_disp,
+            0,
             num_disp,
             b,
             8 * b * b,
@@ -361,9 +400,9 @@ impl Pipeline {
         let mut disp16 = Mat::default();
         self.sgbm.compute(&rect[0], &rect[1], &mut disp16).map_err(cv)?;
         let t2 = Instant::now();
-        let (cloud, mask, disp) = self.segment(&rect[0], &rect[1], &disp16)?;
+        let (seg, mask, disp) = self.segment(&rect[0], &rect[1], &disp16)?;
         let t3 = Instant::now();
-        let (mut result, split, sides) = self.fit(&cloud);
+        let (mut result, split, sides) = self.fit(&seg);
         let t4 = Instant::now();
         let ms = |a: Instant, b: Instant| (b - a).as_secs_f64() * 1000.0;
         result.timings = Timings {
@@ -388,7 +427,7 @@ impl Pipeline {
 
     /// Tape pixels: dark, matched, inside the region; the largest connected
     /// region of them; their points in the supply frame.
-    fn segment(&self, left: &Mat, right: &Mat, disp16: &Mat) -> Result<(Vec<P3>, Mat, Mat), Error> {
+    fn segment(&self, left: &Mat, right: &Mat, disp16: &Mat) -> Result<(Seg, Mat, Mat), Error> {
         let mut disp = Mat::default();
         disp16.convert_to(&mut disp, core::CV_32F, 1.0 / 16.0, 0.0).map_err(cv)?;
         let mut smooth = Mat::default();
@@ -399,7 +438,7 @@ impl Pipeline {
         let raw = disp.data_typed::<f32>().map_err(cv)?;
         let sm = smooth.data_typed::<f32>().map_err(cv)?;
         let grey = mean.data_typed::<u8>().map_err(cv)?;
-        let valid_min = self.min_disp as f32;
+        let valid_min = 0.0f32;
         let m = &self.to_supply;
         let point = |i: usize, d: f64| -> P3 {
             let hv = m * Vector4::new((i % w) as f64, (i / w) as f64, d, 1.0);
@@ -433,7 +472,7 @@ impl Pipeline {
         let mut region = Mat::default();
         core::compare(&labels, &core::Scalar::all(best.0 as f64), &mut region, core::CMP_EQ).map_err(cv)?;
         let mut inner = Mat::default();
-        let kernel = imgproc::get_structuring_element(imgproc::MORPH_RECT, Size::new(7, 7), core::Point::new(-1, -1))
+        let kernel = imgproc::get_structuring_element(imgproc::MORPH_RECT, Size::new(9, 9), core::Point::new(-1, -1))
             .map_err(cv)?;
         imgproc::erode(&region, &mut inner, &kernel, core::Point::new(-1, -1), 1, core::BORDER_CONSTANT, core::Scalar::all(0.0))
             .map_err(cv)?;
@@ -441,6 +480,7 @@ impl Pipeline {
         let lab = labels.data_typed::<i32>().map_err(cv)?;
         let mut mask = vec![0u8; w * h];
         let mut cloud = Vec::with_capacity(best.1 as usize);
+        let mut pix = Vec::with_capacity(best.1 as usize);
         let lf = to_f32(left)?;
         let rf = to_f32(right)?;
         if best.0 > 0 {
@@ -449,6 +489,13 @@ impl Pipeline {
                     continue;
                 }
                 mask[i] = 128;
+                // Neighbouring points share most of their matching windows
+                // (their errors are correlated), so a sparser grid of them
+                // loses little precision and saves most of the time.
+                let step = self.opts.cloud_step.max(1);
+                if (i % w) % step != 0 || (i / w) % step != 0 {
+                    continue;
+                }
                 if inner_px[i] == 0 || (raw[i] - sm[i]).abs() > 1.0 {
                     continue;
                 }
@@ -459,19 +506,27 @@ impl Pipeline {
                 {
                     mask[i] = 255;
                     cloud.push(point(i, d));
+                    pix.push(i);
                 }
             }
         }
+        // Every tape pixel's rough point (from the matcher's disparity), to
+        // tell later which side each pixel's neighbourhood is on.
+        let rough: Vec<Option<P3>> = (0..w * h)
+            .map(|i| (mask[i] > 0).then(|| point(i, sm[i] as f64)))
+            .collect();
         let mask = Mat::new_rows_cols_with_data(h as i32, w as i32, &mask)
             .map_err(cv)?
             .try_clone()
             .map_err(cv)?;
-        Ok((cloud, mask, smooth))
+        let seg = Seg { cloud, pix, rough, w, h };
+        Ok((seg, mask, smooth))
     }
 
     /// The split, the planes and (l, α, β) with their status.
-    fn fit(&self, cloud: &[P3]) -> (StereoMeasurement, Option<Split>, Option<(Vec<P3>, Vec<P3>, Plane, Plane)>) {
+    fn fit(&self, seg: &Seg) -> (StereoMeasurement, Option<Split>, Option<(Vec<P3>, Vec<P3>, Plane, Plane)>) {
         let o = &self.opts;
+        let cloud = &seg.cloud[..];
         let mut q = Quality {
             points: cloud.len(),
             ..Quality::default()
@@ -525,7 +580,22 @@ impl Pipeline {
             // plane it lies on; the bend's seam (near both) to neither.
             let noise = p1.rms_mm.max(p2.rms_mm).max(0.05);
             let (mut f1, mut f2) = (Vec::new(), Vec::new());
-            for p in cloud {
+            let labels: Vec<u8> = seg
+                .rough
+                .iter()
+                .map(|r| match r {
+                    None => 0,
+                    Some(p) if p1.distance(p).abs() <= p2.distance(p).abs() => 1,
+                    Some(_) => 2,
+                })
+                .collect();
+            for (p, &i) in cloud.iter().zip(&seg.pix) {
+                // A point whose matching windows reach over the bend's seam
+                // mixes both sides' depths: on a steep side that is several
+                // mm of it, so such points belong to neither.
+                if !seg.uniform(&labels, i, SEAM_RADIUS) {
+                    continue;
+                }
                 let (a, b) = (p1.distance(p).abs(), p2.distance(p).abs());
                 if a < 4.0 * noise && b > a + 3.0 * noise {
                     f1.push(*p);
@@ -679,11 +749,12 @@ fn to_f32(m: &Mat) -> Result<Vec<f32>, Error> {
     Ok(m.data_typed::<u8>().map_err(cv)?.iter().map(|&v| v as f32).collect())
 }
 
-/// Sub-pixel disparity by Gauss-Newton on a 5x7 window (1-D Lucas-Kanade
-/// along the epipolar line), started from the matcher's disparity: SGBM's
-/// own sub-pixel interpolation locks to whole pixels, which turns a slanted
-/// flat side into steps and biases its plane. `None` where the window has no
-/// texture or the refinement runs away.
+/// Sub-pixel disparity by Gauss-Newton on a 5x7 window (Lucas-Kanade along
+/// the epipolar line, with the disparity's slope across the window: a steep
+/// side's disparity changes by pixels within one window), started from the
+/// matcher's disparity. SGBM's own sub-pixel interpolation locks to whole
+/// pixels, which turns a slanted flat side into steps and biases its plane.
+/// `None` where the window has no texture or the refinement runs away.
 fn refine_disparity(l: &[f32], r: &[f32], w: usize, h: usize, x: usize, y: usize, d0: f64) -> Option<f64> {
     const HX: i64 = 2;
     const HY: i64 = 3;
@@ -691,13 +762,15 @@ fn refine_disparity(l: &[f32], r: &[f32], w: usize, h: usize, x: usize, y: usize
     if yi < HY || yi + HY >= h as i64 || xi < HX || xi + HX >= w as i64 {
         return None;
     }
-    let mut d = d0;
-    for _ in 0..4 {
-        let (mut num, mut den) = (0.0f64, 0.0f64);
+    // d(i, j) = d + gx i + gy j over the window's offsets (i, j).
+    let (mut d, mut gx, mut gy) = (d0, 0.0f64, 0.0f64);
+    for _ in 0..5 {
+        let mut a = nalgebra::Matrix3::<f64>::zeros();
+        let mut b = nalgebra::Vector3::<f64>::zeros();
         for dy in -HY..=HY {
             let row = ((yi + dy) as usize) * w;
             for dx in -HX..=HX {
-                let xr = (xi + dx) as f64 - d;
+                let xr = (xi + dx) as f64 - (d + gx * dx as f64 + gy * dy as f64);
                 let x0 = xr.floor();
                 let t = (xr - x0) as f32;
                 let x0 = x0 as i64;
@@ -706,21 +779,24 @@ fn refine_disparity(l: &[f32], r: &[f32], w: usize, h: usize, x: usize, y: usize
                 }
                 let k = row + x0 as usize;
                 let rv = r[k] * (1.0 - t) + r[k + 1] * t;
-                let g = 0.5 * ((r[k + 1] - r[k - 1]) * (1.0 - t) + (r[k + 2] - r[k]) * t);
-                let e = l[row + (xi + dx) as usize] - rv;
-                num += (g * e) as f64;
-                den += (g * g) as f64;
+                let g = (0.5 * ((r[k + 1] - r[k - 1]) * (1.0 - t) + (r[k + 2] - r[k]) * t)) as f64;
+                let e = (l[row + (xi + dx) as usize] - rv) as f64;
+                let v = nalgebra::Vector3::new(1.0, dx as f64, dy as f64);
+                a += v * v.transpose() * (g * g);
+                b += v * (g * e);
             }
         }
-        if den < 50.0 {
+        if a[(0, 0)] < 50.0 {
             return None;
         }
-        let step = -num / den;
-        d += step;
+        let step = a.try_inverse()? * (-b);
+        d += step.x;
+        gx = (gx + step.y).clamp(-0.9, 0.9);
+        gy = (gy + step.z).clamp(-1.5, 1.5);
         if (d - d0).abs() > 1.5 {
             return None;
         }
-        if step.abs() < 0.005 {
+        if step.x.abs() < 0.003 {
             break;
         }
     }

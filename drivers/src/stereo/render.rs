@@ -180,6 +180,8 @@ pub struct Conditions {
     pub background_albedo: f64,
     /// Light other than the projector's, as a fraction of the projector's.
     pub ambient: f64,
+    /// Exposure: set for the black tape, so brighter things saturate.
+    pub exposure: f64,
 }
 
 impl Default for Conditions {
@@ -190,6 +192,7 @@ impl Default for Conditions {
             supply_albedo: 0.65,
             background_albedo: 0.9,
             ambient: 0.12,
+            exposure: 2.5,
         }
     }
 }
@@ -214,7 +217,7 @@ fn speckle(u: f64, v: f64) -> f64 {
     let a = hash(i, j, 7) * (1.0 - su) + hash(i + 1, j, 7) * su;
     let b = hash(i, j + 1, 7) * (1.0 - su) + hash(i + 1, j + 1, 7) * su;
     let n = a * (1.0 - sv) + b * sv;
-    ((n - 0.5) * 2.2 + 0.5).clamp(0.0, 1.0)
+    ((n - 0.5) * 1.8 + 0.5).clamp(0.0, 1.0)
 }
 
 /// The supply unit's block: behind the clamp edge, around the tape.
@@ -291,21 +294,27 @@ pub fn render(rig: &Rig, cam: &Camera, s: &Specimen, c: &Conditions, seed: u64) 
     let mut data = Vec::with_capacity((cam.width * cam.height) as usize);
     for v in 0..cam.height {
         for u in 0..cam.width {
-            let d = cam.ray(u as f64, v as f64);
+            // 2x2 samples per pixel: a sensor pixel integrates the light on
+            // its area, and the speckle must not alias differently in the two
+            // cameras.
             let mut grey = 0.0;
-            if let Some((t, albedo, n)) = trace(s, c, &o, &d) {
-                let p = o + d * t;
-                let q = proj_inv.transform_point(&Point3::from(p));
-                let to_light = proj_center - p;
-                let dist = to_light.norm();
-                let cos = n.dot(&to_light).abs() / dist;
-                let pattern = if q.z > 0.0 {
-                    speckle(q.x / q.z / rig.speckle_cell, q.y / q.z / rig.speckle_cell)
-                } else {
-                    0.0
-                };
-                let falloff = (520.0 / dist).powi(2);
-                grey = 255.0 * albedo * (c.ambient + (1.0 - c.ambient) * pattern * cos * falloff);
+            for k in 0..4 {
+                let (du, dv) = ((k % 2) as f64 * 0.5 - 0.25, (k / 2) as f64 * 0.5 - 0.25);
+                let d = cam.ray(u as f64 + du, v as f64 + dv);
+                if let Some((t, albedo, n)) = trace(s, c, &o, &d) {
+                    let p = o + d * t;
+                    let q = proj_inv.transform_point(&Point3::from(p));
+                    let to_light = proj_center - p;
+                    let dist = to_light.norm();
+                    let cos = n.dot(&to_light).abs() / dist;
+                    let pattern = if q.z > 0.0 {
+                        speckle(q.x / q.z / rig.speckle_cell, q.y / q.z / rig.speckle_cell)
+                    } else {
+                        0.0
+                    };
+                    let falloff = (520.0 / dist).powi(2);
+                    grey += 0.25 * 255.0 * c.exposure * albedo * (c.ambient + (1.0 - c.ambient) * pattern * cos * falloff);
+                }
             }
             let z: f64 = StandardNormal.sample(&mut rng);
             data.push((grey + c.noise_sd * z).round().clamp(0.0, 255.0) as u8);
@@ -448,8 +457,8 @@ mod tests {
         };
         let (tape, tape_sd) = at(P3::new(30.0, 0.0, 0.0));
         let (supply, _) = at(P3::new(-30.0, 0.0, -25.0));
-        assert!(tape < 40.0, "{tape}");
-        assert!(tape_sd > 5.0, "{tape_sd}");
-        assert!(supply > 70.0, "{supply}");
+        assert!(tape < 100.0, "{tape}");
+        assert!(tape_sd > 10.0, "{tape_sd}");
+        assert!(supply > 180.0, "{supply}");
     }
 }
