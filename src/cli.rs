@@ -11,7 +11,7 @@ use std::path::PathBuf;
     about = "Run declarative experiment plans on a CFRP tape bending cell"
 )]
 #[command(
-    after_help = "`planrun PLAN` is short for `planrun run PLAN`.\n\nExit codes: 0 done; 2 bad usage; 3 invalid plan or cell file; 4 the run was aborted by a cell fault; 5 a file could not be read or written; 6 the cell is in use by another run; 130 interrupted."
+    after_help = "`planrun PLAN` is short for `planrun run PLAN`.\n\nExit codes: 0 done; 2 bad usage; 3 invalid plan, cell file, calibration or images; 4 the run was aborted by a cell fault; 5 a file could not be read or written; 6 the cell is in use by another run; 7 a stereo pair could not be measured reliably; 130 interrupted."
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -38,6 +38,12 @@ pub enum Command {
     Schedule(ScheduleArgs),
     /// Write a run's HTML report (or, with --history, the history of all runs).
     Report(ReportArgs),
+    /// Measure one stereo pair: l, α, β and the measurement's quality.
+    Measure(crate::stereo::MeasureArgs),
+    /// Write the simulated camera's stereo pairs, their truth and its calibration (a test set).
+    Render(crate::stereo::RenderArgs),
+    /// The stereo camera: calibrate it from checkerboard pairs, grab pairs from two webcams.
+    Camera(crate::stereo::CameraArgs),
     /// Print the JSON Schema of plan files, cell files or geometry-files (as shipped in schema/).
     Schema {
         #[arg(value_enum)]

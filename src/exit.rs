@@ -6,6 +6,8 @@ pub const INVALID: u8 = 3;
 pub const ABORTED: u8 = 4;
 pub const IO: u8 = 5;
 pub const BUSY: u8 = 6;
+/// A stereo pair was read but could not be measured reliably.
+pub const UNMEASURED: u8 = 7;
 pub const INTERRUPTED: u8 = 130;
 
 /// A run that ended but did not complete.
@@ -37,6 +39,9 @@ fn code_of(e: &anyhow::Error) -> u8 {
             return match d {
                 drivers::Error::Read { .. } => IO,
                 drivers::Error::CellFile(_) => INVALID,
+                drivers::Error::Calibration { .. } | drivers::Error::Images { .. } => INVALID,
+                drivers::Error::Camera { .. } => IO,
+                drivers::Error::OpenCv(_) => 1,
             };
         }
         if let Some(results::Error::Busy { .. }) = cause.downcast_ref::<results::Error>() {

@@ -6,6 +6,7 @@ mod cli;
 mod exit;
 mod output;
 mod run;
+mod stereo;
 
 use clap::Parser;
 
@@ -21,6 +22,9 @@ fn main() -> std::process::ExitCode {
         cli::Command::Params(a) => run::params(&a),
         cli::Command::Schedule(a) => run::schedule(&a),
         cli::Command::Report(a) => run::report(&a),
+        cli::Command::Measure(a) => stereo::measure(&a),
+        cli::Command::Render(a) => stereo::render(&a),
+        cli::Command::Camera(a) => stereo::camera(&a),
         cli::Command::Schema { kind } => run::schema(kind),
     };
     exit::finish(result)

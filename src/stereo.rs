@@ -49,6 +49,9 @@ pub struct RenderArgs {
     /// Sensor noise, grey levels (sd).
     #[arg(long, default_value_t = 2.0)]
     pub noise: f64,
+    /// The scene without a tape (the supply unit and the background only).
+    #[arg(long)]
+    pub empty: bool,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
 }
@@ -120,10 +123,10 @@ pub fn measure(a: &MeasureArgs) -> Result<()> {
             e => e,
         })?;
     if let (Some(dir), Some(d)) = (&a.debug, &dbg) {
+        debug::write_debug(dir, d, &m)?;
         let (fl, fr) = pipeline.rectify_full(&left, &right)?;
         drivers::stereo::pipeline::write_image(&dir.join("rectified_full_left.png"), &fl)?;
         drivers::stereo::pipeline::write_image(&dir.join("rectified_full_right.png"), &fr)?;
-        debug::write_debug(dir, d, &m)?;
     }
     if a.json {
         println!("{}", serde_json::to_string(&m)?);
@@ -177,6 +180,15 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         }],
         None => testset::grid(a.step),
     };
+    let cases: Vec<testset::Case> = cases
+        .into_iter()
+        .map(|mut c| {
+            if a.empty {
+                c.specimen.length_mm = 0.0;
+            }
+            c
+        })
+        .collect();
     testset::write_set(&a.out, &rig, &cases, &cond)?;
     println!("wrote {} pairs, their truth and calib.yaml to {}", cases.len(), a.out.display());
     Ok(())

@@ -1,0 +1,139 @@
+//! End-to-end tests of `planrun measure` and `planrun render`: a rendered
+//! pair is measured to within the accuracy the benchmark reports, `--json`
+//! and `--debug` give what they promise, and every bad input (missing or
+//! malformed calibration, a calibration for another image size, images of
+//! different sizes, a missing image, a scene without tape) ends with a clear
+//! message and its exit code, never a panic.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("planrun-measure-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn planrun(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_planrun"))
+        .args(args)
+        .output()
+        .expect("planrun runs")
+}
+
+fn s(p: &Path) -> String {
+    p.display().to_string()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn render(dir: &Path, extra: &[&str]) {
+    let mut args = vec!["render", "--out"];
+    let d = s(dir);
+    args.push(&d);
+    args.extend_from_slice(extra);
+    let o = planrun(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+fn measure(dir: &Path, calib: &Path, left: &Path, right: &Path, extra: &[&str]) -> Output {
+    let (c, l, r) = (s(calib), s(left), s(right));
+    let mut args = vec!["measure", "--calib", &c, &l, &r];
+    args.extend_from_slice(extra);
+    let _ = dir;
+    planrun(&args)
+}
+
+#[test]
+fn a_rendered_pair_is_measured_with_its_quality_and_debug_images() {
+    let d = scratch("ok");
+    render(&d, &["--beta", "-45", "--alpha", "10", "--l", "60"]);
+    let dbg = d.join("debug");
+    let o = measure(&d, &d.join("calib.yaml"), &d.join("0000_left.png"), &d.join("0000_right.png"), &["--json", "--debug", &s(&dbg)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["status"], "ok");
+    let (b, a, l) = (v["beta_deg"].as_f64().unwrap(), v["alpha_deg"].as_f64().unwrap(), v["l_mm"].as_f64().unwrap());
+    assert!((b + 45.0).abs() < 0.5, "β {b}");
+    assert!((a - 10.0).abs() < 0.5, "α {a}");
+    assert!((l - 60.0).abs() < 1.0, "l {l}");
+    assert!(v["quality"]["free_points"].as_u64().unwrap() > 500);
+    assert!(v["quality"]["fixed_rms_mm"].as_f64().unwrap() < 0.5);
+    for f in ["rectified_left.png", "rectified_right.png", "disparity.png", "mask.png", "split_error.png", "planes.png"] {
+        let p = dbg.join(f);
+        assert!(std::fs::metadata(&p).map(|m| m.len() > 100).unwrap_or(false), "{} missing", p.display());
+    }
+    // The text form names the numbers and the quality.
+    let o = measure(&d, &d.join("calib.yaml"), &d.join("0000_left.png"), &d.join("0000_right.png"), &[]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("β -4") && out.contains("plane residuals"), "{out}");
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn bad_inputs_give_clear_errors_and_exit_codes() {
+    let d = scratch("bad");
+    render(&d, &["--beta", "30"]);
+    let (l, r) = (d.join("0000_left.png"), d.join("0000_right.png"));
+    let calib = d.join("calib.yaml");
+
+    // A missing calibration file.
+    let o = measure(&d, &d.join("nope.yaml"), &l, &r, &[]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(stderr(&o).contains("nope.yaml") && stderr(&o).contains("no such file"), "{}", stderr(&o));
+
+    // A file that is not OpenCV YAML at all.
+    let junk = d.join("junk.yaml");
+    std::fs::write(&junk, "K1: [1, 2\n  nonsense: {").unwrap();
+    let o = measure(&d, &junk, &l, &r, &[]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(stderr(&o).contains("junk.yaml"), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+
+    // OpenCV YAML without the keys GEOMETRY.md requires.
+    let partial = d.join("partial.yaml");
+    std::fs::write(&partial, "%YAML:1.0\n---\nimage_width: 1280\n").unwrap();
+    let o = measure(&d, &partial, &l, &r, &[]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(stderr(&o).contains("`image_height` is missing"), "{}", stderr(&o));
+
+    // A calibration for another image size.
+    let text = std::fs::read_to_string(&calib).unwrap();
+    assert!(text.contains("image_width: 1280"), "{text}");
+    let other = d.join("other_size.yaml");
+    std::fs::write(&other, text.replace("image_width: 1280", "image_width: 640")).unwrap();
+    let o = measure(&d, &other, &l, &r, &[]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(stderr(&o).contains("other_size.yaml") && stderr(&o).contains("640x720"), "{}", stderr(&o));
+
+    // Images of different sizes (the debug crop is smaller than the frame).
+    let dbg = d.join("debug");
+    let o = measure(&d, &calib, &l, &r, &["--debug", &s(&dbg)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = measure(&d, &calib, &l, &dbg.join("rectified_right.png"), &[]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(stderr(&o).contains("left image is 1280x720 but the right one is"), "{}", stderr(&o));
+
+    // A missing image.
+    let o = measure(&d, &calib, &l, &d.join("missing.png"), &[]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(stderr(&o).contains("missing.png"), "{}", stderr(&o));
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn a_scene_without_tape_is_a_status_not_a_number() {
+    let d = scratch("empty");
+    render(&d, &["--beta", "30", "--empty"]);
+    let o = measure(&d, &d.join("calib.yaml"), &d.join("0000_left.png"), &d.join("0000_right.png"), &["--json"]);
+    assert_eq!(o.status.code(), Some(7), "{}", stderr(&o));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["status"], "too_few_points");
+    assert!(v["beta_deg"].is_null() && v["alpha_deg"].is_null() && v["l_mm"].is_null(), "{v}");
+    assert!(v["reason"].as_str().unwrap().contains("tape"), "{v}");
+    std::fs::remove_dir_all(&d).unwrap();
+}
