@@ -61,7 +61,8 @@ environment:
 batches: []
 
 measurement:
-  mode: ideal                   # measured = achieved + noise
+  mode: ideal                   # ideal: measured = achieved + noise; stereo: the specimen is
+                                # rendered and measured by the stereo pipeline (noise keys unused)
   beta_noise_deg: 0.5
   alpha_noise_deg: 0.3
   l_noise_mm: 0.3

@@ -137,3 +137,29 @@ fn a_scene_without_tape_is_a_status_not_a_number() {
     assert!(v["reason"].as_str().unwrap().contains("tape"), "{v}");
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+/// The heat sweep's choice with the cell measuring by rendered stereo pairs
+/// agrees with the ideal measurement's (same seed, same specimens).
+#[test]
+fn the_heat_sweep_on_the_stereo_sim_cell_chooses_as_the_ideal_one() {
+    let d = scratch("sweep");
+    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let sim = std::fs::read_to_string(repo.join("cells/sim.yaml")).unwrap();
+    assert!(sim.contains("  mode: ideal "), "cells/sim.yaml changed its measurement key");
+    let stereo_cell = d.join("stereo.yaml");
+    std::fs::write(&stereo_cell, sim.replace("  mode: ideal ", "  mode: stereo ")).unwrap();
+    let plan = repo.join("plans/heat_sweep.yaml");
+    let run = |cell: &str, out: &str| -> Value {
+        let (p, o) = (s(&plan), s(&d.join(out)));
+        let o = planrun(&["run", &p, "--cell", cell, "--seed", "11", "--out", &o, "--json"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let ideal = run("sim", "ideal");
+    let stereo = run(&s(&stereo_cell), "stereo");
+    let h = |v: &Value| v["choice"]["value"].as_f64().unwrap();
+    assert!((h(&ideal) - h(&stereo)).abs() <= 0.25, "ideal {} s, stereo {} s", h(&ideal), h(&stereo));
+    // The stereo run really measured by the pipeline: every cycle measured.
+    assert_eq!(stereo["specimens"], ideal["specimens"], "{stereo}");
+    std::fs::remove_dir_all(&d).unwrap();
+}

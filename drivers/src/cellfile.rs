@@ -353,10 +353,10 @@ fn check(c: &CellFile, text: &str) -> Vec<Issue> {
         bad("real_time", "must be a non-negative factor".into());
     }
     let m = &c.measurement;
-    if m.mode == MeasurementMode::Stereo {
+    if m.mode == MeasurementMode::Stereo && !cfg!(feature = "stereo") {
         bad(
             "measurement.mode",
-            "the stereo measurement is not part of this build yet; use `ideal`".into(),
+            "this build has no stereo measurement (drivers' feature `stereo`); use `ideal`".into(),
         );
     }
     for (k, v) in [

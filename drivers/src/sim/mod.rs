@@ -36,6 +36,12 @@ pub struct SimCell {
     faulted: bool,
     /// Injected faults' own random stream.
     fault_rng: ChaCha8Rng,
+    seed: u64,
+    /// The tape fed for the current specimen, mm (what the camera sees).
+    fed_mm: f64,
+    /// The rendered stereo camera, made on the first stereo measurement.
+    #[cfg(feature = "stereo")]
+    camera: Option<crate::stereo::simcam::SimCamera>,
 }
 
 impl SimCell {
@@ -58,6 +64,10 @@ impl SimCell {
             lamp_on: false,
             faulted: false,
             fault_rng: ChaCha8Rng::seed_from_u64(seed ^ 0xFA17_FA17_FA17_FA17),
+            seed,
+            fed_mm: 0.0,
+            #[cfg(feature = "stereo")]
+            camera: None,
         }
     }
 
@@ -144,6 +154,7 @@ impl Cell for SimCell {
         }
         self.bent = None;
         self.preheat_s = None;
+        self.fed_mm = length_mm;
         let t = self.info.timing.feed_s(length_mm);
         self.advance(t);
         Ok(())
@@ -242,6 +253,13 @@ impl Cell for SimCell {
                 reason: "injected failure: no reliable bend found".into(),
             });
         }
+        #[cfg(feature = "stereo")]
+        if m.mode == crate::cellfile::MeasurementMode::Stereo {
+            // The same draws as the ideal measurement keep the process's
+            // random stream, so a seed bends the same specimens in both modes.
+            let _ = (zb, za, zl);
+            return Ok(self.stereo_measure(b));
+        }
         Ok(Measurement::Measured {
             l_mm: b.l_mm + m.l_noise_mm * zl,
             alpha_deg: b.alpha_deg + m.alpha_noise_deg * za,
@@ -267,6 +285,28 @@ impl Cell for SimCell {
 }
 
 impl SimCell {
+    #[cfg(feature = "stereo")]
+    fn stereo_measure(&mut self, b: Bent) -> Measurement {
+        if self.camera.is_none() {
+            match crate::stereo::simcam::SimCamera::new() {
+                Ok(c) => self.camera = Some(c),
+                Err(e) => {
+                    return Measurement::Failed {
+                        reason: format!("the simulated stereo camera cannot be set up: {e}"),
+                    };
+                }
+            }
+        }
+        let bend = engine::kinematics::Bend {
+            l_mm: b.l_mm,
+            alpha_deg: b.alpha_deg,
+            beta_deg: b.beta_deg,
+        };
+        let seed = self.seed ^ self.specimens.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        let fed = self.fed_mm;
+        self.camera.as_mut().expect("made above").measure(bend, fed, seed)
+    }
+
     /// Whether the simulated lamp is on (for safety tests).
     pub fn lamp_on(&self) -> bool {
         self.lamp_on

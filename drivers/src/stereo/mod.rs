@@ -8,3 +8,4 @@ pub mod testset;
 pub mod debug;
 pub mod calibrate;
 pub mod source;
+pub mod simcam;

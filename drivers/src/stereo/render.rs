@@ -74,6 +74,9 @@ impl Camera {
             let (dx, dy) = self.distort(x, y);
             x += xd - dx;
             y += yd - dy;
+            if (xd - dx).abs() + (yd - dy).abs() < 1e-12 {
+                break;
+            }
         }
         (self.pose.rotation * P3::new(x, y, 1.0)).normalize()
     }
@@ -247,12 +250,35 @@ fn hit_box(o: &P3, d: &P3) -> Option<(f64, P3)> {
     (t0 <= t1 && t0 > 1e-6).then_some((t0, normal))
 }
 
+/// A specimen's geometry, computed once per image.
+struct Scene {
+    c: P3,
+    m: P3,
+    n2: P3,
+    /// The free side's rotation, inverted: bent points back to the flat tape.
+    unbend: UnitQuaternion<f64>,
+    length_mm: f64,
+    half_width_mm: f64,
+}
+
+impl Scene {
+    fn new(s: &Specimen) -> Scene {
+        let b = &s.bend;
+        Scene {
+            c: b.line_point().coords,
+            m: b.free_direction(),
+            n2: b.free_normal(),
+            unbend: b.rotation(b.beta_deg.to_radians()).inverse(),
+            length_mm: s.length_mm,
+            half_width_mm: s.width_mm / 2.0,
+        }
+    }
+}
+
 /// The nearest surface along a ray: distance, albedo, unit normal.
-fn trace(s: &Specimen, c: &Conditions, o: &P3, d: &P3) -> Option<(f64, f64, P3)> {
-    let bend = &s.bend;
-    let cpt = bend.line_point().coords;
-    let m = bend.free_direction();
-    let on_tape = |p: &P3| p.x >= 0.0 && p.x <= s.length_mm && p.y.abs() <= s.width_mm / 2.0;
+fn trace(s: &Scene, c: &Conditions, o: &P3, d: &P3) -> Option<(f64, f64, P3)> {
+    let (cpt, m) = (s.c, s.m);
+    let on_tape = |p: &P3| p.x >= 0.0 && p.x <= s.length_mm && p.y.abs() <= s.half_width_mm;
     let mut best: Option<(f64, f64, P3)> = None;
     let mut take = |t: f64, albedo: f64, n: P3| {
         if t > 1e-6 && best.is_none_or(|(bt, _, _)| t < bt) {
@@ -266,12 +292,12 @@ fn trace(s: &Specimen, c: &Conditions, o: &P3, d: &P3) -> Option<(f64, f64, P3)>
             take(t, c.tape_albedo, P3::z());
         }
     }
-    let n2 = bend.free_normal();
+    let n2 = s.n2;
     let den = d.dot(&n2);
     if den.abs() > 1e-12 {
         let t = (cpt - o).dot(&n2) / den;
         let p = o + d * t;
-        let flat = cpt + bend.rotation(bend.beta_deg.to_radians()).inverse() * (p - cpt);
+        let flat = cpt + s.unbend * (p - cpt);
         if on_tape(&flat) && (flat - cpt).dot(&m) > 0.0 {
             take(t, c.tape_albedo, n2);
         }
@@ -285,15 +311,18 @@ fn trace(s: &Specimen, c: &Conditions, o: &P3, d: &P3) -> Option<(f64, f64, P3)>
     best
 }
 
-/// Renders one camera's image of a specimen.
+/// Renders one camera's image of a specimen (rows split over two threads;
+/// each row's noise has its own seed, so the image does not depend on them).
 pub fn render(rig: &Rig, cam: &Camera, s: &Specimen, c: &Conditions, seed: u64) -> Image {
+    let scene = Scene::new(s);
     let proj_inv = rig.projector.inverse();
     let proj_center = rig.projector.translation.vector;
     let o = cam.center();
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut data = Vec::with_capacity((cam.width * cam.height) as usize);
-    for v in 0..cam.height {
-        for u in 0..cam.width {
+    let (w, h) = (cam.width as usize, cam.height as usize);
+    let mut data = vec![0u8; w * h];
+    let row = |v: usize, out: &mut [u8]| {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ (v as u64).wrapping_mul(0x2545_F491_4F6C_DD1D));
+        for (u, px) in out.iter_mut().enumerate() {
             // 2x2 samples per pixel: a sensor pixel integrates the light on
             // its area, and the speckle must not alias differently in the two
             // cameras.
@@ -301,7 +330,7 @@ pub fn render(rig: &Rig, cam: &Camera, s: &Specimen, c: &Conditions, seed: u64) 
             for k in 0..4 {
                 let (du, dv) = ((k % 2) as f64 * 0.5 - 0.25, (k / 2) as f64 * 0.5 - 0.25);
                 let d = cam.ray(u as f64 + du, v as f64 + dv);
-                if let Some((t, albedo, n)) = trace(s, c, &o, &d) {
+                if let Some((t, albedo, n)) = trace(&scene, c, &o, &d) {
                     let p = o + d * t;
                     let q = proj_inv.transform_point(&Point3::from(p));
                     let to_light = proj_center - p;
@@ -317,9 +346,21 @@ pub fn render(rig: &Rig, cam: &Camera, s: &Specimen, c: &Conditions, seed: u64) 
                 }
             }
             let z: f64 = StandardNormal.sample(&mut rng);
-            data.push((grey + c.noise_sd * z).round().clamp(0.0, 255.0) as u8);
+            *px = (grey + c.noise_sd * z).round().clamp(0.0, 255.0) as u8;
         }
-    }
+    };
+    let half = h / 2;
+    let (top, bottom) = data.split_at_mut(half * w);
+    std::thread::scope(|sc| {
+        sc.spawn(|| {
+            for (v, out) in top.chunks_mut(w).enumerate() {
+                row(v, out);
+            }
+        });
+        for (v, out) in bottom.chunks_mut(w).enumerate() {
+            row(half + v, out);
+        }
+    });
     Image {
         width: cam.width,
         height: cam.height,

@@ -1,0 +1,57 @@
+//! The simulated cell's stereo camera (`measurement: {mode: stereo}`): it
+//! renders the bent specimen with the standard rig and measures it with the
+//! real pipeline, so a plan on the simulated cell exercises the whole
+//! measurement, its errors and its refusals.
+
+use super::pipeline::{Options, Pipeline, Status, image_to_mat};
+use super::render::{Conditions, Rig, Specimen, render_pair};
+use crate::Error;
+use engine::cell::Measurement;
+use engine::kinematics::Bend;
+
+pub struct SimCamera {
+    rig: Rig,
+    cond: Conditions,
+    pipeline: Pipeline,
+}
+
+impl SimCamera {
+    pub fn new() -> Result<SimCamera, Error> {
+        let rig = Rig::standard();
+        let pipeline = Pipeline::new(rig.calibration(), Options::default())?;
+        Ok(SimCamera {
+            rig,
+            cond: Conditions::default(),
+            pipeline,
+        })
+    }
+
+    /// Photographs and measures a tape of `length_mm` from the clamp edge,
+    /// bent as `bend`; `seed` draws the image noise.
+    pub fn measure(&mut self, bend: Bend, length_mm: f64, seed: u64) -> Measurement {
+        let s = Specimen {
+            bend,
+            length_mm,
+            width_mm: 30.0,
+        };
+        let (l, r) = render_pair(&self.rig, &s, &self.cond, seed);
+        let result = image_to_mat(&l)
+            .and_then(|lm| Ok((lm, image_to_mat(&r)?)))
+            .and_then(|(lm, rm)| self.pipeline.measure(&lm, &rm, false));
+        match result {
+            Ok((m, _)) => match (m.status, m.l_mm, m.alpha_deg, m.beta_deg) {
+                (Status::Ok, Some(l_mm), Some(alpha_deg), Some(beta_deg)) => Measurement::Measured {
+                    l_mm,
+                    alpha_deg,
+                    beta_deg,
+                },
+                _ => Measurement::Failed {
+                    reason: format!("stereo measurement {}: {}", m.status.as_str(), m.reason),
+                },
+            },
+            Err(e) => Measurement::Failed {
+                reason: format!("stereo measurement failed: {e}"),
+            },
+        }
+    }
+}
