@@ -134,7 +134,10 @@ pub fn measure(a: &MeasureArgs) -> Result<()> {
         let q = &m.quality;
         match (m.l_mm, m.alpha_deg, m.beta_deg) {
             (Some(l), Some(al), Some(b)) => {
-                println!("l {l:.2} mm   α {al:.2}°   β {b:.2}°   ({})", m.status.as_str())
+                println!(
+                    "l {l:.2} mm   α {al:.2}°   β {b:.2}°   ({})",
+                    m.status.as_str()
+                )
             }
             _ => println!("not measured ({}): {}", m.status.as_str(), m.reason),
         }
@@ -156,7 +159,11 @@ pub fn measure(a: &MeasureArgs) -> Result<()> {
     if m.status != Status::Ok {
         return Err(RunEnded {
             code: crate::exit::UNMEASURED,
-            message: format!("the pair could not be measured reliably ({}): {}", m.status.as_str(), m.reason),
+            message: format!(
+                "the pair could not be measured reliably ({}): {}",
+                m.status.as_str(),
+                m.reason
+            ),
         }
         .into());
     }
@@ -190,7 +197,11 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         })
         .collect();
     testset::write_set(&a.out, &rig, &cases, &cond)?;
-    println!("wrote {} pairs, their truth and calib.yaml to {}", cases.len(), a.out.display());
+    println!(
+        "wrote {} pairs, their truth and calib.yaml to {}",
+        cases.len(),
+        a.out.display()
+    );
     Ok(())
 }
 
@@ -202,7 +213,12 @@ pub fn camera(a: &CameraArgs) -> Result<()> {
                 .split_once('x')
                 .and_then(|(x, y)| Some((x.parse::<i32>().ok()?, y.parse::<i32>().ok()?)))
                 .filter(|(x, y)| *x >= 2 && *y >= 2)
-                .with_context(|| format!("--board must be COLSxROWS inner corners, e.g. 9x6 (got {})", c.board))?;
+                .with_context(|| {
+                    format!(
+                        "--board must be COLSxROWS inner corners, e.g. 9x6 (got {})",
+                        c.board
+                    )
+                })?;
             let pairs = source::FolderSource::open(&c.dir)?.pairs().to_vec();
             let result = calibrate::calibrate_pairs(&pairs, (cols, rows), c.square, c.supply_pair)?;
             result.calibration.write(&c.out)?;
@@ -218,11 +234,18 @@ pub fn camera(a: &CameraArgs) -> Result<()> {
         CameraCommand::Grab(g) => {
             use source::CameraSource;
             let mut cam = source::WebcamPair::open(&g.left, &g.right, g.width, g.height)?;
-            std::fs::create_dir_all(&g.out).with_context(|| format!("cannot create {}", g.out.display()))?;
+            std::fs::create_dir_all(&g.out)
+                .with_context(|| format!("cannot create {}", g.out.display()))?;
             for i in 0..g.count {
                 let (l, r) = cam.grab()?;
-                drivers::stereo::pipeline::write_image(&g.out.join(format!("{i:04}_left.png")), &l)?;
-                drivers::stereo::pipeline::write_image(&g.out.join(format!("{i:04}_right.png")), &r)?;
+                drivers::stereo::pipeline::write_image(
+                    &g.out.join(format!("{i:04}_left.png")),
+                    &l,
+                )?;
+                drivers::stereo::pipeline::write_image(
+                    &g.out.join(format!("{i:04}_right.png")),
+                    &r,
+                )?;
             }
             println!("grabbed {} pairs into {}", g.count, g.out.display());
             Ok(())

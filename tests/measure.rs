@@ -53,24 +53,56 @@ fn a_rendered_pair_is_measured_with_its_quality_and_debug_images() {
     let d = scratch("ok");
     render(&d, &["--beta", "-45", "--alpha", "10", "--l", "60"]);
     let dbg = d.join("debug");
-    let o = measure(&d, &d.join("calib.yaml"), &d.join("0000_left.png"), &d.join("0000_right.png"), &["--json", "--debug", &s(&dbg)]);
+    let o = measure(
+        &d,
+        &d.join("calib.yaml"),
+        &d.join("0000_left.png"),
+        &d.join("0000_right.png"),
+        &["--json", "--debug", &s(&dbg)],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let v: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["status"], "ok");
-    let (b, a, l) = (v["beta_deg"].as_f64().unwrap(), v["alpha_deg"].as_f64().unwrap(), v["l_mm"].as_f64().unwrap());
+    let (b, a, l) = (
+        v["beta_deg"].as_f64().unwrap(),
+        v["alpha_deg"].as_f64().unwrap(),
+        v["l_mm"].as_f64().unwrap(),
+    );
     assert!((b + 45.0).abs() < 0.5, "β {b}");
     assert!((a - 10.0).abs() < 0.5, "α {a}");
     assert!((l - 60.0).abs() < 1.0, "l {l}");
     assert!(v["quality"]["free_points"].as_u64().unwrap() > 500);
     assert!(v["quality"]["fixed_rms_mm"].as_f64().unwrap() < 0.5);
-    for f in ["rectified_left.png", "rectified_right.png", "disparity.png", "mask.png", "split_error.png", "planes.png"] {
+    for f in [
+        "rectified_left.png",
+        "rectified_right.png",
+        "disparity.png",
+        "mask.png",
+        "split_error.png",
+        "planes.png",
+    ] {
         let p = dbg.join(f);
-        assert!(std::fs::metadata(&p).map(|m| m.len() > 100).unwrap_or(false), "{} missing", p.display());
+        assert!(
+            std::fs::metadata(&p)
+                .map(|m| m.len() > 100)
+                .unwrap_or(false),
+            "{} missing",
+            p.display()
+        );
     }
     // The text form names the numbers and the quality.
-    let o = measure(&d, &d.join("calib.yaml"), &d.join("0000_left.png"), &d.join("0000_right.png"), &[]);
+    let o = measure(
+        &d,
+        &d.join("calib.yaml"),
+        &d.join("0000_left.png"),
+        &d.join("0000_right.png"),
+        &[],
+    );
     let out = String::from_utf8_lossy(&o.stdout);
-    assert!(out.contains("β -4") && out.contains("plane residuals"), "{out}");
+    assert!(
+        out.contains("β -4") && out.contains("plane residuals"),
+        "{out}"
+    );
     std::fs::remove_dir_all(&d).unwrap();
 }
 
@@ -84,7 +116,11 @@ fn bad_inputs_give_clear_errors_and_exit_codes() {
     // A missing calibration file.
     let o = measure(&d, &d.join("nope.yaml"), &l, &r, &[]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
-    assert!(stderr(&o).contains("nope.yaml") && stderr(&o).contains("no such file"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("nope.yaml") && stderr(&o).contains("no such file"),
+        "{}",
+        stderr(&o)
+    );
 
     // A file that is not OpenCV YAML at all.
     let junk = d.join("junk.yaml");
@@ -99,16 +135,28 @@ fn bad_inputs_give_clear_errors_and_exit_codes() {
     std::fs::write(&partial, "%YAML:1.0\n---\nimage_width: 1280\n").unwrap();
     let o = measure(&d, &partial, &l, &r, &[]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
-    assert!(stderr(&o).contains("`image_height` is missing"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("`image_height` is missing"),
+        "{}",
+        stderr(&o)
+    );
 
     // A calibration for another image size.
     let text = std::fs::read_to_string(&calib).unwrap();
     assert!(text.contains("image_width: 1280"), "{text}");
     let other = d.join("other_size.yaml");
-    std::fs::write(&other, text.replace("image_width: 1280", "image_width: 640")).unwrap();
+    std::fs::write(
+        &other,
+        text.replace("image_width: 1280", "image_width: 640"),
+    )
+    .unwrap();
     let o = measure(&d, &other, &l, &r, &[]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
-    assert!(stderr(&o).contains("other_size.yaml") && stderr(&o).contains("640x720"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("other_size.yaml") && stderr(&o).contains("640x720"),
+        "{}",
+        stderr(&o)
+    );
 
     // Images of different sizes (the debug crop is smaller than the frame).
     let dbg = d.join("debug");
@@ -116,7 +164,11 @@ fn bad_inputs_give_clear_errors_and_exit_codes() {
     assert!(o.status.success(), "{}", stderr(&o));
     let o = measure(&d, &calib, &l, &dbg.join("rectified_right.png"), &[]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
-    assert!(stderr(&o).contains("left image is 1280x720 but the right one is"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("left image is 1280x720 but the right one is"),
+        "{}",
+        stderr(&o)
+    );
 
     // A missing image.
     let o = measure(&d, &calib, &l, &d.join("missing.png"), &[]);
@@ -129,11 +181,20 @@ fn bad_inputs_give_clear_errors_and_exit_codes() {
 fn a_scene_without_tape_is_a_status_not_a_number() {
     let d = scratch("empty");
     render(&d, &["--beta", "30", "--empty"]);
-    let o = measure(&d, &d.join("calib.yaml"), &d.join("0000_left.png"), &d.join("0000_right.png"), &["--json"]);
+    let o = measure(
+        &d,
+        &d.join("calib.yaml"),
+        &d.join("0000_left.png"),
+        &d.join("0000_right.png"),
+        &["--json"],
+    );
     assert_eq!(o.status.code(), Some(7), "{}", stderr(&o));
     let v: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["status"], "too_few_points");
-    assert!(v["beta_deg"].is_null() && v["alpha_deg"].is_null() && v["l_mm"].is_null(), "{v}");
+    assert!(
+        v["beta_deg"].is_null() && v["alpha_deg"].is_null() && v["l_mm"].is_null(),
+        "{v}"
+    );
     assert!(v["reason"].as_str().unwrap().contains("tape"), "{v}");
     std::fs::remove_dir_all(&d).unwrap();
 }
@@ -145,20 +206,34 @@ fn the_heat_sweep_on_the_stereo_sim_cell_chooses_as_the_ideal_one() {
     let d = scratch("sweep");
     let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let sim = std::fs::read_to_string(repo.join("cells/sim.yaml")).unwrap();
-    assert!(sim.contains("  mode: ideal "), "cells/sim.yaml changed its measurement key");
+    assert!(
+        sim.contains("  mode: ideal "),
+        "cells/sim.yaml changed its measurement key"
+    );
     let stereo_cell = d.join("stereo.yaml");
-    std::fs::write(&stereo_cell, sim.replace("  mode: ideal ", "  mode: stereo ")).unwrap();
+    std::fs::write(
+        &stereo_cell,
+        sim.replace("  mode: ideal ", "  mode: stereo "),
+    )
+    .unwrap();
     let plan = repo.join("plans/heat_sweep.yaml");
     let run = |cell: &str, out: &str| -> Value {
         let (p, o) = (s(&plan), s(&d.join(out)));
-        let o = planrun(&["run", &p, "--cell", cell, "--seed", "11", "--out", &o, "--json"]);
+        let o = planrun(&[
+            "run", &p, "--cell", cell, "--seed", "11", "--out", &o, "--json",
+        ]);
         assert!(o.status.success(), "{}", stderr(&o));
         serde_json::from_slice(&o.stdout).unwrap()
     };
     let ideal = run("sim", "ideal");
     let stereo = run(&s(&stereo_cell), "stereo");
     let h = |v: &Value| v["choice"]["value"].as_f64().unwrap();
-    assert!((h(&ideal) - h(&stereo)).abs() <= 0.25, "ideal {} s, stereo {} s", h(&ideal), h(&stereo));
+    assert!(
+        (h(&ideal) - h(&stereo)).abs() <= 0.25,
+        "ideal {} s, stereo {} s",
+        h(&ideal),
+        h(&stereo)
+    );
     // The stereo run really measured by the pipeline: every cycle measured.
     assert_eq!(stereo["specimens"], ideal["specimens"], "{stereo}");
     std::fs::remove_dir_all(&d).unwrap();

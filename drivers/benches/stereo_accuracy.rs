@@ -13,13 +13,20 @@ use drivers::stereo::render::render_pair;
 use drivers::stereo::render::{Conditions, Rig};
 use drivers::stereo::testset;
 
+/// α, β, status, β error, α error, l error of one case.
+type Row = (f64, f64, Status, Option<f64>, Option<f64>, Option<f64>);
+
 fn median(v: &mut [f64]) -> f64 {
     if v.is_empty() {
         return f64::NAN;
     }
     v.sort_by(f64::total_cmp);
     let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { (v[n / 2 - 1] + v[n / 2]) / 2.0 }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
 }
 
 fn main() {
@@ -48,7 +55,7 @@ fn main() {
         ("60 < |b| <= 70", 60.0, 70.0),
         ("70 < |b| <= 80", 70.0, 80.0),
     ];
-    let mut rows: Vec<(f64, f64, Status, Option<f64>, Option<f64>, Option<f64>)> = Vec::new();
+    let mut rows: Vec<Row> = Vec::new();
     for (i, c) in cases.iter().enumerate() {
         let b = c.specimen.bend;
         let m = match &debug_dir {
@@ -90,7 +97,15 @@ fn main() {
     );
     println!(
         "{:<18} {:>5} {:>5} {:>10} {:>10} {:>10} {:>10} {:>9} {:>11}",
-        "group", "pairs", "ok", "med|b err|", "max|b err|", "med|a err|", "max|a err|", "max|l err|", "too_small"
+        "group",
+        "pairs",
+        "ok",
+        "med|b err|",
+        "max|b err|",
+        "med|a err|",
+        "max|a err|",
+        "max|l err|",
+        "too_small"
     );
     for (label, lo, hi) in groups {
         let sel: Vec<_> = rows
@@ -121,14 +136,26 @@ fn main() {
         );
     }
     println!("\nThe paper's Table 3 angles (all alpha):");
-    println!("{:>6} {:>5} {:>10} {:>10}", "beta", "ok", "med b err", "max|b err|");
+    println!(
+        "{:>6} {:>5} {:>10} {:>10}",
+        "beta", "ok", "med b err", "max|b err|"
+    );
     for tb in testset::TABLE3_BETA {
         let sel: Vec<_> = rows.iter().filter(|r| r.1 == tb).collect();
         let mut e: Vec<f64> = sel.iter().filter_map(|r| r.3).collect();
         let max = e.iter().map(|x| x.abs()).fold(f64::NAN, f64::max);
-        println!("{:>6.0} {:>5} {:>+10.3} {:>10.3}", tb, e.len(), median(&mut e), max);
+        println!(
+            "{:>6.0} {:>5} {:>+10.3} {:>10.3}",
+            tb,
+            e.len(),
+            median(&mut e),
+            max
+        );
     }
-    let not_ok: Vec<_> = rows.iter().filter(|r| r.2 != Status::Ok && r.1.abs() >= 10.0).collect();
+    let not_ok: Vec<_> = rows
+        .iter()
+        .filter(|r| r.2 != Status::Ok && r.1.abs() >= 10.0)
+        .collect();
     println!("\npairs with |beta| >= 10 not measured: {}", not_ok.len());
     for r in not_ok {
         println!("  alpha {} beta {}: {}", r.0, r.1, r.2.as_str());

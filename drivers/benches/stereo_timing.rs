@@ -10,10 +10,16 @@ use drivers::stereo::pipeline::{Timings, image_to_mat};
 use drivers::stereo::render::{Conditions, Rig, render_pair};
 use drivers::stereo::testset;
 
+type Stage = fn(&Timings) -> f64;
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { (v[n / 2 - 1] + v[n / 2]) / 2.0 }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
 }
 
 fn main() {
@@ -37,7 +43,9 @@ fn main() {
             (image_to_mat(&l).unwrap(), image_to_mat(&r).unwrap())
         })
         .collect();
-    pipeline.measure(&pairs[0].0, &pairs[0].1, false).expect("warm-up");
+    pipeline
+        .measure(&pairs[0].0, &pairs[0].1, false)
+        .expect("warm-up");
     let mut t: Vec<Timings> = Vec::new();
     for (l, r) in &pairs {
         let (m, _) = pipeline.measure(l, r, false).expect("measure");
@@ -56,7 +64,7 @@ fn main() {
         opencv::core::get_num_threads().unwrap_or(0)
     );
     println!("{:<24} {:>10} {:>10}", "stage", "median ms", "max ms");
-    let stages: [(&str, fn(&Timings) -> f64); 5] = [
+    let stages: [(&str, Stage); 5] = [
         ("rectify", |t| t.rectify_ms),
         ("matching (SGBM)", |t| t.matching_ms),
         ("segmentation + cloud", |t| t.segmentation_ms),

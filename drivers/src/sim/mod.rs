@@ -36,8 +36,10 @@ pub struct SimCell {
     faulted: bool,
     /// Injected faults' own random stream.
     fault_rng: ChaCha8Rng,
+    #[cfg(feature = "stereo")]
     seed: u64,
     /// The tape fed for the current specimen, mm (what the camera sees).
+    #[cfg(feature = "stereo")]
     fed_mm: f64,
     /// The rendered stereo camera, made on the first stereo measurement.
     #[cfg(feature = "stereo")]
@@ -64,7 +66,9 @@ impl SimCell {
             lamp_on: false,
             faulted: false,
             fault_rng: ChaCha8Rng::seed_from_u64(seed ^ 0xFA17_FA17_FA17_FA17),
+            #[cfg(feature = "stereo")]
             seed,
+            #[cfg(feature = "stereo")]
             fed_mm: 0.0,
             #[cfg(feature = "stereo")]
             camera: None,
@@ -154,7 +158,10 @@ impl Cell for SimCell {
         }
         self.bent = None;
         self.preheat_s = None;
-        self.fed_mm = length_mm;
+        #[cfg(feature = "stereo")]
+        {
+            self.fed_mm = length_mm;
+        }
         let t = self.info.timing.feed_s(length_mm);
         self.advance(t);
         Ok(())
@@ -304,7 +311,10 @@ impl SimCell {
         };
         let seed = self.seed ^ self.specimens.wrapping_mul(0x9E37_79B9_7F4A_7C15);
         let fed = self.fed_mm;
-        self.camera.as_mut().expect("made above").measure(bend, fed, seed)
+        self.camera
+            .as_mut()
+            .expect("made above")
+            .measure(bend, fed, seed)
     }
 
     /// Whether the simulated lamp is on (for safety tests).

@@ -7,7 +7,10 @@
 
 use crate::Error;
 use nalgebra::{Matrix3, Matrix4, Vector3};
-use opencv::core::{self, FileNodeTraitConst, FileStorage, FileStorageTrait, FileStorageTraitConst, Mat, MatTraitConst};
+use opencv::core::{
+    self, FileNodeTraitConst, FileStorage, FileStorageTrait, FileStorageTraitConst, Mat,
+    MatTraitConst,
+};
 use std::path::Path;
 
 /// One stereo calibration, as GEOMETRY.md fixes it.
@@ -100,18 +103,28 @@ impl Calibration {
             }
             let v = n.to_i32().map_err(cv)?;
             if !(1..=100_000).contains(&v) {
-                return Err(bad(&p, format!("`{key}` must be a positive pixel count (got {v})")));
+                return Err(bad(
+                    &p,
+                    format!("`{key}` must be a positive pixel count (got {v})"),
+                ));
             }
             Ok(v as u32)
         };
         let mat = |key: &str, rows: usize, cols: usize| -> Result<Vec<f64>, Error> {
             let n = node(key)?;
-            let m = n
-                .mat()
-                .map_err(|e| bad(&p, format!("`{key}` is not an !!opencv-matrix: {}", e.message)))?;
-            let (r, c, v) = values(&m).map_err(|_| bad(&p, format!("`{key}` is not a numeric matrix")))?;
+            let m = n.mat().map_err(|e| {
+                bad(
+                    &p,
+                    format!("`{key}` is not an !!opencv-matrix: {}", e.message),
+                )
+            })?;
+            let (r, c, v) =
+                values(&m).map_err(|_| bad(&p, format!("`{key}` is not a numeric matrix")))?;
             if (r, c) != (rows, cols) {
-                return Err(bad(&p, format!("`{key}` must be {rows}x{cols} (got {r}x{c})")));
+                return Err(bad(
+                    &p,
+                    format!("`{key}` must be {rows}x{cols} (got {r}x{c})"),
+                ));
             }
             if !v.iter().all(|x| x.is_finite()) {
                 return Err(bad(&p, format!("`{key}` has a non-finite value")));
@@ -120,14 +133,20 @@ impl Calibration {
         };
         let dist = |key: &str| -> Result<Vec<f64>, Error> {
             let n = node(key)?;
-            let m = n
-                .mat()
-                .map_err(|e| bad(&p, format!("`{key}` is not an !!opencv-matrix: {}", e.message)))?;
-            let (r, c, v) = values(&m).map_err(|_| bad(&p, format!("`{key}` is not a numeric matrix")))?;
+            let m = n.mat().map_err(|e| {
+                bad(
+                    &p,
+                    format!("`{key}` is not an !!opencv-matrix: {}", e.message),
+                )
+            })?;
+            let (r, c, v) =
+                values(&m).map_err(|_| bad(&p, format!("`{key}` is not a numeric matrix")))?;
             if !(r == 1 || c == 1) || ![4, 5, 8, 12, 14].contains(&v.len()) {
                 return Err(bad(
                     &p,
-                    format!("`{key}` must be a vector of 4, 5, 8, 12 or 14 coefficients (got {r}x{c})"),
+                    format!(
+                        "`{key}` must be a vector of 4, 5, 8, 12 or 14 coefficients (got {r}x{c})"
+                    ),
                 ));
             }
             Ok(v)
@@ -136,7 +155,10 @@ impl Calibration {
             let v = mat(key, 3, 3)?;
             let k = Matrix3::from_row_slice(&v);
             if !(k[(0, 0)] > 0.0 && k[(1, 1)] > 0.0 && (k[(2, 2)] - 1.0).abs() < 1e-9) {
-                return Err(bad(&p, format!("`{key}` is not a camera matrix (fx, fy > 0, last row 0 0 1)")));
+                return Err(bad(
+                    &p,
+                    format!("`{key}` is not a camera matrix (fx, fy > 0, last row 0 0 1)"),
+                ));
             }
             Ok(k)
         };
@@ -156,7 +178,9 @@ impl Calibration {
             t_supply_cam1: Matrix4::from_row_slice(&mat("T_supply_cam1", 4, 4)?),
             reprojection_error_px,
         };
-        let rot_ok = |m: &Matrix3<f64>| (m.transpose() * m - Matrix3::identity()).norm() < 1e-4 && m.determinant() > 0.0;
+        let rot_ok = |m: &Matrix3<f64>| {
+            (m.transpose() * m - Matrix3::identity()).norm() < 1e-4 && m.determinant() > 0.0
+        };
         if !rot_ok(&c.r) {
             return Err(bad(&p, "`R` is not a rotation matrix"));
         }
@@ -166,7 +190,10 @@ impl Calibration {
         let rs = c.t_supply_cam1.fixed_view::<3, 3>(0, 0).into_owned();
         let last = c.t_supply_cam1.row(3);
         if !rot_ok(&rs) || (last - nalgebra::RowVector4::new(0.0, 0.0, 0.0, 1.0)).norm() > 1e-9 {
-            return Err(bad(&p, "`T_supply_cam1` is not a rigid transform (rotation, translation, last row 0 0 0 1)"));
+            return Err(bad(
+                &p,
+                "`T_supply_cam1` is not a rigid transform (rotation, translation, last row 0 0 0 1)",
+            ));
         }
         Ok(c)
     }
@@ -179,8 +206,10 @@ impl Calibration {
         if !fs.is_opened().map_err(cv)? {
             return Err(bad(&p, "cannot open it for writing"));
         }
-        fs.write_i32("image_width", self.image_width as i32).map_err(io)?;
-        fs.write_i32("image_height", self.image_height as i32).map_err(io)?;
+        fs.write_i32("image_width", self.image_width as i32)
+            .map_err(io)?;
+        fs.write_i32("image_height", self.image_height as i32)
+            .map_err(io)?;
         fs.write_mat("K1", &m3(&self.k1)?).map_err(io)?;
         fs.write_mat("D1", &row(&self.d1)?).map_err(io)?;
         fs.write_mat("K2", &m3(&self.k2)?).map_err(io)?;
@@ -189,7 +218,8 @@ impl Calibration {
         fs.write_mat("T", &v3(&self.t)?).map_err(io)?;
         let t = &self.t_supply_cam1;
         let rows: [[f64; 4]; 4] = std::array::from_fn(|i| std::array::from_fn(|j| t[(i, j)]));
-        fs.write_mat("T_supply_cam1", &mat_from(rows)?).map_err(io)?;
+        fs.write_mat("T_supply_cam1", &mat_from(rows)?)
+            .map_err(io)?;
         if let Some(e) = self.reprojection_error_px {
             fs.write_f64("reprojection_error_px", e).map_err(io)?;
         }

@@ -34,8 +34,10 @@ fn corners(img: &Mat, pattern: Size) -> Result<Option<Vector<Point2f>>, Error> {
     if !calib3d::find_chessboard_corners(&grey, pattern, &mut pts, flags).map_err(cv)? {
         return Ok(None);
     }
-    let crit = TermCriteria::new(core::TermCriteria_COUNT + core::TermCriteria_EPS, 50, 1e-4).map_err(cv)?;
-    imgproc::corner_sub_pix(&grey, &mut pts, Size::new(5, 5), Size::new(-1, -1), crit).map_err(cv)?;
+    let crit = TermCriteria::new(core::TermCriteria_COUNT + core::TermCriteria_EPS, 50, 1e-4)
+        .map_err(cv)?;
+    imgproc::corner_sub_pix(&grey, &mut pts, Size::new(5, 5), Size::new(-1, -1), crit)
+        .map_err(cv)?;
     Ok(Some(pts))
 }
 
@@ -56,7 +58,11 @@ pub fn calibrate_pairs(
     let mut board = Vector::<Point3f>::new();
     for r in 0..pattern.1 {
         for c in 0..pattern.0 {
-            board.push(Point3f::new((c as f64 * square_mm) as f32, (r as f64 * square_mm) as f32, 0.0));
+            board.push(Point3f::new(
+                (c as f64 * square_mm) as f32,
+                (r as f64 * square_mm) as f32,
+                0.0,
+            ));
         }
     }
     let (mut obj, mut img1, mut img2) = (
@@ -70,7 +76,11 @@ pub fn calibrate_pairs(
         let (l, r) = (read_image(lp)?, read_image(rp)?);
         let (ls, rs) = (l.size().map_err(cv)?, r.size().map_err(cv)?);
         if ls != rs || size.is_some_and(|s| s != ls) {
-            return Err(bad(format!("{} and {}: all images must have one size", lp.display(), rp.display())));
+            return Err(bad(format!(
+                "{} and {}: all images must have one size",
+                lp.display(),
+                rp.display()
+            )));
         }
         size = Some(ls);
         let (Some(c1), Some(c2)) = (corners(&l, size_pat)?, corners(&r, size_pat)?) else {
@@ -100,17 +110,25 @@ pub fn calibrate_pairs(
             obj.len()
         )));
     }
-    let supply_corners = supply_corners.ok_or_else(|| bad(format!("there is no pair number {supply_pair}")))?;
-    let crit = TermCriteria::new(core::TermCriteria_COUNT + core::TermCriteria_EPS, 100, 1e-7).map_err(cv)?;
+    let supply_corners =
+        supply_corners.ok_or_else(|| bad(format!("there is no pair number {supply_pair}")))?;
+    let crit = TermCriteria::new(core::TermCriteria_COUNT + core::TermCriteria_EPS, 100, 1e-7)
+        .map_err(cv)?;
     let mono = |pts: &Vector<Vector<Point2f>>| -> Result<(Mat, Mat), Error> {
         let (mut k, mut d) = (Mat::default(), Mat::default());
         let (mut rv, mut tv) = (Vector::<Mat>::new(), Vector::<Mat>::new());
-        calib3d::calibrate_camera(&obj, pts, size, &mut k, &mut d, &mut rv, &mut tv, 0, crit).map_err(cv)?;
+        calib3d::calibrate_camera(&obj, pts, size, &mut k, &mut d, &mut rv, &mut tv, 0, crit)
+            .map_err(cv)?;
         Ok((k, d))
     };
     let (mut k1, mut d1) = mono(&img1)?;
     let (mut k2, mut d2) = mono(&img2)?;
-    let (mut r, mut t, mut e, mut f) = (Mat::default(), Mat::default(), Mat::default(), Mat::default());
+    let (mut r, mut t, mut e, mut f) = (
+        Mat::default(),
+        Mat::default(),
+        Mat::default(),
+        Mat::default(),
+    );
     let rms = calib3d::stereo_calibrate(
         &obj,
         &img1,
@@ -129,8 +147,17 @@ pub fn calibrate_pairs(
     )
     .map_err(cv)?;
     let (mut rvec, mut tvec) = (Mat::default(), Mat::default());
-    calib3d::solve_pnp(&board, &supply_corners, &k1, &d1, &mut rvec, &mut tvec, false, calib3d::SOLVEPNP_ITERATIVE)
-        .map_err(cv)?;
+    calib3d::solve_pnp(
+        &board,
+        &supply_corners,
+        &k1,
+        &d1,
+        &mut rvec,
+        &mut tvec,
+        false,
+        calib3d::SOLVEPNP_ITERATIVE,
+    )
+    .map_err(cv)?;
     let mut rb = Mat::default();
     calib3d::rodrigues(&rvec, &mut rb, &mut core::no_array()).map_err(cv)?;
     // The board → camera 1 transform; the board is the supply frame.
@@ -173,13 +200,30 @@ mod tests {
         let s = 20.0;
         // The first board lies in the supply frame: first inner corner at the
         // origin; the others tilt and shift about the tape's place.
-        let mut poses = vec![Isometry3::from_parts(Translation3::new(-s, -s, 0.0), UnitQuaternion::identity())];
-        for (i, (rx, ry, rz)) in [(0.3, 0.0, 0.0), (-0.3, 0.1, 0.1), (0.0, 0.35, -0.1), (0.1, -0.35, 0.2), (0.25, 0.25, 0.0), (-0.2, -0.25, -0.2)]
-            .into_iter()
-            .enumerate()
+        let mut poses = vec![Isometry3::from_parts(
+            Translation3::new(-s, -s, 0.0),
+            UnitQuaternion::identity(),
+        )];
+        for (i, (rx, ry, rz)) in [
+            (0.3, 0.0, 0.0),
+            (-0.3, 0.1, 0.1),
+            (0.0, 0.35, -0.1),
+            (0.1, -0.35, 0.2),
+            (0.25, 0.25, 0.0),
+            (-0.2, -0.25, -0.2),
+        ]
+        .into_iter()
+        .enumerate()
         {
-            let t = Translation3::new(-40.0 + 10.0 * i as f64, -90.0 + 12.0 * i as f64, 20.0 * (i as f64 - 2.5));
-            poses.push(Isometry3::from_parts(t, UnitQuaternion::from_euler_angles(rx, ry, rz)));
+            let t = Translation3::new(
+                -40.0 + 10.0 * i as f64,
+                -90.0 + 12.0 * i as f64,
+                20.0 * (i as f64 - 2.5),
+            );
+            poses.push(Isometry3::from_parts(
+                t,
+                UnitQuaternion::from_euler_angles(rx, ry, rz),
+            ));
         }
         let mut pairs = Vec::new();
         for (i, pose) in poses.into_iter().enumerate() {
@@ -189,7 +233,10 @@ mod tests {
                 square_mm: s,
                 pose,
             };
-            let (lp, rp) = (dir.join(format!("{i:04}_left.png")), dir.join(format!("{i:04}_right.png")));
+            let (lp, rp) = (
+                dir.join(format!("{i:04}_left.png")),
+                dir.join(format!("{i:04}_right.png")),
+            );
             write_png(&lp, &render_board(&rig.left, &b, 1.0, i as u64)).unwrap();
             write_png(&rp, &render_board(&rig.right, &b, 1.0, 100 + i as u64)).unwrap();
             pairs.push((lp, rp));
@@ -203,7 +250,12 @@ mod tests {
         assert!(rms < 0.3, "reprojection error {rms} px");
         for (k, kt) in [(&c.k1, &truth.k1), (&c.k2, &truth.k2)] {
             for (i, j) in [(0, 0), (1, 1), (0, 2), (1, 2)] {
-                assert!((k[(i, j)] - kt[(i, j)]).abs() < 5.0, "K {i}{j}: {} vs {}", k[(i, j)], kt[(i, j)]);
+                assert!(
+                    (k[(i, j)] - kt[(i, j)]).abs() < 5.0,
+                    "K {i}{j}: {} vs {}",
+                    k[(i, j)],
+                    kt[(i, j)]
+                );
             }
         }
         assert!((c.t - truth.t).norm() < 0.5, "T {:?} vs {:?}", c.t, truth.t);
@@ -211,7 +263,13 @@ mod tests {
         let angle = ((dr - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees();
         assert!(angle < 0.1, "R differs by {angle}°");
         let dt = c.t_supply_cam1 - truth.t_supply_cam1;
-        assert!(dt.fixed_view::<3, 1>(0, 3).norm() < 1.5, "T_supply_cam1 {dt}");
-        assert!(dt.fixed_view::<3, 3>(0, 0).norm() < 0.005, "T_supply_cam1 {dt}");
+        assert!(
+            dt.fixed_view::<3, 1>(0, 3).norm() < 1.5,
+            "T_supply_cam1 {dt}"
+        );
+        assert!(
+            dt.fixed_view::<3, 3>(0, 0).norm() < 0.005,
+            "T_supply_cam1 {dt}"
+        );
     }
 }

@@ -12,7 +12,11 @@ use opencv::imgproc;
 use std::path::Path;
 
 /// Writes the debug images into `dir` (created if needed); returns their paths.
-pub fn write_debug(dir: &Path, d: &DebugData, m: &StereoMeasurement) -> Result<Vec<std::path::PathBuf>, Error> {
+pub fn write_debug(
+    dir: &Path,
+    d: &DebugData,
+    m: &StereoMeasurement,
+) -> Result<Vec<std::path::PathBuf>, Error> {
     std::fs::create_dir_all(dir).map_err(|e| Error::Images {
         message: format!("cannot create {}: {e}", dir.display()),
     })?;
@@ -26,7 +30,16 @@ pub fn write_debug(dir: &Path, d: &DebugData, m: &StereoMeasurement) -> Result<V
     put("rectified_left.png", &d.left)?;
     put("rectified_right.png", &d.right)?;
     let mut disp8 = Mat::default();
-    core::normalize(&d.disparity, &mut disp8, 0.0, 255.0, core::NORM_MINMAX, core::CV_8U, &core::no_array()).map_err(cv)?;
+    core::normalize(
+        &d.disparity,
+        &mut disp8,
+        0.0,
+        255.0,
+        core::NORM_MINMAX,
+        core::CV_8U,
+        &core::no_array(),
+    )
+    .map_err(cv)?;
     let mut color = Mat::default();
     imgproc::apply_color_map(&disp8, &mut color, imgproc::COLORMAP_JET).map_err(cv)?;
     put("disparity.png", &color)?;
@@ -41,7 +54,18 @@ fn canvas(w: i32, h: i32) -> Result<Mat, Error> {
 }
 
 fn text(img: &mut Mat, s: &str, at: Point) -> Result<(), Error> {
-    imgproc::put_text(img, s, at, imgproc::FONT_HERSHEY_SIMPLEX, 0.5, Scalar::all(0.0), 1, imgproc::LINE_AA, false).map_err(cv)
+    imgproc::put_text(
+        img,
+        s,
+        at,
+        imgproc::FONT_HERSHEY_SIMPLEX,
+        0.5,
+        Scalar::all(0.0),
+        1,
+        imgproc::LINE_AA,
+        false,
+    )
+    .map_err(cv)
 }
 
 fn line(img: &mut Mat, a: Point, b: Point, color: Scalar, t: i32) -> Result<(), Error> {
@@ -52,9 +76,17 @@ fn line(img: &mut Mat, a: Point, b: Point, color: Scalar, t: i32) -> Result<(), 
 fn curve_plot(d: &DebugData, m: &StereoMeasurement) -> Result<Mat, Error> {
     let (w, h, pad) = (800, 450, 60);
     let mut img = canvas(w, h)?;
-    text(&mut img, "normalised split error (mm^2) over split position (mm)", Point::new(pad, 25))?;
+    text(
+        &mut img,
+        "normalised split error (mm^2) over split position (mm)",
+        Point::new(pad, 25),
+    )?;
     let Some(split) = &d.split else {
-        text(&mut img, &format!("no split: {}", m.reason), Point::new(pad, 60))?;
+        text(
+            &mut img,
+            &format!("no split: {}", m.reason),
+            Point::new(pad, 60),
+        )?;
         return Ok(img);
     };
     let c = &split.curve;
@@ -65,15 +97,43 @@ fn curve_plot(d: &DebugData, m: &StereoMeasurement) -> Result<Mat, Error> {
     let ymax = c.iter().map(|p| p.1).fold(0.0, f64::max).max(1e-9);
     let px = |x: f64| pad + ((x - x0) / (x1 - x0).max(1e-9) * (w - 2 * pad) as f64) as i32;
     let py = |y: f64| h - pad - (y / ymax * (h - 2 * pad) as f64) as i32;
-    line(&mut img, Point::new(pad, h - pad), Point::new(w - pad, h - pad), Scalar::all(0.0), 1)?;
-    line(&mut img, Point::new(pad, h - pad), Point::new(pad, pad), Scalar::all(0.0), 1)?;
+    line(
+        &mut img,
+        Point::new(pad, h - pad),
+        Point::new(w - pad, h - pad),
+        Scalar::all(0.0),
+        1,
+    )?;
+    line(
+        &mut img,
+        Point::new(pad, h - pad),
+        Point::new(pad, pad),
+        Scalar::all(0.0),
+        1,
+    )?;
     for s in c.windows(2) {
-        line(&mut img, Point::new(px(s[0].0), py(s[0].1)), Point::new(px(s[1].0), py(s[1].1)), Scalar::new(200.0, 0.0, 0.0, 0.0), 2)?;
+        line(
+            &mut img,
+            Point::new(px(s[0].0), py(s[0].1)),
+            Point::new(px(s[1].0), py(s[1].1)),
+            Scalar::new(200.0, 0.0, 0.0, 0.0),
+            2,
+        )?;
     }
     let bx = px(split.offset_mm);
-    line(&mut img, Point::new(bx, h - pad), Point::new(bx, pad), Scalar::new(0.0, 0.0, 220.0, 0.0), 1)?;
+    line(
+        &mut img,
+        Point::new(bx, h - pad),
+        Point::new(bx, pad),
+        Scalar::new(0.0, 0.0, 220.0, 0.0),
+        1,
+    )?;
     text(&mut img, &format!("{x0:.0}"), Point::new(pad, h - pad + 20))?;
-    text(&mut img, &format!("{x1:.0}"), Point::new(w - pad - 20, h - pad + 20))?;
+    text(
+        &mut img,
+        &format!("{x1:.0}"),
+        Point::new(w - pad - 20, h - pad + 20),
+    )?;
     text(&mut img, &format!("{ymax:.3}"), Point::new(5, pad))?;
     text(
         &mut img,
@@ -100,14 +160,25 @@ fn planes_plot(d: &DebugData) -> Result<Mat, Error> {
     };
     let all: Vec<&P3> = fixed.iter().chain(free.iter()).collect();
     let lo = all.iter().fold(P3::repeat(f64::INFINITY), |a, p| a.inf(p));
-    let hi = all.iter().fold(P3::repeat(f64::NEG_INFINITY), |a, p| a.sup(p));
+    let hi = all
+        .iter()
+        .fold(P3::repeat(f64::NEG_INFINITY), |a, p| a.sup(p));
     let span = (hi - lo).max().max(1.0);
     let scale = 450.0 / span;
-    let views: [(i32, usize, usize, &str); 2] = [(0, 0, 2, "x-z (along y)"), (500, 0, 1, "x-y (from below)")];
+    let views: [(i32, usize, usize, &str); 2] =
+        [(0, 0, 2, "x-z (along y)"), (500, 0, 1, "x-y (from below)")];
     for (ox, a, b, name) in views {
         text(&mut img, name, Point::new(ox + 10, 20))?;
-        let to = |p: &P3| Point::new(ox + 25 + ((p[a] - lo[a]) * scale) as i32, h - 25 - ((p[b] - lo[b]) * scale) as i32);
-        for (pts, color) in [(fixed, Scalar::new(200.0, 80.0, 0.0, 0.0)), (free, Scalar::new(0.0, 80.0, 220.0, 0.0))] {
+        let to = |p: &P3| {
+            Point::new(
+                ox + 25 + ((p[a] - lo[a]) * scale) as i32,
+                h - 25 - ((p[b] - lo[b]) * scale) as i32,
+            )
+        };
+        for (pts, color) in [
+            (fixed, Scalar::new(200.0, 80.0, 0.0, 0.0)),
+            (free, Scalar::new(0.0, 80.0, 220.0, 0.0)),
+        ] {
             for p in pts.iter().step_by((pts.len() / 3000).max(1)) {
                 imgproc::circle(&mut img, to(p), 1, color, -1, imgproc::LINE_8, 0).map_err(cv)?;
             }
@@ -130,11 +201,29 @@ fn planes_plot(d: &DebugData) -> Result<Mat, Error> {
 }
 
 /// The plane's trace in the x–z view over its points' x range (at y = 0).
-fn draw_plane_trace(img: &mut Mat, pl: &Plane, pts: &[P3], to: &dyn Fn(&P3) -> Point) -> Result<(), Error> {
+fn draw_plane_trace(
+    img: &mut Mat,
+    pl: &Plane,
+    pts: &[P3],
+    to: &dyn Fn(&P3) -> Point,
+) -> Result<(), Error> {
     if pl.normal.z.abs() < 1e-6 {
         return Ok(());
     }
-    let (x0, x1) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.x), b.max(p.x)));
-    let z_at = |x: f64| pl.point.z - (pl.normal.x * (x - pl.point.x) + pl.normal.y * (0.0 - pl.point.y)) / pl.normal.z;
-    line(img, to(&P3::new(x0, 0.0, z_at(x0))), to(&P3::new(x1, 0.0, z_at(x1))), Scalar::new(0.0, 0.0, 0.0, 0.0), 2)
+    let (x0, x1) = pts
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.x), b.max(p.x))
+        });
+    let z_at = |x: f64| {
+        pl.point.z
+            - (pl.normal.x * (x - pl.point.x) + pl.normal.y * (0.0 - pl.point.y)) / pl.normal.z
+    };
+    line(
+        img,
+        to(&P3::new(x0, 0.0, z_at(x0))),
+        to(&P3::new(x1, 0.0, z_at(x1))),
+        Scalar::new(0.0, 0.0, 0.0, 0.0),
+        2,
+    )
 }

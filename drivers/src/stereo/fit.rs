@@ -179,6 +179,9 @@ pub fn fit_robust(points: &[P3], threshold_mm: f64, seed: u64) -> Option<Plane> 
     plane
 }
 
+/// (split position mm, normalised error mm²) pairs.
+pub type Curve = Vec<(f64, f64)>;
+
 /// The best split line of a cloud: direction, offset and the error curve.
 #[derive(Debug, Clone)]
 pub struct Split {
@@ -209,7 +212,7 @@ pub fn find_split(points: &[P3], max_angle: f64, bin_mm: f64, min_side: usize) -
     }
     let (_, sse_all) = all.plane()?;
     let total = points.len() as f64;
-    let eval = |angle: f64, keep_curve: bool| -> Option<(f64, f64, Vec<(f64, f64)>)> {
+    let eval = |angle: f64, keep_curve: bool| -> Option<(f64, f64, Curve)> {
         let m = P3::new(angle.cos(), angle.sin(), 0.0);
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         for p in &local {
@@ -371,8 +374,16 @@ mod tests {
             let p1 = fit_robust(&fixed, 0.3, 1).unwrap();
             let p2 = fit_robust(&free, 0.3, 2).unwrap();
             let (lm, am, bm) = bend_from_planes(&p1, &p2).unwrap();
-            assert!((bm.to_degrees() - b).abs() < 0.2, "{b}: {}", bm.to_degrees());
-            assert!((am.to_degrees() - a).abs() < 0.3, "{a}: {}", am.to_degrees());
+            assert!(
+                (bm.to_degrees() - b).abs() < 0.2,
+                "{b}: {}",
+                bm.to_degrees()
+            );
+            assert!(
+                (am.to_degrees() - a).abs() < 0.3,
+                "{a}: {}",
+                am.to_degrees()
+            );
             assert!((lm - l).abs() < 0.5, "{l}: {lm}");
             assert!((split.angle.to_degrees() - a).abs() < 3.0);
         }

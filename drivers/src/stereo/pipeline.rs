@@ -214,6 +214,9 @@ impl Seg {
     }
 }
 
+/// The fixed side's and the free side's points and planes.
+pub type Sides = (Vec<P3>, Vec<P3>, Plane, Plane);
+
 /// What `--debug` shows: the intermediate images and the fit.
 pub struct DebugData {
     /// The matched region, rectified (left, right), its disparity (px) and mask.
@@ -222,7 +225,7 @@ pub struct DebugData {
     pub disparity: Mat,
     pub mask: Mat,
     pub split: Option<Split>,
-    pub sides: Option<(Vec<P3>, Vec<P3>, Plane, Plane)>,
+    pub sides: Option<Sides>,
 }
 
 /// A calibration made ready for measuring: rectification maps for the
@@ -256,10 +259,20 @@ fn m34(m: &Mat) -> Result<nalgebra::Matrix3x4<f64>, Error> {
 impl Pipeline {
     pub fn new(calib: Calibration, opts: Options) -> Result<Pipeline, Error> {
         let size = cv_size(&calib);
-        let (k1, d1, k2, d2) = (m3(&calib.k1)?, row(&calib.d1)?, m3(&calib.k2)?, row(&calib.d2)?);
+        let (k1, d1, k2, d2) = (
+            m3(&calib.k1)?,
+            row(&calib.d1)?,
+            m3(&calib.k2)?,
+            row(&calib.d2)?,
+        );
         let (r, t) = (m3(&calib.r)?, v3(&calib.t)?);
-        let (mut r1, mut r2, mut p1, mut p2, mut q) =
-            (Mat::default(), Mat::default(), Mat::default(), Mat::default(), Mat::default());
+        let (mut r1, mut r2, mut p1, mut p2, mut q) = (
+            Mat::default(),
+            Mat::default(),
+            Mat::default(),
+            Mat::default(),
+            Mat::default(),
+        );
         calib3d::stereo_rectify(
             &k1,
             &d1,
@@ -280,14 +293,23 @@ impl Pipeline {
             None,
         )
         .map_err(cv)?;
-        let (r1n, p1n, p2n) = (Matrix3::from_row_slice(&values(&r1)?.2), m34(&p1)?, m34(&p2)?);
+        let (r1n, p1n, p2n) = (
+            Matrix3::from_row_slice(&values(&r1)?.2),
+            m34(&p1)?,
+            m34(&p2)?,
+        );
         // The region's corners in the rectified images bound the crop and
         // the disparities.
         let cam1_from_supply = calib
             .t_supply_cam1
             .try_inverse()
             .ok_or_else(|| Error::OpenCv("T_supply_cam1 is singular".into()))?;
-        let (mut u0, mut u1, mut v0, mut v1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        let (mut u0, mut u1, mut v0, mut v1) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
         let (mut d0, mut d1v) = (f64::INFINITY, f64::NEG_INFINITY);
         for c in opts.region.corners() {
             let x1 = cam1_from_supply * Vector4::new(c.x, c.y, c.z, 1.0);
@@ -295,7 +317,8 @@ impl Pipeline {
             if xr.z <= 1.0 {
                 return Err(Error::Calibration {
                     path: "<calibration>".into(),
-                    message: "the tape's region is not in front of camera 1 (check T_supply_cam1)".into(),
+                    message: "the tape's region is not in front of camera 1 (check T_supply_cam1)"
+                        .into(),
                 });
             }
             let h = Vector4::new(xr.x, xr.y, xr.z, 1.0);
@@ -321,17 +344,35 @@ impl Pipeline {
         let cy1 = ((v1.ceil() as i32) + pad).clamp(cy0 + 1, h);
         let crop = Rect::new(cx0, cy0, cx1 - cx0, cy1 - cy0);
         let crop_right = Rect::new(cx0 - min_disp, cy0, cx1 - cx0, cy1 - cy0);
-        let mut maps = [(Mat::default(), Mat::default()), (Mat::default(), Mat::default())];
-        for (i, (k, d, rr, p, c)) in [(&k1, &d1, &r1, &p1, crop), (&k2, &d2, &r2, &p2, crop_right)].into_iter().enumerate() {
+        let mut maps = [
+            (Mat::default(), Mat::default()),
+            (Mat::default(), Mat::default()),
+        ];
+        for (i, (k, d, rr, p, c)) in [(&k1, &d1, &r1, &p1, crop), (&k2, &d2, &r2, &p2, crop_right)]
+            .into_iter()
+            .enumerate()
+        {
             let (mut m1, mut m2) = (Mat::default(), Mat::default());
-            calib3d::init_undistort_rectify_map(k, d, rr, p, size, core::CV_16SC2, &mut m1, &mut m2).map_err(cv)?;
+            calib3d::init_undistort_rectify_map(
+                k,
+                d,
+                rr,
+                p,
+                size,
+                core::CV_16SC2,
+                &mut m1,
+                &mut m2,
+            )
+            .map_err(cv)?;
             maps[i] = (
                 Mat::roi(&m1, c).map_err(cv)?.try_clone().map_err(cv)?,
                 Mat::roi(&m2, c).map_err(cv)?.try_clone().map_err(cv)?,
             );
         }
         let mut rect_back = Matrix4::identity();
-        rect_back.fixed_view_mut::<3, 3>(0, 0).copy_from(&r1n.transpose());
+        rect_back
+            .fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&r1n.transpose());
         let mut shift = Matrix4::identity();
         shift[(0, 3)] = cx0 as f64;
         shift[(1, 3)] = cy0 as f64;
@@ -370,7 +411,12 @@ impl Pipeline {
     }
 
     /// Measures one pair (8-bit grey or BGR images, of the calibrated size).
-    pub fn measure(&mut self, left: &Mat, right: &Mat, want_debug: bool) -> Result<(StereoMeasurement, Option<DebugData>), Error> {
+    pub fn measure(
+        &mut self,
+        left: &Mat,
+        right: &Mat,
+        want_debug: bool,
+    ) -> Result<(StereoMeasurement, Option<DebugData>), Error> {
         let (ls, rs) = (left.size().map_err(cv)?, right.size().map_err(cv)?);
         if ls != rs {
             return Err(Error::Images {
@@ -380,7 +426,8 @@ impl Pipeline {
                 ),
             });
         }
-        self.calib.check_size("<calibration>", ls.width as u32, ls.height as u32)?;
+        self.calib
+            .check_size("<calibration>", ls.width as u32, ls.height as u32)?;
         let t0 = Instant::now();
         let mut rect = [Mat::default(), Mat::default()];
         for (i, img) in [left, right].into_iter().enumerate() {
@@ -398,7 +445,9 @@ impl Pipeline {
         }
         let t1 = Instant::now();
         let mut disp16 = Mat::default();
-        self.sgbm.compute(&rect[0], &rect[1], &mut disp16).map_err(cv)?;
+        self.sgbm
+            .compute(&rect[0], &rect[1], &mut disp16)
+            .map_err(cv)?;
         let t2 = Instant::now();
         let (seg, mask, disp) = self.segment(&rect[0], &rect[1], &disp16)?;
         let t3 = Instant::now();
@@ -429,11 +478,20 @@ impl Pipeline {
     /// region of them; their points in the supply frame.
     fn segment(&self, left: &Mat, right: &Mat, disp16: &Mat) -> Result<(Seg, Mat, Mat), Error> {
         let mut disp = Mat::default();
-        disp16.convert_to(&mut disp, core::CV_32F, 1.0 / 16.0, 0.0).map_err(cv)?;
+        disp16
+            .convert_to(&mut disp, core::CV_32F, 1.0 / 16.0, 0.0)
+            .map_err(cv)?;
         let mut smooth = Mat::default();
         imgproc::median_blur(&disp, &mut smooth, 5).map_err(cv)?;
         let mut mean = Mat::default();
-        imgproc::blur(&left, &mut mean, Size::new(5, 5), core::Point::new(-1, -1), core::BORDER_REPLICATE).map_err(cv)?;
+        imgproc::blur(
+            &left,
+            &mut mean,
+            Size::new(5, 5),
+            core::Point::new(-1, -1),
+            core::BORDER_REPLICATE,
+        )
+        .map_err(cv)?;
         let (w, h) = (left.cols() as usize, left.rows() as usize);
         let raw = disp.data_typed::<f32>().map_err(cv)?;
         let sm = smooth.data_typed::<f32>().map_err(cv)?;
@@ -458,8 +516,15 @@ impl Pipeline {
             .try_clone()
             .map_err(cv)?;
         let (mut labels, mut stats, mut cents) = (Mat::default(), Mat::default(), Mat::default());
-        let n = imgproc::connected_components_with_stats(&cand_mat, &mut labels, &mut stats, &mut cents, 8, core::CV_32S)
-            .map_err(cv)?;
+        let n = imgproc::connected_components_with_stats(
+            &cand_mat,
+            &mut labels,
+            &mut stats,
+            &mut cents,
+            8,
+            core::CV_32S,
+        )
+        .map_err(cv)?;
         let mut best = (0, 0);
         for k in 1..n {
             let area = *stats.at_2d::<i32>(k, imgproc::CC_STAT_AREA).map_err(cv)?;
@@ -470,12 +535,30 @@ impl Pipeline {
         // The tape's border pixels see background in their matching windows:
         // their depths drag towards it, so only the eroded region is used.
         let mut region = Mat::default();
-        core::compare(&labels, &core::Scalar::all(best.0 as f64), &mut region, core::CMP_EQ).map_err(cv)?;
+        core::compare(
+            &labels,
+            &core::Scalar::all(best.0 as f64),
+            &mut region,
+            core::CMP_EQ,
+        )
+        .map_err(cv)?;
         let mut inner = Mat::default();
-        let kernel = imgproc::get_structuring_element(imgproc::MORPH_RECT, Size::new(9, 9), core::Point::new(-1, -1))
-            .map_err(cv)?;
-        imgproc::erode(&region, &mut inner, &kernel, core::Point::new(-1, -1), 1, core::BORDER_CONSTANT, core::Scalar::all(0.0))
-            .map_err(cv)?;
+        let kernel = imgproc::get_structuring_element(
+            imgproc::MORPH_RECT,
+            Size::new(9, 9),
+            core::Point::new(-1, -1),
+        )
+        .map_err(cv)?;
+        imgproc::erode(
+            &region,
+            &mut inner,
+            &kernel,
+            core::Point::new(-1, -1),
+            1,
+            core::BORDER_CONSTANT,
+            core::Scalar::all(0.0),
+        )
+        .map_err(cv)?;
         let inner_px = inner.data_typed::<u8>().map_err(cv)?;
         let lab = labels.data_typed::<i32>().map_err(cv)?;
         let mut mask = vec![0u8; w * h];
@@ -519,12 +602,18 @@ impl Pipeline {
             .map_err(cv)?
             .try_clone()
             .map_err(cv)?;
-        let seg = Seg { cloud, pix, rough, w, h };
+        let seg = Seg {
+            cloud,
+            pix,
+            rough,
+            w,
+            h,
+        };
         Ok((seg, mask, smooth))
     }
 
     /// The split, the planes and (l, α, β) with their status.
-    fn fit(&self, seg: &Seg) -> (StereoMeasurement, Option<Split>, Option<(Vec<P3>, Vec<P3>, Plane, Plane)>) {
+    fn fit(&self, seg: &Seg) -> (StereoMeasurement, Option<Split>, Option<Sides>) {
         let o = &self.opts;
         let cloud = &seg.cloud[..];
         let mut q = Quality {
@@ -541,12 +630,20 @@ impl Pipeline {
             timings: Timings::default(),
         };
         if cloud.len() < o.min_points {
-            let r = format!("only {} tape points (at least {} needed): is there a tape in view?", cloud.len(), o.min_points);
+            let r = format!(
+                "only {} tape points (at least {} needed): is there a tape in view?",
+                cloud.len(),
+                o.min_points
+            );
             return (refuse(Status::TooFewPoints, r, q), None, None);
         }
         let Some(split) = fit::find_split(cloud, 45f64.to_radians(), 1.0, o.min_side_points) else {
             return (
-                refuse(Status::NoSplit, "no split leaves enough points on both sides".into(), q),
+                refuse(
+                    Status::NoSplit,
+                    "no split leaves enough points on both sides".into(),
+                    q,
+                ),
                 None,
                 None,
             );
@@ -567,7 +664,9 @@ impl Pipeline {
                 planes = None;
                 break;
             }
-            let (Some(p1), Some(p2)) = (fit_plane(&fixed, 11 + round), fit_plane(&free, 23 + round)) else {
+            let (Some(p1), Some(p2)) =
+                (fit_plane(&fixed, 11 + round), fit_plane(&free, 23 + round))
+            else {
                 break;
             };
             planes = Some((p1, p2));
@@ -664,7 +763,8 @@ impl Pipeline {
         q.beta_estimate_deg = Some(beta);
         let resolvable = o.min_beta_deg.max(4.0 * beta_sd);
         if beta_mag < resolvable {
-            let r = format!("|β| ≈ {beta_mag:.1}° is too small to resolve (below {resolvable:.1}°)");
+            let r =
+                format!("|β| ≈ {beta_mag:.1}° is too small to resolve (below {resolvable:.1}°)");
             return (refuse(Status::BetaTooSmall, r, q), Some(split), sides);
         }
         let (l, alpha) = if beta_mag >= o.normals_min_beta_deg {
@@ -677,7 +777,11 @@ impl Pipeline {
                 Some(v) => v,
                 None => {
                     return (
-                        refuse(Status::NoSplit, "the split line does not cross the middle axis".into(), q),
+                        refuse(
+                            Status::NoSplit,
+                            "the split line does not cross the middle axis".into(),
+                            q,
+                        ),
                         Some(split),
                         sides,
                     );
@@ -703,8 +807,13 @@ impl Pipeline {
         let size = cv_size(c);
         let (k1, d1, k2, d2) = (m3(&c.k1)?, row(&c.d1)?, m3(&c.k2)?, row(&c.d2)?);
         let (r, t) = (m3(&c.r)?, v3(&c.t)?);
-        let (mut r1, mut r2, mut p1, mut p2, mut q) =
-            (Mat::default(), Mat::default(), Mat::default(), Mat::default(), Mat::default());
+        let (mut r1, mut r2, mut p1, mut p2, mut q) = (
+            Mat::default(),
+            Mat::default(),
+            Mat::default(),
+            Mat::default(),
+            Mat::default(),
+        );
         calib3d::stereo_rectify(
             &k1,
             &d1,
@@ -726,9 +835,22 @@ impl Pipeline {
         )
         .map_err(cv)?;
         let mut out = [Mat::default(), Mat::default()];
-        for (i, (img, k, d, rr, p)) in [(left, &k1, &d1, &r1, &p1), (right, &k2, &d2, &r2, &p2)].into_iter().enumerate() {
+        for (i, (img, k, d, rr, p)) in [(left, &k1, &d1, &r1, &p1), (right, &k2, &d2, &r2, &p2)]
+            .into_iter()
+            .enumerate()
+        {
             let (mut m1, mut m2) = (Mat::default(), Mat::default());
-            calib3d::init_undistort_rectify_map(k, d, rr, p, size, core::CV_16SC2, &mut m1, &mut m2).map_err(cv)?;
+            calib3d::init_undistort_rectify_map(
+                k,
+                d,
+                rr,
+                p,
+                size,
+                core::CV_16SC2,
+                &mut m1,
+                &mut m2,
+            )
+            .map_err(cv)?;
             imgproc::remap(
                 &to_grey(img)?,
                 &mut out[i],
@@ -746,7 +868,11 @@ impl Pipeline {
 }
 
 fn to_f32(m: &Mat) -> Result<Vec<f32>, Error> {
-    Ok(m.data_typed::<u8>().map_err(cv)?.iter().map(|&v| v as f32).collect())
+    Ok(m.data_typed::<u8>()
+        .map_err(cv)?
+        .iter()
+        .map(|&v| v as f32)
+        .collect())
 }
 
 /// Sub-pixel disparity by Gauss-Newton on a 5x7 window (Lucas-Kanade along
@@ -755,7 +881,15 @@ fn to_f32(m: &Mat) -> Result<Vec<f32>, Error> {
 /// matcher's disparity. SGBM's own sub-pixel interpolation locks to whole
 /// pixels, which turns a slanted flat side into steps and biases its plane.
 /// `None` where the window has no texture or the refinement runs away.
-fn refine_disparity(l: &[f32], r: &[f32], w: usize, h: usize, x: usize, y: usize, d0: f64) -> Option<f64> {
+fn refine_disparity(
+    l: &[f32],
+    r: &[f32],
+    w: usize,
+    h: usize,
+    x: usize,
+    y: usize,
+    d0: f64,
+) -> Option<f64> {
     const HX: i64 = 2;
     const HY: i64 = 3;
     let (xi, yi) = (x as i64, y as i64);
@@ -830,7 +964,10 @@ pub fn read_image(path: &std::path::Path) -> Result<Mat, Error> {
     let m = opencv::imgcodecs::imread(path, opencv::imgcodecs::IMREAD_UNCHANGED).map_err(cv)?;
     if m.empty() {
         return Err(Error::Images {
-            message: format!("cannot read image {} (missing, or not an image)", path.display()),
+            message: format!(
+                "cannot read image {} (missing, or not an image)",
+                path.display()
+            ),
         });
     }
     if m.depth() != core::CV_8U {
@@ -843,9 +980,10 @@ pub fn read_image(path: &std::path::Path) -> Result<Mat, Error> {
 
 /// Writes an image; PNG by the path's extension.
 pub fn write_image(path: &std::path::Path, m: &impl core::ToInputArray) -> Result<(), Error> {
-    let ok = opencv::imgcodecs::imwrite(path, m, &core::Vector::new()).map_err(|e| Error::Images {
-        message: format!("cannot write {}: {}", path.display(), e.message),
-    })?;
+    let ok =
+        opencv::imgcodecs::imwrite(path, m, &core::Vector::new()).map_err(|e| Error::Images {
+            message: format!("cannot write {}: {}", path.display(), e.message),
+        })?;
     if !ok {
         return Err(Error::Images {
             message: format!("cannot write {}", path.display()),

@@ -87,7 +87,13 @@ impl Camera {
 
     /// A camera at `center` looking at `target`, its image x-axis along the
     /// supply frame's y (the baseline runs across the tape).
-    pub fn looking_at(center: P3, target: P3, k: [f64; 4], dist: [f64; 5], size: (u32, u32)) -> Camera {
+    pub fn looking_at(
+        center: P3,
+        target: P3,
+        k: [f64; 4],
+        dist: [f64; 5],
+        size: (u32, u32),
+    ) -> Camera {
         let z = (target - center).normalize();
         let hint = P3::y();
         let x = (hint - z * hint.dot(&z)).normalize();
@@ -101,7 +107,10 @@ impl Camera {
             dist,
             width: size.0,
             height: size.1,
-            pose: Isometry3::from_parts(Translation3::from(center), UnitQuaternion::from_rotation_matrix(&rot)),
+            pose: Isometry3::from_parts(
+                Translation3::from(center),
+                UnitQuaternion::from_rotation_matrix(&rot),
+            ),
         }
     }
 }
@@ -140,7 +149,10 @@ impl Rig {
         Rig {
             left,
             right,
-            projector: Isometry3::from_parts(Translation3::new(70.0, 0.0, -520.0), UnitQuaternion::identity()),
+            projector: Isometry3::from_parts(
+                Translation3::new(70.0, 0.0, -520.0),
+                UnitQuaternion::identity(),
+            ),
             speckle_cell: 1.1 / 520.0,
         }
     }
@@ -321,7 +333,8 @@ pub fn render(rig: &Rig, cam: &Camera, s: &Specimen, c: &Conditions, seed: u64) 
     let (w, h) = (cam.width as usize, cam.height as usize);
     let mut data = vec![0u8; w * h];
     let row = |v: usize, out: &mut [u8]| {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ (v as u64).wrapping_mul(0x2545_F491_4F6C_DD1D));
+        let mut rng =
+            ChaCha8Rng::seed_from_u64(seed ^ (v as u64).wrapping_mul(0x2545_F491_4F6C_DD1D));
         for (u, px) in out.iter_mut().enumerate() {
             // 2x2 samples per pixel: a sensor pixel integrates the light on
             // its area, and the speckle must not alias differently in the two
@@ -342,7 +355,11 @@ pub fn render(rig: &Rig, cam: &Camera, s: &Specimen, c: &Conditions, seed: u64) 
                         0.0
                     };
                     let falloff = (520.0 / dist).powi(2);
-                    grey += 0.25 * 255.0 * c.exposure * albedo * (c.ambient + (1.0 - c.ambient) * pattern * cos * falloff);
+                    grey += 0.25
+                        * 255.0
+                        * c.exposure
+                        * albedo
+                        * (c.ambient + (1.0 - c.ambient) * pattern * cos * falloff);
                 }
             }
             let z: f64 = StandardNormal.sample(&mut rng);
@@ -393,7 +410,11 @@ impl Board {
         let mut out = Vec::new();
         for r in 1..self.rows {
             for c in 1..self.cols {
-                out.push(P3::new(c as f64 * self.square_mm, r as f64 * self.square_mm, 0.0));
+                out.push(P3::new(
+                    c as f64 * self.square_mm,
+                    r as f64 * self.square_mm,
+                    0.0,
+                ));
             }
         }
         out
@@ -414,15 +435,27 @@ pub fn render_board(cam: &Camera, b: &Board, noise_sd: f64, seed: u64) -> Image 
         for u in 0..cam.width {
             let mut sum = 0.0;
             for k in 0..9 {
-                let (du, dv) = ((k % 3) as f64 / 3.0 - 1.0 / 3.0, (k / 3) as f64 / 3.0 - 1.0 / 3.0);
+                let (du, dv) = (
+                    (k % 3) as f64 / 3.0 - 1.0 / 3.0,
+                    (k / 3) as f64 / 3.0 - 1.0 / 3.0,
+                );
                 let d = inv.rotation * cam.ray(u as f64 + du, v as f64 + dv);
                 let mut grey = 40.0;
                 if d.z.abs() > 1e-12 {
                     let t = -ob.z / d.z;
                     let p = ob + d * t;
-                    if t > 0.0 && p.x >= -margin && p.x <= w + margin && p.y >= -margin && p.y <= h + margin {
+                    if t > 0.0
+                        && p.x >= -margin
+                        && p.x <= w + margin
+                        && p.y >= -margin
+                        && p.y <= h + margin
+                    {
                         let inside = p.x >= 0.0 && p.x < w && p.y >= 0.0 && p.y < h;
-                        let dark = inside && ((p.x / b.square_mm).floor() as i64 + (p.y / b.square_mm).floor() as i64) % 2 == 0;
+                        let dark = inside
+                            && ((p.x / b.square_mm).floor() as i64
+                                + (p.y / b.square_mm).floor() as i64)
+                                % 2
+                                == 0;
                         grey = if dark { 30.0 } else { 210.0 };
                     }
                 }
@@ -446,7 +479,11 @@ mod tests {
     #[test]
     fn the_ray_of_a_projected_point_goes_back_through_it() {
         let rig = Rig::standard();
-        for p in [P3::new(60.0, 5.0, 0.0), P3::new(0.0, -40.0, 20.0), P3::new(150.0, 30.0, -50.0)] {
+        for p in [
+            P3::new(60.0, 5.0, 0.0),
+            P3::new(0.0, -40.0, 20.0),
+            P3::new(150.0, 30.0, -50.0),
+        ] {
             for cam in [&rig.left, &rig.right] {
                 let (u, v) = cam.project(&p).unwrap();
                 let d = cam.ray(u, v);
@@ -461,8 +498,16 @@ mod tests {
         let rig = Rig::standard();
         let c = rig.calibration();
         let p = P3::new(60.0, 5.0, 10.0);
-        let x1 = rig.left.pose.inverse_transform_point(&Point3::from(p)).coords;
-        let x2 = rig.right.pose.inverse_transform_point(&Point3::from(p)).coords;
+        let x1 = rig
+            .left
+            .pose
+            .inverse_transform_point(&Point3::from(p))
+            .coords;
+        let x2 = rig
+            .right
+            .pose
+            .inverse_transform_point(&Point3::from(p))
+            .coords;
         assert!((c.r * x1 + c.t - x2).norm() < 1e-9);
         let back = c.t_supply_cam1 * nalgebra::Vector4::new(x1.x, x1.y, x1.z, 1.0);
         assert!((back.xyz() - p).norm() < 1e-9);
@@ -489,11 +534,14 @@ mod tests {
             let mut vals = Vec::new();
             for dv in -3..=3 {
                 for du in -3..=3 {
-                    vals.push(img.data[((v + dv) as u32 * img.width + (u + du) as u32) as usize] as f64);
+                    vals.push(
+                        img.data[((v + dv) as u32 * img.width + (u + du) as u32) as usize] as f64,
+                    );
                 }
             }
             let mean = vals.iter().sum::<f64>() / vals.len() as f64;
-            let sd = (vals.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / vals.len() as f64).sqrt();
+            let sd =
+                (vals.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / vals.len() as f64).sqrt();
             (mean, sd)
         };
         let (tape, tape_sd) = at(P3::new(30.0, 0.0, 0.0));

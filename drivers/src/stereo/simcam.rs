@@ -40,11 +40,13 @@ impl SimCamera {
             .and_then(|(lm, rm)| self.pipeline.measure(&lm, &rm, false));
         match result {
             Ok((m, _)) => match (m.status, m.l_mm, m.alpha_deg, m.beta_deg) {
-                (Status::Ok, Some(l_mm), Some(alpha_deg), Some(beta_deg)) => Measurement::Measured {
-                    l_mm,
-                    alpha_deg,
-                    beta_deg,
-                },
+                (Status::Ok, Some(l_mm), Some(alpha_deg), Some(beta_deg)) => {
+                    Measurement::Measured {
+                        l_mm,
+                        alpha_deg,
+                        beta_deg,
+                    }
+                }
                 _ => Measurement::Failed {
                     reason: format!("stereo measurement {}: {}", m.status.as_str(), m.reason),
                 },

@@ -29,10 +29,15 @@ impl FolderSource {
             device: dir.display().to_string(),
             message: m,
         };
-        let entries = std::fs::read_dir(dir).map_err(|e| err(format!("cannot read the folder: {e}")))?;
+        let entries =
+            std::fs::read_dir(dir).map_err(|e| err(format!("cannot read the folder: {e}")))?;
         let mut lefts: Vec<PathBuf> = entries
             .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.ends_with("_left.png")))
+            .filter(|p| {
+                p.file_name()
+                    .and_then(|n| n.to_str())
+                    .is_some_and(|n| n.ends_with("_left.png"))
+            })
             .collect();
         lefts.sort();
         let mut pairs = Vec::new();
@@ -40,12 +45,18 @@ impl FolderSource {
             let name = l.file_name().and_then(|n| n.to_str()).unwrap_or_default();
             let r = l.with_file_name(name.replace("_left.png", "_right.png"));
             if !r.is_file() {
-                return Err(err(format!("{} has no matching {}", l.display(), r.display())));
+                return Err(err(format!(
+                    "{} has no matching {}",
+                    l.display(),
+                    r.display()
+                )));
             }
             pairs.push((l, r));
         }
         if pairs.is_empty() {
-            return Err(err("no pairs (NNNN_left.png with NNNN_right.png) in it".into()));
+            return Err(err(
+                "no pairs (NNNN_left.png with NNNN_right.png) in it".into()
+            ));
         }
         Ok(FolderSource {
             dir: dir.to_path_buf(),
@@ -68,7 +79,10 @@ impl CameraSource for FolderSource {
             });
         };
         self.next += 1;
-        Ok((super::pipeline::read_image(l)?, super::pipeline::read_image(r)?))
+        Ok((
+            super::pipeline::read_image(l)?,
+            super::pipeline::read_image(r)?,
+        ))
     }
 }
 
@@ -91,12 +105,15 @@ impl WebcamPair {
             if !Path::new(dev).exists() {
                 return Err(err("no such device (is the camera plugged in?)".into()));
             }
-            let mut cap = VideoCapture::from_file(dev, videoio::CAP_V4L2).map_err(|e| err(e.message))?;
+            let mut cap =
+                VideoCapture::from_file(dev, videoio::CAP_V4L2).map_err(|e| err(e.message))?;
             if !cap.is_opened().map_err(cv)? {
                 return Err(err("cannot open it as a V4L2 camera".into()));
             }
-            cap.set(videoio::CAP_PROP_FRAME_WIDTH, width as f64).map_err(cv)?;
-            cap.set(videoio::CAP_PROP_FRAME_HEIGHT, height as f64).map_err(cv)?;
+            cap.set(videoio::CAP_PROP_FRAME_WIDTH, width as f64)
+                .map_err(cv)?;
+            cap.set(videoio::CAP_PROP_FRAME_HEIGHT, height as f64)
+                .map_err(cv)?;
             Ok(cap)
         };
         Ok(WebcamPair {
@@ -129,7 +146,10 @@ impl CameraSource for WebcamPair {
             if (w, h) != self.size {
                 return Err(Error::Camera {
                     device: name.clone(),
-                    message: format!("delivers {w}x{h}, not the {}x{} asked for", self.size.0, self.size.1),
+                    message: format!(
+                        "delivers {w}x{h}, not the {}x{} asked for",
+                        self.size.0, self.size.1
+                    ),
                 });
             }
         }
@@ -144,11 +164,19 @@ mod tests {
 
     #[test]
     fn a_missing_webcam_is_a_clear_error() {
-        let Err(e) = WebcamPair::open("/dev/video-planrun-none", "/dev/video-planrun-none2", 1280, 720) else {
+        let Err(e) = WebcamPair::open(
+            "/dev/video-planrun-none",
+            "/dev/video-planrun-none2",
+            1280,
+            720,
+        ) else {
             panic!("opened a camera that does not exist");
         };
         let m = e.to_string();
-        assert!(m.contains("/dev/video-planrun-none") && m.contains("no such device"), "{m}");
+        assert!(
+            m.contains("/dev/video-planrun-none") && m.contains("no such device"),
+            "{m}"
+        );
     }
 
     #[test]
@@ -156,7 +184,9 @@ mod tests {
         let d = std::env::temp_dir().join(format!("planrun-nopairs-{}", std::process::id()));
         std::fs::create_dir_all(&d).unwrap();
         std::fs::write(d.join("0000_left.png"), b"x").unwrap();
-        let Err(e) = FolderSource::open(&d) else { panic!("opened") };
+        let Err(e) = FolderSource::open(&d) else {
+            panic!("opened")
+        };
         assert!(e.to_string().contains("0000_right.png"), "{e}");
         std::fs::remove_dir_all(&d).unwrap();
     }

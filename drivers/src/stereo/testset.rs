@@ -37,7 +37,10 @@ pub fn specimen(l_mm: f64, alpha_deg: f64, beta_deg: f64) -> Specimen {
 /// β from -80° to 80° and the paper's Table 3 angles, each at α from -30° to
 /// 30° (the paper's α = 10° among them), l near 60 mm; `step` thins the grid.
 pub fn grid(step: usize) -> Vec<Case> {
-    let mut betas: Vec<f64> = vec![-80.0, -75.0, -65.0, -45.0, -15.0, -7.0, -5.0, -3.0, 3.0, 5.0, 7.0, 15.0, 45.0, 65.0, 70.0, 75.0, 80.0];
+    let mut betas: Vec<f64> = vec![
+        -80.0, -75.0, -65.0, -45.0, -15.0, -7.0, -5.0, -3.0, 3.0, 5.0, 7.0, 15.0, 45.0, 65.0, 70.0,
+        75.0, 80.0,
+    ];
     betas.extend(TABLE3_BETA);
     betas.sort_by(f64::total_cmp);
     let alphas = [-30.0, -15.0, 0.0, 10.0, 20.0, 30.0];
@@ -46,7 +49,7 @@ pub fn grid(step: usize) -> Vec<Case> {
     for &b in &betas {
         for &a in &alphas {
             k += 1;
-            if (k as usize) % step.max(1) != 0 {
+            if !(k as usize).is_multiple_of(step.max(1)) {
                 continue;
             }
             let l = 55.0 + (k % 11) as f64;
@@ -60,7 +63,12 @@ pub fn grid(step: usize) -> Vec<Case> {
 }
 
 /// Renders and measures one case.
-pub fn measure_case(rig: &Rig, pipeline: &mut Pipeline, case: &Case, cond: &Conditions) -> Result<StereoMeasurement, Error> {
+pub fn measure_case(
+    rig: &Rig,
+    pipeline: &mut Pipeline,
+    case: &Case,
+    cond: &Conditions,
+) -> Result<StereoMeasurement, Error> {
     let (l, r) = render_pair(rig, &case.specimen, cond, case.seed);
     let (m, _) = pipeline.measure(&image_to_mat(&l)?, &image_to_mat(&r)?, false)?;
     Ok(m)
@@ -84,7 +92,10 @@ pub fn write_set(dir: &Path, rig: &Rig, cases: &[Case], cond: &Conditions) -> Re
         write_png(&dir.join(format!("{i:04}_left.png")), &l)?;
         write_png(&dir.join(format!("{i:04}_right.png")), &r)?;
         let b = &c.specimen.bend;
-        truth.push_str(&format!("{i},{},{},{},{}\n", b.l_mm, b.alpha_deg, b.beta_deg, c.seed));
+        truth.push_str(&format!(
+            "{i},{},{},{},{}\n",
+            b.l_mm, b.alpha_deg, b.beta_deg, c.seed
+        ));
     }
     std::fs::write(dir.join("truth.csv"), truth).map_err(|e| Error::Images {
         message: format!("cannot write {}: {e}", dir.join("truth.csv").display()),
