@@ -1,4 +1,9 @@
-//! The stereo measurement system (feature `stereo`).
+//! The stereo measurement system (feature `stereo`, on the system OpenCV):
+//! the calibration file (`calib`), the pipeline from a stereo pair to
+//! (l, α, β) with its quality (`pipeline`, with the geometry in `fit`), its
+//! `--debug` images (`debug`), the simulated camera (`render`, `simcam`) and
+//! rendered test sets (`testset`), camera sources (`source`) and the
+//! checkerboard calibration (`calibrate`).
 
 pub mod calib;
 pub mod calibrate;
