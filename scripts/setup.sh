@@ -3,7 +3,9 @@
 # (or any apt-based system) with Rust already installed. Safe to run again:
 # it only installs what is absent.
 #
-#   scripts/setup.sh          build dependencies (a C compiler for zstd, ring)
+#   scripts/setup.sh          build dependencies (a C compiler for zstd, ring;
+#                             OpenCV's development files and clang for the
+#                             stereo measurement's opencv crate)
 #   scripts/setup.sh --test   also Chromium (Debian's), and Python with Polars,
 #                             pyarrow, DuckDB, jsonschema, PyYAML and Playwright
 #                             (driving that Chromium; it downloads no browser)
@@ -19,6 +21,10 @@ want_test=0
 need_apt=()
 command -v cc >/dev/null 2>&1 || need_apt+=(build-essential)
 command -v pkg-config >/dev/null 2>&1 || need_apt+=(pkg-config)
+# The opencv crate binds Debian's OpenCV through libclang.
+pkg-config --exists opencv4 2>/dev/null || need_apt+=(libopencv-dev)
+command -v clang >/dev/null 2>&1 || need_apt+=(clang)
+dpkg-query -W -f='${Status}' libclang-dev 2>/dev/null | grep -q "install ok installed" || need_apt+=(libclang-dev)
 if [ "$want_test" = 1 ]; then
   command -v python3 >/dev/null 2>&1 || need_apt+=(python3)
   # Debian ships venv without ensurepip; python3-venv brings it.
