@@ -238,3 +238,51 @@ fn the_heat_sweep_on_the_stereo_sim_cell_chooses_as_the_ideal_one() {
     assert_eq!(stereo["specimens"], ideal["specimens"], "{stereo}");
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+#[test]
+fn camera_commands_name_what_is_missing() {
+    let d = scratch("camera");
+    let (dir, out) = (s(&d), s(&d.join("calib.yaml")));
+    let o = planrun(&[
+        "camera",
+        "calibrate",
+        &dir,
+        "--board",
+        "9x6",
+        "--square",
+        "20",
+        "--out",
+        &out,
+    ]);
+    assert_eq!(o.status.code(), Some(5), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no pairs"), "{}", stderr(&o));
+    let o = planrun(&[
+        "camera",
+        "calibrate",
+        &dir,
+        "--board",
+        "nine",
+        "--square",
+        "20",
+        "--out",
+        &out,
+    ]);
+    assert!(stderr(&o).contains("COLSxROWS"), "{}", stderr(&o));
+    let o = planrun(&[
+        "camera",
+        "grab",
+        "--left",
+        "/dev/video-planrun-a",
+        "--right",
+        "/dev/video-planrun-b",
+        "--out",
+        &dir,
+    ]);
+    assert_eq!(o.status.code(), Some(5), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("/dev/video-planrun-a") && stderr(&o).contains("no such device"),
+        "{}",
+        stderr(&o)
+    );
+    std::fs::remove_dir_all(&d).unwrap();
+}
