@@ -17,8 +17,15 @@ fn scratch(name: &str) -> PathBuf {
 }
 
 fn planrun(args: &[&str]) -> Output {
+    planrun_in(&std::env::temp_dir(), args)
+}
+
+/// Runs planrun in `cwd` (a run writes its plan's parameter-file relative
+/// to the working directory); the tests' paths are absolute.
+fn planrun_in(cwd: &Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_planrun"))
         .args(args)
+        .current_dir(cwd)
         .output()
         .expect("planrun runs")
 }
@@ -219,9 +226,12 @@ fn the_heat_sweep_on_the_stereo_sim_cell_chooses_as_the_ideal_one() {
     let plan = repo.join("plans/heat_sweep.yaml");
     let run = |cell: &str, out: &str| -> Value {
         let (p, o) = (s(&plan), s(&d.join(out)));
-        let o = planrun(&[
-            "run", &p, "--cell", cell, "--seed", "11", "--out", &o, "--json",
-        ]);
+        let o = planrun_in(
+            &d,
+            &[
+                "run", &p, "--cell", cell, "--seed", "11", "--out", &o, "--json",
+            ],
+        );
         assert!(o.status.success(), "{}", stderr(&o));
         serde_json::from_slice(&o.stdout).unwrap()
     };
