@@ -142,13 +142,14 @@ pub fn measure(a: &MeasureArgs) -> Result<()> {
             _ => println!("not measured ({}): {}", m.status.as_str(), m.reason),
         }
         println!(
-            "points {} (fixed side {}, free side {}); plane residuals {} / {} mm; β sd {}°",
+            "points {} (fixed side {}, free side {}); plane residuals {} / {} mm; β sd {}°, α sd {}°",
             q.points,
             q.fixed_points,
             q.free_points,
             opt(q.fixed_rms_mm, 3),
             opt(q.free_rms_mm, 3),
-            opt(q.beta_sd_deg, 3)
+            opt(q.beta_sd_deg, 3),
+            opt(q.alpha_sd_deg, 2)
         );
         let t = &m.timings;
         println!(

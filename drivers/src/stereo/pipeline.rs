@@ -148,6 +148,8 @@ pub struct Quality {
     pub free_rms_mm: Option<f64>,
     /// Standard error of β from the two planes' fits, degrees.
     pub beta_sd_deg: Option<f64>,
+    /// Standard error of α from the normals, degrees: it grows as 1/sin|β|.
+    pub alpha_sd_deg: Option<f64>,
     /// The best two-plane split's normalised error over one plane's.
     pub split_error_ratio: Option<f64>,
     /// β as estimated, also when the status withholds it.
@@ -728,8 +730,14 @@ impl Pipeline {
         let p2 = p2.oriented(&p1.normal);
         q.fixed_rms_mm = Some(p1.rms_mm);
         q.free_rms_mm = Some(p2.rms_mm);
-        let se = |p: &Plane| p.rms_mm / (p.spread_mm.max(1e-6) * (p.n as f64).sqrt());
-        let beta_sd = (se(&p1).powi(2) + se(&p2).powi(2)).sqrt().to_degrees();
+        // Points whose matching windows overlap share their errors: about
+        // one in CORRELATED is an independent measurement.
+        const CORRELATED: f64 = 9.0;
+        let se = |p: &Plane| {
+            p.rms_mm / (p.spread_mm.max(1e-6) * (p.n as f64 / CORRELATED).max(1.0).sqrt())
+        };
+        let tilt_sd = (se(&p1).powi(2) + se(&p2).powi(2)).sqrt();
+        let beta_sd = tilt_sd.to_degrees();
         q.beta_sd_deg = Some(beta_sd);
         let sides = Some((fixed, free, p1, p2));
         let cross = p1.normal.cross(&p2.normal).norm();
@@ -761,6 +769,7 @@ impl Pipeline {
             None => 0.0,
         };
         q.beta_estimate_deg = Some(beta);
+        q.alpha_sd_deg = Some((tilt_sd / beta_mag.to_radians().sin().max(1e-6)).to_degrees());
         let resolvable = o.min_beta_deg.max(4.0 * beta_sd);
         if beta_mag < resolvable {
             let r =
