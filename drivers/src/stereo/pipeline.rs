@@ -778,7 +778,10 @@ impl Pipeline {
         }
         let (l, alpha) = if beta_mag >= o.normals_min_beta_deg {
             q.direction_from = Some("normals");
-            let (l, a, _) = bend.expect("planes at an angle have a bending line");
+            let Some((l, a, _)) = bend else {
+                let r = "the planes' crossing does not meet the tape's middle axis".to_string();
+                return (refuse(Status::NoSplit, r, q), Some(split), sides);
+            };
             (l, a)
         } else {
             q.direction_from = Some("split_line");
