@@ -247,6 +247,12 @@ mod tests {
         std::fs::remove_dir_all(&dir).unwrap();
         assert_eq!(res.used, 7);
         let rms = c.reprojection_error_px.unwrap();
+        println!(
+            "reprojection error {rms:.3} px; fx1 {:.2} (true {:.2}); |T - T_true| {:.3} mm",
+            c.k1[(0, 0)],
+            truth.k1[(0, 0)],
+            (c.t - truth.t).norm()
+        );
         assert!(rms < 0.3, "reprojection error {rms} px");
         for (k, kt) in [(&c.k1, &truth.k1), (&c.k2, &truth.k2)] {
             for (i, j) in [(0, 0), (1, 1), (0, 2), (1, 2)] {
