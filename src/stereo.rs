@@ -52,6 +52,10 @@ pub struct RenderArgs {
     /// The scene without a tape (the supply unit and the background only).
     #[arg(long)]
     pub empty: bool,
+    /// Checkerboard pairs for `planrun camera calibrate` (9x6 inner corners,
+    /// 20 mm squares; pair 0 in the supply frame) instead of tapes.
+    #[arg(long, conflicts_with_all = ["beta", "empty"])]
+    pub boards: bool,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
 }
@@ -177,6 +181,14 @@ fn opt(v: Option<f64>, digits: usize) -> String {
 
 pub fn render(a: &RenderArgs) -> Result<()> {
     let rig = Rig::standard();
+    if a.boards {
+        let n = testset::write_boards(&a.out, &rig, a.noise)?;
+        println!(
+            "wrote {n} checkerboard pairs and true_calib.yaml to {}",
+            a.out.display()
+        );
+        return Ok(());
+    }
     let cond = Conditions {
         noise_sd: a.noise,
         ..Conditions::default()

@@ -296,3 +296,56 @@ fn camera_commands_name_what_is_missing() {
     );
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+/// `planrun camera calibrate` on rendered checkerboard pairs writes a
+/// calibration file good enough to measure the same cameras' tape pairs.
+#[test]
+fn a_calibration_from_rendered_boards_measures_like_the_true_one() {
+    let d = scratch("calibrate");
+    let (boards, tape) = (d.join("boards"), d.join("tape"));
+    render(&boards, &["--boards"]);
+    render(&tape, &["--beta", "-40", "--alpha", "15"]);
+    let calib = d.join("calib.yaml");
+    let o = planrun(&[
+        "camera",
+        "calibrate",
+        &s(&boards),
+        "--board",
+        "9x6",
+        "--square",
+        "20",
+        "--out",
+        &s(&calib),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    let rms: f64 = out
+        .split("reprojection error ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("{out}"));
+    assert!(rms < 0.3, "{out}");
+    let text = std::fs::read_to_string(&calib).unwrap();
+    assert!(
+        text.starts_with("%YAML:1.0")
+            && text.contains("T_supply_cam1")
+            && text.contains("!!opencv-matrix"),
+        "{text}"
+    );
+    let o = measure(
+        &d,
+        &calib,
+        &tape.join("0000_left.png"),
+        &tape.join("0000_right.png"),
+        &["--json"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let (b, a) = (
+        v["beta_deg"].as_f64().unwrap(),
+        v["alpha_deg"].as_f64().unwrap(),
+    );
+    assert!((b + 40.0).abs() < 0.5 && (a - 15.0).abs() < 0.5, "{v}");
+    std::fs::remove_dir_all(&d).unwrap();
+}

@@ -188,60 +188,25 @@ pub fn calibrate_pairs(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::stereo::render::{Board, Rig, render_board};
+    use crate::stereo::render::{Rig, calibration_boards, render_board};
     use crate::stereo::testset::write_png;
-    use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 
     #[test]
     fn calibrating_rendered_boards_finds_the_renderers_cameras() {
         let rig = Rig::standard();
         let dir = std::env::temp_dir().join(format!("planrun-calib-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let s = 20.0;
-        // The first board lies in the supply frame: first inner corner at the
-        // origin; the others tilt and shift about the tape's place.
-        let mut poses = vec![Isometry3::from_parts(
-            Translation3::new(-s, -s, 0.0),
-            UnitQuaternion::identity(),
-        )];
-        for (i, (rx, ry, rz)) in [
-            (0.3, 0.0, 0.0),
-            (-0.3, 0.1, 0.1),
-            (0.0, 0.35, -0.1),
-            (0.1, -0.35, 0.2),
-            (0.25, 0.25, 0.0),
-            (-0.2, -0.25, -0.2),
-        ]
-        .into_iter()
-        .enumerate()
-        {
-            let t = Translation3::new(
-                -40.0 + 10.0 * i as f64,
-                -90.0 + 12.0 * i as f64,
-                20.0 * (i as f64 - 2.5),
-            );
-            poses.push(Isometry3::from_parts(
-                t,
-                UnitQuaternion::from_euler_angles(rx, ry, rz),
-            ));
-        }
         let mut pairs = Vec::new();
-        for (i, pose) in poses.into_iter().enumerate() {
-            let b = Board {
-                cols: 10,
-                rows: 7,
-                square_mm: s,
-                pose,
-            };
+        for (i, b) in calibration_boards().iter().enumerate() {
             let (lp, rp) = (
                 dir.join(format!("{i:04}_left.png")),
                 dir.join(format!("{i:04}_right.png")),
             );
-            write_png(&lp, &render_board(&rig.left, &b, 1.0, i as u64)).unwrap();
-            write_png(&rp, &render_board(&rig.right, &b, 1.0, 100 + i as u64)).unwrap();
+            write_png(&lp, &render_board(&rig.left, b, 1.0, i as u64)).unwrap();
+            write_png(&rp, &render_board(&rig.right, b, 1.0, 100 + i as u64)).unwrap();
             pairs.push((lp, rp));
         }
-        let res = calibrate_pairs(&pairs, (9, 6), s, 0).unwrap();
+        let res = calibrate_pairs(&pairs, (9, 6), 20.0, 0).unwrap();
         let c = res.calibration;
         let truth = rig.calibration();
         std::fs::remove_dir_all(&dir).unwrap();

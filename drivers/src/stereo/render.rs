@@ -323,47 +323,25 @@ fn trace(s: &Scene, c: &Conditions, o: &P3, d: &P3) -> Option<(f64, f64, P3)> {
     best
 }
 
-/// Renders one camera's image of a specimen (rows split over two threads;
-/// each row's noise has its own seed, so the image does not depend on them).
-pub fn render(rig: &Rig, cam: &Camera, s: &Specimen, c: &Conditions, seed: u64) -> Image {
-    let scene = Scene::new(s);
-    let proj_inv = rig.projector.inverse();
-    let proj_center = rig.projector.translation.vector;
-    let o = cam.center();
+/// An image from a function of the pixel (its noiseless grey value), with
+/// sensor noise; rows are split over two threads, and each row's noise has
+/// its own seed, so the image does not depend on them.
+fn render_rows(
+    cam: &Camera,
+    seed: u64,
+    noise_sd: f64,
+    grey_at: impl Fn(u32, u32) -> f64 + Sync,
+) -> Image {
     let (w, h) = (cam.width as usize, cam.height as usize);
     let mut data = vec![0u8; w * h];
     let row = |v: usize, out: &mut [u8]| {
         let mut rng =
             ChaCha8Rng::seed_from_u64(seed ^ (v as u64).wrapping_mul(0x2545_F491_4F6C_DD1D));
         for (u, px) in out.iter_mut().enumerate() {
-            // 2x2 samples per pixel: a sensor pixel integrates the light on
-            // its area, and the speckle must not alias differently in the two
-            // cameras.
-            let mut grey = 0.0;
-            for k in 0..4 {
-                let (du, dv) = ((k % 2) as f64 * 0.5 - 0.25, (k / 2) as f64 * 0.5 - 0.25);
-                let d = cam.ray(u as f64 + du, v as f64 + dv);
-                if let Some((t, albedo, n)) = trace(&scene, c, &o, &d) {
-                    let p = o + d * t;
-                    let q = proj_inv.transform_point(&Point3::from(p));
-                    let to_light = proj_center - p;
-                    let dist = to_light.norm();
-                    let cos = n.dot(&to_light).abs() / dist;
-                    let pattern = if q.z > 0.0 {
-                        speckle(q.x / q.z / rig.speckle_cell, q.y / q.z / rig.speckle_cell)
-                    } else {
-                        0.0
-                    };
-                    let falloff = (520.0 / dist).powi(2);
-                    grey += 0.25
-                        * 255.0
-                        * c.exposure
-                        * albedo
-                        * (c.ambient + (1.0 - c.ambient) * pattern * cos * falloff);
-                }
-            }
             let z: f64 = StandardNormal.sample(&mut rng);
-            *px = (grey + c.noise_sd * z).round().clamp(0.0, 255.0) as u8;
+            *px = (grey_at(u as u32, v as u32) + noise_sd * z)
+                .round()
+                .clamp(0.0, 255.0) as u8;
         }
     };
     let half = h / 2;
@@ -383,6 +361,43 @@ pub fn render(rig: &Rig, cam: &Camera, s: &Specimen, c: &Conditions, seed: u64) 
         height: cam.height,
         data,
     }
+}
+
+/// Renders one camera's image of a specimen.
+pub fn render(rig: &Rig, cam: &Camera, s: &Specimen, c: &Conditions, seed: u64) -> Image {
+    let scene = Scene::new(s);
+    let proj_inv = rig.projector.inverse();
+    let proj_center = rig.projector.translation.vector;
+    let o = cam.center();
+    render_rows(cam, seed, c.noise_sd, |u, v| {
+        // 2x2 samples per pixel: a sensor pixel integrates the light on its
+        // area, and the speckle must not alias differently in the two
+        // cameras.
+        let mut grey = 0.0;
+        for k in 0..4 {
+            let (du, dv) = ((k % 2) as f64 * 0.5 - 0.25, (k / 2) as f64 * 0.5 - 0.25);
+            let d = cam.ray(u as f64 + du, v as f64 + dv);
+            if let Some((t, albedo, n)) = trace(&scene, c, &o, &d) {
+                let p = o + d * t;
+                let q = proj_inv.transform_point(&Point3::from(p));
+                let to_light = proj_center - p;
+                let dist = to_light.norm();
+                let cos = n.dot(&to_light).abs() / dist;
+                let pattern = if q.z > 0.0 {
+                    speckle(q.x / q.z / rig.speckle_cell, q.y / q.z / rig.speckle_cell)
+                } else {
+                    0.0
+                };
+                let falloff = (520.0 / dist).powi(2);
+                grey += 0.25
+                    * 255.0
+                    * c.exposure
+                    * albedo
+                    * (c.ambient + (1.0 - c.ambient) * pattern * cos * falloff);
+            }
+        }
+        grey
+    })
 }
 
 /// Renders the left and right images of a specimen.
@@ -425,51 +440,81 @@ impl Board {
 /// accurate, with sensor noise.
 pub fn render_board(cam: &Camera, b: &Board, noise_sd: f64, seed: u64) -> Image {
     let inv = b.pose.inverse();
-    let o = cam.center();
-    let ob = inv.transform_point(&Point3::from(o)).coords;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut data = Vec::with_capacity((cam.width * cam.height) as usize);
+    let ob = inv.transform_point(&Point3::from(cam.center())).coords;
     let (w, h) = (b.cols as f64 * b.square_mm, b.rows as f64 * b.square_mm);
     let margin = b.square_mm * 0.8;
-    for v in 0..cam.height {
-        for u in 0..cam.width {
-            let mut sum = 0.0;
-            for k in 0..9 {
-                let (du, dv) = (
-                    (k % 3) as f64 / 3.0 - 1.0 / 3.0,
-                    (k / 3) as f64 / 3.0 - 1.0 / 3.0,
-                );
-                let d = inv.rotation * cam.ray(u as f64 + du, v as f64 + dv);
-                let mut grey = 40.0;
-                if d.z.abs() > 1e-12 {
-                    let t = -ob.z / d.z;
-                    let p = ob + d * t;
-                    if t > 0.0
-                        && p.x >= -margin
-                        && p.x <= w + margin
-                        && p.y >= -margin
-                        && p.y <= h + margin
-                    {
-                        let inside = p.x >= 0.0 && p.x < w && p.y >= 0.0 && p.y < h;
-                        let dark = inside
-                            && ((p.x / b.square_mm).floor() as i64
-                                + (p.y / b.square_mm).floor() as i64)
-                                % 2
-                                == 0;
-                        grey = if dark { 30.0 } else { 210.0 };
-                    }
+    render_rows(cam, seed, noise_sd, |u, v| {
+        let mut sum = 0.0;
+        for k in 0..9 {
+            let (du, dv) = (
+                (k % 3) as f64 / 3.0 - 1.0 / 3.0,
+                (k / 3) as f64 / 3.0 - 1.0 / 3.0,
+            );
+            let d = inv.rotation * cam.ray(u as f64 + du, v as f64 + dv);
+            let mut grey = 40.0;
+            if d.z.abs() > 1e-12 {
+                let t = -ob.z / d.z;
+                let p = ob + d * t;
+                if t > 0.0
+                    && p.x >= -margin
+                    && p.x <= w + margin
+                    && p.y >= -margin
+                    && p.y <= h + margin
+                {
+                    let inside = p.x >= 0.0 && p.x < w && p.y >= 0.0 && p.y < h;
+                    let dark = inside
+                        && ((p.x / b.square_mm).floor() as i64
+                            + (p.y / b.square_mm).floor() as i64)
+                            % 2
+                            == 0;
+                    grey = if dark { 30.0 } else { 210.0 };
                 }
-                sum += grey;
             }
-            let z: f64 = StandardNormal.sample(&mut rng);
-            data.push((sum / 9.0 + noise_sd * z).round().clamp(0.0, 255.0) as u8);
+            sum += grey;
         }
+        sum / 9.0
+    })
+}
+
+/// Checkerboard poses for calibrating the standard rig: the first lies in
+/// the supply frame (its first inner corner at the origin), the others tilt
+/// and shift about the tape's place.
+pub fn calibration_boards() -> Vec<Board> {
+    let s = 20.0;
+    let mut poses = vec![Isometry3::from_parts(
+        Translation3::new(-s, -s, 0.0),
+        UnitQuaternion::identity(),
+    )];
+    for (i, (rx, ry, rz)) in [
+        (0.3, 0.0, 0.0),
+        (-0.3, 0.1, 0.1),
+        (0.0, 0.35, -0.1),
+        (0.1, -0.35, 0.2),
+        (0.25, 0.25, 0.0),
+        (-0.2, -0.25, -0.2),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let t = Translation3::new(
+            -40.0 + 10.0 * i as f64,
+            -90.0 + 12.0 * i as f64,
+            20.0 * (i as f64 - 2.5),
+        );
+        poses.push(Isometry3::from_parts(
+            t,
+            UnitQuaternion::from_euler_angles(rx, ry, rz),
+        ));
     }
-    Image {
-        width: cam.width,
-        height: cam.height,
-        data,
-    }
+    poses
+        .into_iter()
+        .map(|pose| Board {
+            cols: 10,
+            rows: 7,
+            square_mm: s,
+            pose,
+        })
+        .collect()
 }
 
 #[cfg(test)]

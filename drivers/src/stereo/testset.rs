@@ -102,6 +102,29 @@ pub fn write_set(dir: &Path, rig: &Rig, cases: &[Case], cond: &Conditions) -> Re
     })
 }
 
+/// Writes the standard rig's checkerboard pairs (10x7 squares of 20 mm, so
+/// 9x6 inner corners; pair 0 lies in the supply frame) and the rig's true
+/// calibration as `true_calib.yaml`, for `planrun camera calibrate`.
+pub fn write_boards(dir: &Path, rig: &Rig, noise_sd: f64) -> Result<usize, Error> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::Images {
+        message: format!("cannot create {}: {e}", dir.display()),
+    })?;
+    rig.calibration().write(&dir.join("true_calib.yaml"))?;
+    let boards = super::render::calibration_boards();
+    for (i, b) in boards.iter().enumerate() {
+        let seed = 7000 + 2 * i as u64;
+        write_png(
+            &dir.join(format!("{i:04}_left.png")),
+            &super::render::render_board(&rig.left, b, noise_sd, seed),
+        )?;
+        write_png(
+            &dir.join(format!("{i:04}_right.png")),
+            &super::render::render_board(&rig.right, b, noise_sd, seed + 1),
+        )?;
+    }
+    Ok(boards.len())
+}
+
 pub fn write_png(path: &Path, img: &Image) -> Result<(), Error> {
     super::pipeline::write_image(path, &image_to_mat(img)?)
 }
