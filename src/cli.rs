@@ -11,7 +11,7 @@ use std::path::PathBuf;
     about = "Run declarative experiment plans on a CFRP tape bending cell"
 )]
 #[command(
-    after_help = "`planrun PLAN` is short for `planrun run PLAN`.\n\nExit codes: 0 done; 2 bad usage; 3 invalid plan or cell file; 4 the run was aborted by a cell fault; 5 a file could not be read or written; 6 the cell is in use by another run; 7 the cell (or a part of it) cannot be reached or is in fault; 130 interrupted."
+    after_help = "`planrun PLAN` is short for `planrun run PLAN`.\n\nExit codes: 0 done; 2 bad usage; 3 invalid plan, cell file, calibration or images; 4 the run was aborted by a cell fault; 5 a file could not be read or written; 6 the cell is in use by another run; 7 the cell (or a part of it) cannot be reached or is in fault; 8 a stereo pair could not be measured reliably; 130 interrupted."
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -46,6 +46,12 @@ pub enum Command {
     Cell(crate::remote::CellArgs),
     /// Serve the simulated cell on loopback over the real cell's protocols (KukaVarProxy, socketcand, a sim camera).
     CellSim(crate::remote::CellSimArgs),
+    /// Measure one stereo pair: l, α, β and the measurement's quality.
+    Measure(crate::stereo::MeasureArgs),
+    /// Write the simulated camera's stereo pairs, their truth and its calibration (a test set).
+    Render(crate::stereo::RenderArgs),
+    /// The stereo camera: calibrate it from checkerboard pairs, grab pairs from two webcams.
+    Camera(crate::stereo::CameraArgs),
     /// Print the JSON Schema of plan files, cell files or geometry-files (as shipped in schema/).
     Schema {
         #[arg(value_enum)]

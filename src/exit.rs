@@ -10,6 +10,8 @@ pub const IO: u8 = 5;
 pub const BUSY: u8 = 6;
 /// The cell, or a part of it, cannot be reached or is in fault.
 pub const CELL: u8 = 7;
+/// A stereo pair was read but could not be measured reliably.
+pub const UNMEASURED: u8 = 8;
 pub const INTERRUPTED: u8 = 130;
 
 /// A run that ended but did not complete.
@@ -42,6 +44,9 @@ fn code_of(e: &anyhow::Error) -> u8 {
                 drivers::Error::Read { .. } => IO,
                 drivers::Error::CellFile(_) => INVALID,
                 drivers::Error::Open { .. } => CELL,
+                drivers::Error::Calibration { .. } | drivers::Error::Images { .. } => INVALID,
+                drivers::Error::Camera { .. } => IO,
+                drivers::Error::OpenCv(_) => 1,
             };
         }
         if let Some(results::Error::Busy { .. }) = cause.downcast_ref::<results::Error>() {

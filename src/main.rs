@@ -8,6 +8,7 @@ mod output;
 mod remote;
 mod run;
 mod simulate;
+mod stereo;
 
 use clap::Parser;
 
@@ -27,6 +28,9 @@ fn main() -> std::process::ExitCode {
         cli::Command::Choose(a) => simulate::choose(&a),
         cli::Command::Cell(a) => remote::cell(&a),
         cli::Command::CellSim(a) => remote::cell_sim(&a),
+        cli::Command::Measure(a) => stereo::measure(&a),
+        cli::Command::Render(a) => stereo::render(&a),
+        cli::Command::Camera(a) => stereo::camera(&a),
         cli::Command::Schema { kind } => run::schema(kind),
     };
     exit::finish(result)
