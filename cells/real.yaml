@@ -51,8 +51,10 @@ remote:
     socketcan: can0
     bus: can0                   # the bus socketcand opens (socketcand only)
   camera:
-    # The stereo camera under the supply unit (issue 3; this build refuses
-    # to open it and says so: `planrun cell check` reports it).
+    # The stereo camera under the supply unit: two USB webcams (left,
+    # right), grabbed together, measured with the calibration that
+    # `planrun camera calibrate` wrote. `replay: DIR` instead of `devices`
+    # replays recorded pairs (NNNN_left.png, NNNN_right.png) in order.
     stereo:
       devices: [/dev/video0, /dev/video2]
       calibration: cells/stereo-calibration.yml

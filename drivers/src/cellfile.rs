@@ -127,8 +127,7 @@ pub struct CameraConfig {
     /// `host:port` of the cell simulator's sim camera endpoint.
     #[serde(default)]
     pub sim: Option<String>,
-    /// The stereo camera (issue 3; not in this build yet: such a cell opens
-    /// with an error that says so).
+    /// The stereo camera, measured by the stereo pipeline.
     #[serde(default)]
     pub stereo: Option<StereoConfig>,
 }
@@ -137,7 +136,12 @@ pub struct CameraConfig {
 #[serde(deny_unknown_fields)]
 pub struct StereoConfig {
     /// The left and right camera devices, e.g. `/dev/video0`, `/dev/video2`.
+    #[serde(default)]
     pub devices: Vec<String>,
+    /// Or a folder of recorded pairs (`NNNN_left.png`, `NNNN_right.png`),
+    /// replayed in order, one per specimen.
+    #[serde(default)]
+    pub replay: Option<String>,
     /// The stereo calibration file (OpenCV YAML).
     pub calibration: String,
 }

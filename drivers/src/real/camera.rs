@@ -1,8 +1,7 @@
 //! Where the remote cell's measurement comes from: the [`MeasurementSource`]
 //! port, and [`SimCamera`], the client of the cell simulator's "sim camera"
-//! endpoint. The stereo camera (issue 3, `drivers::stereo`) is being built
-//! on another branch; it implements this trait when the branches are merged
-//! and is then named in a cell file's `remote.camera.stereo`.
+//! endpoint. The stereo camera (`super::stereo_camera`, feature `stereo`)
+//! implements it too and is named in a cell file's `remote.camera.stereo`.
 //!
 //! The sim camera's protocol is one line each way over TCP:
 //! `MEASURE` → `MEASURED <l_mm> <alpha_deg> <beta_deg>` | `FAILED <reason>` |

@@ -84,9 +84,11 @@ pub fn camera_for(r: &RemoteConfig) -> Result<Box<dyn MeasurementSource>, CellFa
     let reply = Duration::from_secs_f64(r.timeouts.reply_s);
     match (&r.camera.sim, &r.camera.stereo) {
         (Some(addr), _) => Ok(Box::new(SimCamera::new(addr, connect, reply))),
+        #[cfg(feature = "stereo")]
+        (None, Some(stereo)) => Ok(Box::new(super::stereo_camera::StereoCamera::open(stereo)?)),
         _ => Err(open_fault(
             "camera",
-            "the stereo camera is not part of this build yet (issue 3); use `camera: {sim: HOST:PORT}` with the cell simulator".into(),
+            "this build has no stereo measurement (drivers' feature `stereo`); use `camera: {sim: HOST:PORT}` with the cell simulator".into(),
         )),
     }
 }

@@ -13,6 +13,8 @@ pub mod simulator;
 #[cfg(feature = "socketcan")]
 pub mod socketcan;
 pub mod socketcand;
+#[cfg(feature = "stereo")]
+pub mod stereo_camera;
 pub mod supply;
 
 pub use cell::RemoteCell;
