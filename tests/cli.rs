@@ -5,31 +5,13 @@
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+mod common;
+use common::{json, planrun, python, repo};
 
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("planrun-e2e-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn planrun(cwd: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_planrun"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("planrun runs")
-}
-
-/// The Python with Polars, pyarrow, DuckDB, jsonschema and playwright that
-/// the test script sets up.
-fn python() -> String {
-    std::env::var("PLANRUN_PYTHON").unwrap_or_else(|_| "python3".into())
+    common::scratch_for("e2e", name)
 }
 
 fn plan(name: &str) -> String {
@@ -60,15 +42,6 @@ fn journal_cycles(run_dir: &Path) -> Vec<Value> {
                 .cloned()
         })
         .collect()
-}
-
-fn json(out: &Output) -> Value {
-    assert!(
-        out.status.success(),
-        "stderr: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("one JSON object on stdout")
 }
 
 #[test]
@@ -1151,23 +1124,21 @@ fn every_example_plans_report_renders_in_chromium() {
 #[test]
 fn simulate_judges_a_plan_against_the_truth_and_writes_its_table() {
     let dir = scratch("simulate");
-    let out = planrun(
-        &dir,
-        &[
-            "simulate",
-            &plan("heat_sweep.yaml"),
-            "--replicates",
-            "8",
-            "--seed",
-            "5",
-            "--vary",
-            "e50_s=2.5..3.0",
-            "--vary",
-            "measurement.beta_noise_deg=0.3..0.6",
-            "--json",
-        ],
-    );
-    let v = json(&out);
+    let heat = plan("heat_sweep.yaml");
+    let args = [
+        "simulate",
+        &heat,
+        "--replicates",
+        "8",
+        "--seed",
+        "5",
+        "--vary",
+        "e50_s=2.5..3.0",
+        "--vary",
+        "measurement.beta_noise_deg=0.3..0.6",
+        "--json",
+    ];
+    let v = json(&planrun(&dir, &args));
     let s = &v["summary"];
     assert_eq!(s["replicates"], 8);
     assert_eq!(s["chosen"], 8);
@@ -1204,24 +1175,8 @@ fn simulate_judges_a_plan_against_the_truth_and_writes_its_table() {
     assert!(String::from_utf8_lossy(&listed.stdout).trim().is_empty());
 
     // Same seed, same outcomes, whatever the threads.
-    let again = json(&planrun(
-        &dir,
-        &[
-            "simulate",
-            &plan("heat_sweep.yaml"),
-            "--replicates",
-            "8",
-            "--seed",
-            "5",
-            "--vary",
-            "e50_s=2.5..3.0",
-            "--vary",
-            "measurement.beta_noise_deg=0.3..0.6",
-            "--threads",
-            "1",
-            "--json",
-        ],
-    ));
+    let one_thread: Vec<&str> = args.iter().copied().chain(["--threads", "1"]).collect();
+    let again = json(&planrun(&dir, &one_thread));
     assert_eq!(again["summary"], v["summary"]);
 }
 

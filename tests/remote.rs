@@ -9,31 +9,15 @@
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+mod common;
+use common::{planrun, python, repo};
 
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("planrun-remote-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn planrun(cwd: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_planrun"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("planrun runs")
-}
-
-fn python() -> String {
-    std::env::var("PLANRUN_PYTHON").unwrap_or_else(|_| "python3".into())
+    common::scratch_for("remote", name)
 }
 
 /// A `planrun cell-sim` process, killed when dropped.

@@ -26,26 +26,7 @@ impl RunDir {
         plan: &str,
         seed: u64,
     ) -> Result<RunDir, Error> {
-        std::fs::create_dir_all(out).map_err(io(out))?;
-        let stamp = stamp(started);
-        let base = format!("{stamp}-{plan}-s{seed}");
-        for n in 0..1000 {
-            let id = if n == 0 {
-                base.clone()
-            } else {
-                format!("{base}-{n}")
-            };
-            let path = out.join(&id);
-            match std::fs::create_dir(&path) {
-                Ok(()) => return Ok(RunDir { id, path }),
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
-                Err(e) => return Err(io(&path)(e)),
-            }
-        }
-        Err(Error::Format {
-            path: out.display().to_string(),
-            message: format!("too many runs named {base}"),
-        })
+        Self::create_with(out, started, plan, seed, |_| Ok(()))
     }
 
     /// Creates a run folder with its first files in one step: `fill` writes

@@ -69,20 +69,33 @@ fn solve(d: &Data, u_max: f64, knee: usize) -> Option<(Vec<f64>, f64)> {
         rows.push((diff.iter().map(|(i, c)| (*i, sign * c)).collect(), 0.0));
     }
 
-    // ½ uᵀPu + qᵀu with P = 2·diag(n), q = −2·n·mean: Σ n_j (u_j − mean_j)².
+    let u = weighted_least_squares(&d.n, &d.mean, &rows)?;
+    let sse = d.sse(|x| super::curves::interpolate(&d.x, &u, x));
+    Some((u, sse))
+}
+
+/// The levels u minimising Σ n_j (u_j − mean_j)² subject to `rows` (each
+/// Σ c·u ≤ b): a QP with P = 2·diag(n), q = −2·n·mean, solved with clarabel;
+/// `None` when it is not solved.
+pub(crate) fn weighted_least_squares(
+    n: &[usize],
+    mean: &[f64],
+    rows: &[(Vec<(usize, f64)>, f64)],
+) -> Option<Vec<f64>> {
+    let m = n.len();
     let p = CscMatrix::new(
         m,
         m,
         (0..=m).collect(),
         (0..m).collect(),
-        d.n.iter().map(|n| 2.0 * *n as f64).collect(),
+        n.iter().map(|n| 2.0 * *n as f64).collect(),
     );
-    let q: Vec<f64> =
-        d.n.iter()
-            .zip(&d.mean)
-            .map(|(n, y)| -2.0 * *n as f64 * y)
-            .collect();
-    let a = csc(&rows, m);
+    let q: Vec<f64> = n
+        .iter()
+        .zip(mean)
+        .map(|(n, y)| -2.0 * *n as f64 * y)
+        .collect();
+    let a = csc(rows, m);
     let b: Vec<f64> = rows.iter().map(|r| r.1).collect();
     let cones = [NonnegativeConeT(rows.len())];
     let settings = DefaultSettingsBuilder::default()
@@ -91,19 +104,15 @@ fn solve(d: &Data, u_max: f64, knee: usize) -> Option<(Vec<f64>, f64)> {
         .ok()?;
     let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
     solver.solve();
-    if !matches!(
+    matches!(
         solver.solution.status,
         SolverStatus::Solved | SolverStatus::AlmostSolved
-    ) {
-        return None;
-    }
-    let u = solver.solution.x.clone();
-    let sse = d.sse(|x| super::curves::interpolate(&d.x, &u, x));
-    Some((u, sse))
+    )
+    .then(|| solver.solution.x.clone())
 }
 
 /// Column-compressed matrix from sparse rows.
-pub(crate) fn csc(rows: &[(Vec<(usize, f64)>, f64)], ncols: usize) -> CscMatrix<f64> {
+fn csc(rows: &[(Vec<(usize, f64)>, f64)], ncols: usize) -> CscMatrix<f64> {
     let mut cols: Vec<Vec<(usize, f64)>> = vec![Vec::new(); ncols];
     for (i, (row, _)) in rows.iter().enumerate() {
         for (j, v) in row {

@@ -15,14 +15,10 @@
 
 use super::choose::{Chosen, decide, objective_cost};
 use super::curves::least_squares;
-use super::shape::csc;
+use super::shape::weighted_least_squares;
 use super::{ModelWeight, aicc};
 use crate::plan::{Factor, ModelSelect, Objective};
 use crate::record::{CycleRecord, CycleStatus};
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
-};
 use nalgebra::DVector;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -256,34 +252,7 @@ pub fn monotone(d: &Data2, u_max: f64) -> Option<SurfaceFit> {
             }
         }
     }
-    let p = CscMatrix::new(
-        m,
-        m,
-        (0..=m).collect(),
-        (0..m).collect(),
-        d.n.iter().map(|n| 2.0 * *n as f64).collect(),
-    );
-    let q: Vec<f64> =
-        d.n.iter()
-            .zip(&d.mean)
-            .map(|(n, y)| -2.0 * *n as f64 * y)
-            .collect();
-    let a = csc(&rows, m);
-    let b: Vec<f64> = rows.iter().map(|r| r.1).collect();
-    let cones = [NonnegativeConeT(rows.len())];
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .build()
-        .ok()?;
-    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
-    solver.solve();
-    if !matches!(
-        solver.solution.status,
-        SolverStatus::Solved | SolverStatus::AlmostSolved
-    ) {
-        return None;
-    }
-    let u = &solver.solution.x;
+    let u = &weighted_least_squares(&d.n, &d.mean, &rows)?;
     let sse = d.sse_within
         + (0..m)
             .map(|j| d.n[j] as f64 * (d.mean[j] - u[j]).powi(2))
