@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 mod common;
-use common::{json, planrun, python, repo};
+use common::{journal_cycles, json, planrun, python, repo};
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch_for("e2e", name)
@@ -28,20 +28,6 @@ fn run_folders(dir: &Path) -> Vec<PathBuf> {
                 .collect()
         })
         .unwrap_or_default()
-}
-
-/// The ended cycles of a run's journal (its `{"cycle": ...}` lines).
-fn journal_cycles(run_dir: &Path) -> Vec<Value> {
-    std::fs::read_to_string(run_dir.join("journal.jsonl"))
-        .unwrap()
-        .lines()
-        .filter_map(|l| {
-            serde_json::from_str::<Value>(l)
-                .unwrap()
-                .get("cycle")
-                .cloned()
-        })
-        .collect()
 }
 
 #[test]

@@ -127,15 +127,8 @@ fn only_run(dir: &Path) -> PathBuf {
 /// The journal's cycles, without the cell's name (the cell files differ in
 /// it, by design).
 fn cycles(run: &Path) -> Vec<Value> {
-    std::fs::read_to_string(run.join("journal.jsonl"))
-        .unwrap()
-        .lines()
-        .filter_map(|l| {
-            serde_json::from_str::<Value>(l)
-                .unwrap()
-                .get("cycle")
-                .cloned()
-        })
+    common::journal_cycles(run)
+        .into_iter()
         .map(|mut c| {
             if let Some(o) = c.as_object_mut() {
                 o.remove("cell");

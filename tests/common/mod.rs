@@ -42,3 +42,17 @@ pub fn json(out: &Output) -> Value {
     );
     serde_json::from_slice(&out.stdout).expect("one JSON object on stdout")
 }
+
+/// The ended cycles of a run's journal (its `{"cycle": ...}` lines).
+pub fn journal_cycles(run_dir: &Path) -> Vec<Value> {
+    std::fs::read_to_string(run_dir.join("journal.jsonl"))
+        .unwrap()
+        .lines()
+        .filter_map(|l| {
+            serde_json::from_str::<Value>(l)
+                .unwrap()
+                .get("cycle")
+                .cloned()
+        })
+        .collect()
+}
