@@ -261,40 +261,17 @@ fn m34(m: &Mat) -> Result<nalgebra::Matrix3x4<f64>, Error> {
 impl Pipeline {
     pub fn new(calib: Calibration, opts: Options) -> Result<Pipeline, Error> {
         let size = cv_size(&calib);
-        let (k1, d1, k2, d2) = (
-            m3(&calib.k1)?,
-            row(&calib.d1)?,
-            m3(&calib.k2)?,
-            row(&calib.d2)?,
-        );
-        let (r, t) = (m3(&calib.r)?, v3(&calib.t)?);
-        let (mut r1, mut r2, mut p1, mut p2, mut q) = (
-            Mat::default(),
-            Mat::default(),
-            Mat::default(),
-            Mat::default(),
-            Mat::default(),
-        );
-        calib3d::stereo_rectify(
-            &k1,
-            &d1,
-            &k2,
-            &d2,
-            size,
-            &r,
-            &t,
-            &mut r1,
-            &mut r2,
-            &mut p1,
-            &mut p2,
-            &mut q,
-            calib3d::CALIB_ZERO_DISPARITY,
-            0.0,
-            size,
-            None,
-            None,
-        )
-        .map_err(cv)?;
+        let Rectification {
+            k1,
+            d1,
+            k2,
+            d2,
+            r1,
+            r2,
+            p1,
+            p2,
+            q,
+        } = rectification(&calib)?;
         let (r1n, p1n, p2n) = (
             Matrix3::from_row_slice(&values(&r1)?.2),
             m34(&p1)?,
@@ -815,37 +792,18 @@ impl Pipeline {
     /// Rectifies full images (for `--debug`; the measurement rectifies only
     /// the matched region).
     pub fn rectify_full(&self, left: &Mat, right: &Mat) -> Result<(Mat, Mat), Error> {
-        let c = &self.calib;
-        let size = cv_size(c);
-        let (k1, d1, k2, d2) = (m3(&c.k1)?, row(&c.d1)?, m3(&c.k2)?, row(&c.d2)?);
-        let (r, t) = (m3(&c.r)?, v3(&c.t)?);
-        let (mut r1, mut r2, mut p1, mut p2, mut q) = (
-            Mat::default(),
-            Mat::default(),
-            Mat::default(),
-            Mat::default(),
-            Mat::default(),
-        );
-        calib3d::stereo_rectify(
-            &k1,
-            &d1,
-            &k2,
-            &d2,
-            size,
-            &r,
-            &t,
-            &mut r1,
-            &mut r2,
-            &mut p1,
-            &mut p2,
-            &mut q,
-            calib3d::CALIB_ZERO_DISPARITY,
-            0.0,
-            size,
-            None,
-            None,
-        )
-        .map_err(cv)?;
+        let size = cv_size(&self.calib);
+        let Rectification {
+            k1,
+            d1,
+            k2,
+            d2,
+            r1,
+            r2,
+            p1,
+            p2,
+            ..
+        } = rectification(&self.calib)?;
         let mut out = [Mat::default(), Mat::default()];
         for (i, (img, k, d, rr, p)) in [(left, &k1, &d1, &r1, &p1), (right, &k2, &d2, &r2, &p2)]
             .into_iter()
@@ -961,6 +919,70 @@ fn to_grey(img: &Mat) -> Result<Mat, Error> {
             message: format!("an image has {n} channels; grey or colour (3) expected"),
         }),
     }
+}
+
+/// OpenCV's rectification of a calibration (zero disparity at infinity, the
+/// calibrated image size): each camera's matrix, distortion, rectifying
+/// rotation and projection, and the disparity-to-depth matrix.
+struct Rectification {
+    k1: Mat,
+    d1: Mat,
+    k2: Mat,
+    d2: Mat,
+    r1: Mat,
+    r2: Mat,
+    p1: Mat,
+    p2: Mat,
+    q: Mat,
+}
+
+fn rectification(calib: &Calibration) -> Result<Rectification, Error> {
+    let size = cv_size(calib);
+    let (k1, d1, k2, d2) = (
+        m3(&calib.k1)?,
+        row(&calib.d1)?,
+        m3(&calib.k2)?,
+        row(&calib.d2)?,
+    );
+    let (r, t) = (m3(&calib.r)?, v3(&calib.t)?);
+    let (mut r1, mut r2, mut p1, mut p2, mut q) = (
+        Mat::default(),
+        Mat::default(),
+        Mat::default(),
+        Mat::default(),
+        Mat::default(),
+    );
+    calib3d::stereo_rectify(
+        &k1,
+        &d1,
+        &k2,
+        &d2,
+        size,
+        &r,
+        &t,
+        &mut r1,
+        &mut r2,
+        &mut p1,
+        &mut p2,
+        &mut q,
+        calib3d::CALIB_ZERO_DISPARITY,
+        0.0,
+        size,
+        None,
+        None,
+    )
+    .map_err(cv)?;
+    Ok(Rectification {
+        k1,
+        d1,
+        k2,
+        d2,
+        r1,
+        r2,
+        p1,
+        p2,
+        q,
+    })
 }
 
 /// A rendered image as an OpenCV matrix.
