@@ -115,60 +115,32 @@ pub fn summary(
     );
     if let Some(r) = report {
         for g in &r.groups {
-            let fits: Vec<String> = g
+            let fits = g
                 .models
                 .iter()
-                .map(|m| {
-                    format!(
-                        "{} rmse {:.2}° aicc {:.1}",
-                        m.model.as_str(),
-                        m.rmse_deg,
-                        m.aicc
-                    )
-                })
-                .collect();
+                .map(|m| (m.model.as_str().to_string(), m.rmse_deg, m.aicc));
             let _ = writeln!(
                 o,
-                "fit β={}° {}={}: {}{}",
+                "fit β={}° {}={}: {}",
                 g.beta_target_deg,
                 g.other.0,
                 g.other.1,
-                if fits.is_empty() {
-                    "no fit".to_string()
-                } else {
-                    fits.join("; ")
-                },
-                g.note
-                    .as_ref()
-                    .map(|n| format!(" ({n})"))
-                    .unwrap_or_default()
+                fits_text(fits, g.note.as_deref())
             );
         }
         for g in &r.surfaces {
-            let fits: Vec<String> = g
-                .models
-                .iter()
-                .map(|m| {
-                    let name = serde_json::to_value(m.model)
-                        .ok()
-                        .and_then(|v| v.as_str().map(str::to_string))
-                        .unwrap_or_default();
-                    format!("{name} rmse {:.2}° aicc {:.1}", m.rmse_deg, m.aicc)
-                })
-                .collect();
+            let fits = g.models.iter().map(|m| {
+                let name = serde_json::to_value(m.model)
+                    .ok()
+                    .and_then(|v| v.as_str().map(str::to_string))
+                    .unwrap_or_default();
+                (name, m.rmse_deg, m.aicc)
+            });
             let _ = writeln!(
                 o,
-                "surface β={}° over preheat_s × heating_s: {}{}",
+                "surface β={}° over preheat_s × heating_s: {}",
                 g.beta_target_deg,
-                if fits.is_empty() {
-                    "no fit".to_string()
-                } else {
-                    fits.join("; ")
-                },
-                g.note
-                    .as_ref()
-                    .map(|n| format!(" ({n})"))
-                    .unwrap_or_default()
+                fits_text(fits, g.note.as_deref())
             );
         }
         for c in &r.choices {
@@ -205,6 +177,22 @@ pub fn summary(
         dir.file(results::report::REPORT).display()
     );
     o
+}
+
+/// `name rmse 0.45° aicc -10.4; ...` (or `no fit`), then the note.
+fn fits_text(fits: impl Iterator<Item = (String, f64, f64)>, note: Option<&str>) -> String {
+    let fits: Vec<String> = fits
+        .map(|(name, rmse, aicc)| format!("{name} rmse {rmse:.2}° aicc {aicc:.1}"))
+        .collect();
+    format!(
+        "{}{}",
+        if fits.is_empty() {
+            "no fit".to_string()
+        } else {
+            fits.join("; ")
+        },
+        note.map(|n| format!(" ({n})")).unwrap_or_default()
+    )
 }
 
 fn num(x: f64, ok: bool) -> String {
