@@ -261,21 +261,11 @@ fn m34(m: &Mat) -> Result<nalgebra::Matrix3x4<f64>, Error> {
 impl Pipeline {
     pub fn new(calib: Calibration, opts: Options) -> Result<Pipeline, Error> {
         let size = cv_size(&calib);
-        let Rectification {
-            k1,
-            d1,
-            k2,
-            d2,
-            r1,
-            r2,
-            p1,
-            p2,
-            q,
-        } = rectification(&calib)?;
+        let rect = rectification(&calib)?;
         let (r1n, p1n, p2n) = (
-            Matrix3::from_row_slice(&values(&r1)?.2),
-            m34(&p1)?,
-            m34(&p2)?,
+            Matrix3::from_row_slice(&values(&rect.r1)?.2),
+            m34(&rect.p1)?,
+            m34(&rect.p2)?,
         );
         // The region's corners in the rectified images bound the crop and
         // the disparities.
@@ -323,30 +313,10 @@ impl Pipeline {
         let cy1 = ((v1.ceil() as i32) + pad).clamp(cy0 + 1, h);
         let crop = Rect::new(cx0, cy0, cx1 - cx0, cy1 - cy0);
         let crop_right = Rect::new(cx0 - min_disp, cy0, cx1 - cx0, cy1 - cy0);
-        let mut maps = [
-            (Mat::default(), Mat::default()),
-            (Mat::default(), Mat::default()),
-        ];
-        for (i, (k, d, rr, p, c)) in [(&k1, &d1, &r1, &p1, crop), (&k2, &d2, &r2, &p2, crop_right)]
-            .into_iter()
-            .enumerate()
-        {
-            let (mut m1, mut m2) = (Mat::default(), Mat::default());
-            calib3d::init_undistort_rectify_map(
-                k,
-                d,
-                rr,
-                p,
-                size,
-                core::CV_16SC2,
-                &mut m1,
-                &mut m2,
-            )
-            .map_err(cv)?;
-            maps[i] = (
-                Mat::roi(&m1, c).map_err(cv)?.try_clone().map_err(cv)?,
-                Mat::roi(&m2, c).map_err(cv)?.try_clone().map_err(cv)?,
-            );
+        let mut maps = rect.maps(size)?;
+        for ((m1, m2), c) in maps.iter_mut().zip([crop, crop_right]) {
+            *m1 = Mat::roi(m1, c).map_err(cv)?.try_clone().map_err(cv)?;
+            *m2 = Mat::roi(m2, c).map_err(cv)?.try_clone().map_err(cv)?;
         }
         let mut rect_back = Matrix4::identity();
         rect_back
@@ -356,7 +326,7 @@ impl Pipeline {
         shift[(0, 3)] = cx0 as f64;
         shift[(1, 3)] = cy0 as f64;
         shift[(2, 3)] = min_disp as f64;
-        let to_supply = calib.t_supply_cam1 * rect_back * m4(&q)? * shift;
+        let to_supply = calib.t_supply_cam1 * rect_back * m4(&rect.q)? * shift;
         let b = opts.block_size;
         let sgbm = StereoSGBM::create(
             0,
@@ -793,39 +763,14 @@ impl Pipeline {
     /// the matched region).
     pub fn rectify_full(&self, left: &Mat, right: &Mat) -> Result<(Mat, Mat), Error> {
         let size = cv_size(&self.calib);
-        let Rectification {
-            k1,
-            d1,
-            k2,
-            d2,
-            r1,
-            r2,
-            p1,
-            p2,
-            ..
-        } = rectification(&self.calib)?;
+        let maps = rectification(&self.calib)?.maps(size)?;
         let mut out = [Mat::default(), Mat::default()];
-        for (i, (img, k, d, rr, p)) in [(left, &k1, &d1, &r1, &p1), (right, &k2, &d2, &r2, &p2)]
-            .into_iter()
-            .enumerate()
-        {
-            let (mut m1, mut m2) = (Mat::default(), Mat::default());
-            calib3d::init_undistort_rectify_map(
-                k,
-                d,
-                rr,
-                p,
-                size,
-                core::CV_16SC2,
-                &mut m1,
-                &mut m2,
-            )
-            .map_err(cv)?;
+        for (i, (img, (m1, m2))) in [left, right].into_iter().zip(&maps).enumerate() {
             imgproc::remap(
                 &to_grey(img)?,
                 &mut out[i],
-                &m1,
-                &m2,
+                m1,
+                m2,
                 imgproc::INTER_LINEAR,
                 core::BORDER_CONSTANT,
                 core::Scalar::all(0.0),
@@ -934,6 +879,22 @@ struct Rectification {
     p1: Mat,
     p2: Mat,
     q: Mat,
+}
+
+impl Rectification {
+    /// Each camera's full-frame undistort-and-rectify maps (fixed point).
+    fn maps(&self, size: core::Size) -> Result<[(Mat, Mat); 2], Error> {
+        let map = |k: &Mat, d: &Mat, r: &Mat, p: &Mat| -> Result<(Mat, Mat), Error> {
+            let (mut m1, mut m2) = (Mat::default(), Mat::default());
+            calib3d::init_undistort_rectify_map(k, d, r, p, size, core::CV_16SC2, &mut m1, &mut m2)
+                .map_err(cv)?;
+            Ok((m1, m2))
+        };
+        Ok([
+            map(&self.k1, &self.d1, &self.r1, &self.p1)?,
+            map(&self.k2, &self.d2, &self.r2, &self.p2)?,
+        ])
+    }
 }
 
 fn rectification(calib: &Calibration) -> Result<Rectification, Error> {
