@@ -309,12 +309,7 @@ fn response_plots(d: &RunData, parameter: &str) -> Vec<String> {
         if pts.is_empty() {
             continue;
         }
-        let mut items = vec![Item::HLine {
-            y: *target,
-            color: "#777".into(),
-            dashed: true,
-            label: format!("target {target}°"),
-        }];
+        let mut items = Vec::new();
         if let Some(g) = groups.get(i) {
             if let Some(ch) = g["choice"].as_object() {
                 let iv = &ch["interval"];
@@ -356,22 +351,45 @@ fn response_plots(d: &RunData, parameter: &str) -> Vec<String> {
                 });
             }
         }
-        items.push(Item::Points {
+        out.push(measured_plot(
+            format!("β against {parameter}: target {target}°, {other} = {ov}"),
+            format!("{parameter} (s)"),
+            *target,
             pts,
-            color: PALETTE[0].into(),
-            label: "measured".into(),
-        });
-        out.push(
-            Plot {
-                title: format!("β against {parameter}: target {target}°, {other} = {ov}"),
-                x_label: format!("{parameter} (s)"),
-                y_label: "measured β (°)".into(),
-                items,
-            }
-            .render(),
-        );
+            items,
+        ));
     }
     out
+}
+
+/// Measured β (`pts`) against x with the target line under `items` (fits,
+/// the choice) and the measurements drawn on top.
+fn measured_plot(
+    title: String,
+    x_label: String,
+    target: f64,
+    pts: Vec<[f64; 2]>,
+    items: Vec<Item>,
+) -> String {
+    let mut all = vec![Item::HLine {
+        y: target,
+        color: "#777".into(),
+        dashed: true,
+        label: format!("target {target}°"),
+    }];
+    all.extend(items);
+    all.push(Item::Points {
+        pts,
+        color: PALETTE[0].into(),
+        label: "measured".into(),
+    });
+    Plot {
+        title,
+        x_label,
+        y_label: "measured β (°)".into(),
+        items: all,
+    }
+    .render()
 }
 
 /// A choice over both times: per target, the measured β against the heat
@@ -393,12 +411,7 @@ fn surface_plots(d: &RunData, surfaces: &[Value]) -> Vec<String> {
                     .map(|b| [c.preheat_s + w * c.heating_s, b])
             })
             .collect();
-        let mut items = vec![Item::HLine {
-            y: target,
-            color: "#777".into(),
-            dashed: true,
-            label: format!("target {target}°"),
-        }];
+        let mut items = Vec::new();
         let curve: Vec<[f64; 2]> = g["dose_samples"]
             .as_array()
             .into_iter()
@@ -425,20 +438,13 @@ fn surface_plots(d: &RunData, surfaces: &[Value]) -> Vec<String> {
                 label: format!("chosen {p:.2} + {h:.2} s"),
             });
         }
-        items.push(Item::Points {
+        out.push(measured_plot(
+            format!("β against the heat dose: target {target}°"),
+            format!("dose preheat_s + {w:.2}·heating_s (s)"),
+            target,
             pts,
-            color: PALETTE[0].into(),
-            label: "measured".into(),
-        });
-        out.push(
-            Plot {
-                title: format!("β against the heat dose: target {target}°"),
-                x_label: format!("dose preheat_s + {w:.2}·heating_s (s)"),
-                y_label: "measured β (°)".into(),
-                items,
-            }
-            .render(),
-        );
+            items,
+        ));
     }
     out
 }
