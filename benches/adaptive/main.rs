@@ -8,9 +8,17 @@
 //! median and 90th-percentile specimens, regret and |chosen − optimum|,
 //! and how often the choice truly meets the tolerance.
 //!
+//! After the table it prints the information bound of those objectives on
+//! the same kind of cells (bound.rs): how well the fine grid, the coarse grid
+//! and a 9-specimen oracle design can know the decision at all.
+//!
 //! Run with `cargo bench --bench adaptive` (release build; a few minutes on
-//! 2 cores). `PLANRUN_BENCH_REPLICATES` changes the 200.
+//! 2 cores). `PLANRUN_BENCH_REPLICATES` changes the 200; `-- --bound` prints
+//! only the bound.
 
+mod bound;
+
+use bound::Decision;
 use serde_json::Value;
 use std::process::Command;
 
@@ -29,6 +37,23 @@ fn plan(name: &str, design: &str, objective: &str) -> String {
 }
 
 fn main() {
+    let objectives = [
+        (
+            "compromise 1/deg + 0.5/s",
+            Decision::Compromise {
+                per_deg: 1.0,
+                per_s: 0.5,
+            },
+        ),
+        (
+            "fastest within 3 deg",
+            Decision::Within { tolerance_deg: 3.0 },
+        ),
+    ];
+    if std::env::args().any(|a| a == "--bound") {
+        bound::print(200, &objectives);
+        return;
+    }
     let replicates: u32 = std::env::var("PLANRUN_BENCH_REPLICATES")
         .ok()
         .and_then(|v| v.parse().ok())
@@ -131,4 +156,5 @@ fn main() {
         }
     }
     std::fs::remove_dir_all(&dir).ok();
+    bound::print(200, &objectives);
 }
