@@ -156,7 +156,22 @@ fn text_summary(
     row(&mut o, "regret / optimum", &s.relative_regret);
     row(&mut o, "|chosen − optimum|, s", &s.abs_error_s);
     if let Some(m) = s.meets_tolerance {
-        let _ = writeln!(o, "choices truly within the tolerance: {:.1} %", 100.0 * m);
+        let pct = |x: Option<f64>| x.map_or("-".to_string(), |x| format!("{:.1} %", 100.0 * x));
+        let _ = writeln!(
+            o,
+            "choices truly within the tolerance: {} ({} where some value in range is, which is {} of the cells)",
+            pct(Some(m)),
+            pct(s.meets_when_attainable),
+            pct(s.attainable)
+        );
+        if let Some(c) = s.confident {
+            let _ = writeln!(
+                o,
+                "choices claiming the asked confidence: {}; of those, truly within: {}",
+                pct(Some(c)),
+                pct(s.meets_when_confident)
+            );
+        }
     }
     let _ = writeln!(
         o,
@@ -233,6 +248,15 @@ fn table(plan_name: &str, outcomes: &[Outcome]) -> Table {
     t.push(
         "meets_tolerance",
         Values::Bool(rows.iter().map(|(_, t)| t.meets_tolerance).collect()),
+    );
+    t.push(
+        "attainable",
+        Values::Bool(rows.iter().map(|(_, t)| t.attainable).collect()),
+    );
+    t.push("within_probability", f(|t| t.within_probability));
+    t.push(
+        "confident",
+        Values::Bool(rows.iter().map(|(_, t)| t.confident).collect()),
     );
     // The drawn cell parameters, a column each.
     if let Some((first, _)) = rows.first() {

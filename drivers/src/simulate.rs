@@ -8,7 +8,7 @@
 use crate::cellfile::CellFile;
 use crate::sim::SimCell;
 use engine::design::PlanDesign;
-use engine::fit::choose::objective_cost;
+use engine::fit::choose::{Chosen, objective_cost};
 use engine::interpreter::{NoHooks, run};
 use engine::plan::{Factor, Objective, Plan};
 use engine::record::CycleRecord;
@@ -143,6 +143,15 @@ pub struct TargetOutcome {
     /// For `fastest_within`: whether the chosen value's true |deviation| is
     /// within the tolerance.
     pub meets_tolerance: Option<bool>,
+    /// For `fastest_within`: whether any value in the plan's range truly
+    /// meets the tolerance (else the optimum is the least deviation).
+    pub attainable: Option<bool>,
+    /// For `fastest_within`: the run's own estimate of the chance that its
+    /// choice meets the tolerance.
+    pub within_probability: Option<f64>,
+    /// For `fastest_within`: whether that estimate reached the asked
+    /// confidence (the run claims the tolerance).
+    pub confident: Option<bool>,
 }
 
 /// One replicate of a simulation.
@@ -260,13 +269,7 @@ pub fn replicate(plan: &Plan, base: &CellFile, opts: &Options, r: u32) -> Outcom
                     .iter()
                     .find(|ch| (ch.beta_target_deg - t).abs() < 1e-9)
             });
-            judge(
-                plan,
-                &c.objective,
-                &cell,
-                t,
-                chosen.map(|ch| [ch.preheat_s, ch.heating_s]),
-            )
+            judge(plan, &c.objective, &cell, t, chosen)
         })
         .collect();
     Outcome {
@@ -339,8 +342,9 @@ pub fn judge(
     objective: &Objective,
     cell: &SimCell,
     target: f64,
-    chosen: Option<[f64; 2]>,
+    choice: Option<&Chosen>,
 ) -> TargetOutcome {
+    let chosen = choice.map(|ch| [ch.preheat_s, ch.heating_s]);
     let c = plan.choose.as_ref().expect("a judged plan chooses");
     let lamp = cell.config().limits.max_lamp_on_s;
     let overheat = cell.config().process.overheat_s;
@@ -388,13 +392,17 @@ pub fn judge(
     }
     let devs: Vec<f64> = candidates.iter().map(|x| dev(x[0], x[1])).collect();
     let times: Vec<f64> = candidates.iter().map(|x| x[0] + x[1]).collect();
-    let (i, _) = engine::fit::choose::decide(objective, &devs, &times);
+    let (i, met) = engine::fit::choose::decide(objective, &devs, &times);
     let opt = candidates[i];
     let cost = |p: f64, h: f64| objective_cost(objective, dev(p, h), p + h);
-    let tol = match objective {
-        Objective::FastestWithin { tolerance_deg, .. } => Some(*tolerance_deg),
-        _ => None,
+    let (tol, confidence) = match objective {
+        Objective::FastestWithin {
+            tolerance_deg,
+            confidence,
+        } => (Some(*tolerance_deg), Some(*confidence)),
+        _ => (None, None),
     };
+    let within_probability = choice.and_then(|ch| ch.within_probability);
     TargetOutcome {
         beta_target_deg: target,
         chosen_preheat_s: chosen.map(|x| x[0]),
@@ -407,6 +415,9 @@ pub fn judge(
         regret: chosen.map(|x| cost(x[0], x[1]) - cost(opt[0], opt[1])),
         abs_error_s: chosen.map(|x| (x[0] - opt[0]).abs().max((x[1] - opt[1]).abs())),
         meets_tolerance: tol.and_then(|t| chosen.map(|x| dev(x[0], x[1]) <= t + 1e-9)),
+        attainable: tol.map(|_| met),
+        within_probability,
+        confident: confidence.and_then(|c| within_probability.map(|p| p >= c - 1e-12)),
     }
 }
 
@@ -424,6 +435,14 @@ pub struct Summary {
     pub abs_error_s: Stat,
     /// Share of choices that truly meet the tolerance (`fastest_within`).
     pub meets_tolerance: Option<f64>,
+    /// Share of judged targets where some value in range truly meets it.
+    pub attainable: Option<f64>,
+    /// Share of choices meeting it where it is attainable.
+    pub meets_when_attainable: Option<f64>,
+    /// Share of choices that claimed the tolerance at the asked confidence,
+    /// and how often those claims truly held (the confidence's calibration).
+    pub confident: Option<f64>,
+    pub meets_when_confident: Option<f64>,
 }
 
 /// Median, 90th percentile, mean, max.
@@ -482,9 +501,40 @@ pub fn summarise(outcomes: &[Outcome]) -> Summary {
                 .collect(),
         ),
         abs_error_s: Stat::of(judged.iter().filter_map(|t| t.abs_error_s).collect()),
-        meets_tolerance: (!tol.is_empty())
-            .then(|| tol.iter().filter(|m| **m).count() as f64 / tol.len() as f64),
+        meets_tolerance: share(&tol),
+        attainable: share(
+            &judged
+                .iter()
+                .filter_map(|t| t.attainable)
+                .collect::<Vec<_>>(),
+        ),
+        meets_when_attainable: share(
+            &judged
+                .iter()
+                .filter(|t| t.attainable == Some(true))
+                .filter_map(|t| t.meets_tolerance)
+                .collect::<Vec<_>>(),
+        ),
+        confident: share(
+            &judged
+                .iter()
+                .filter(|t| t.regret.is_some())
+                .filter_map(|t| t.confident)
+                .collect::<Vec<_>>(),
+        ),
+        meets_when_confident: share(
+            &judged
+                .iter()
+                .filter(|t| t.confident == Some(true))
+                .filter_map(|t| t.meets_tolerance)
+                .collect::<Vec<_>>(),
+        ),
     }
+}
+
+/// The share of `true`, or `None` when there is nothing to count.
+fn share(v: &[bool]) -> Option<f64> {
+    (!v.is_empty()).then(|| v.iter().filter(|m| **m).count() as f64 / v.len() as f64)
 }
 
 #[cfg(test)]

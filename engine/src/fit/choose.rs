@@ -40,6 +40,12 @@ pub struct Chosen {
     pub models: Vec<ModelWeight>,
     /// False when no value met the objective's tolerance.
     pub feasible: bool,
+    /// For `fastest_within`: the share of the fits and their bootstrap
+    /// whose deviation at the choice is within the tolerance, the estimated
+    /// chance that the choice meets it (`planrun simulate` checks it
+    /// against the truth).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub within_probability: Option<f64>,
 }
 
 /// A model's weight in the choice.
@@ -300,16 +306,15 @@ fn fit_group(
         );
     }
     let (i, feasible) = match c.objective {
-        // The shortest time that meets the tolerance with the asked
-        // confidence: a choice on the expected deviation alone would sit on
-        // the tolerance's edge and miss it about half the time.
-        Objective::FastestWithin { confidence, .. } => (0..grid.len())
-            .filter(|i| within[*i] >= confidence - 1e-12)
-            .min_by(|a, b| times[*a].total_cmp(&times[*b]))
-            .map(|i| (i, true))
-            .unwrap_or_else(|| decide(&c.objective, &expected, &times)),
+        Objective::FastestWithin { confidence, .. } => {
+            confident_fastest(&within, &times, confidence)
+                .map(|i| (i, true))
+                .unwrap_or_else(|| decide(&c.objective, &expected, &times))
+        }
         _ => decide(&c.objective, &expected, &times),
     };
+    let within_probability =
+        matches!(c.objective, Objective::FastestWithin { .. }).then(|| within[i]);
     let x = grid[i];
     let u: f64 = ensemble.iter().map(|(f, w)| w * f.curve.eval(x)).sum();
     let interval = if decisions.len() >= 10 {
@@ -347,6 +352,7 @@ fn fit_group(
         preheat_interval: None,
         models: g.selected.clone(),
         feasible,
+        within_probability,
     });
     g
 }
@@ -446,6 +452,16 @@ pub fn objective_cost(o: &Objective, dev: f64, t: f64) -> f64 {
         Objective::Compromise { per_deg, per_s } => per_deg * dev + per_s * t,
         Objective::FastestWithin { .. } => t,
     }
+}
+
+/// The shortest-time grid index whose chance of meeting the tolerance
+/// (`within`, per grid point) reaches `confidence`. A choice on the
+/// expected deviation alone would sit on the tolerance's edge and miss it
+/// about half the time.
+pub(crate) fn confident_fastest(within: &[f64], times: &[f64], confidence: f64) -> Option<usize> {
+    (0..within.len())
+        .filter(|i| within[*i] >= confidence - 1e-12)
+        .min_by(|a, b| times[*a].total_cmp(&times[*b]))
 }
 
 /// The grid index the objective picks from an |deviation| curve, and whether

@@ -13,7 +13,7 @@
 //! the longest lamp-on time measured (the cell's lamp limit bounds that) nor
 //! at doses that overheated a specimen.
 
-use super::choose::{Chosen, decide, objective_cost};
+use super::choose::{Chosen, confident_fastest, decide, objective_cost};
 use super::curves::least_squares;
 use super::shape::weighted_least_squares;
 use super::{ModelWeight, aicc};
@@ -547,6 +547,34 @@ fn group(
         all.extend(boots.iter().cloned());
     }
     let (i, feasible, dev) = decide_on(objective, &all, &grid, target.abs());
+    // As over one parameter: the fastest point that meets the tolerance
+    // with the asked confidence over the fits and their bootstrap.
+    let (i, feasible, within_probability) = match objective {
+        Objective::FastestWithin {
+            tolerance_deg,
+            confidence,
+        } => {
+            let total: f64 = all.iter().map(|s| s.1).sum::<f64>().max(1e-300);
+            let within: Vec<f64> = grid
+                .iter()
+                .map(|pt| {
+                    all.iter()
+                        .filter(|(s, _)| {
+                            (s.eval(pt[0], pt[1]) - target.abs()).abs() <= *tolerance_deg
+                        })
+                        .map(|(_, w)| w)
+                        .sum::<f64>()
+                        / total
+                })
+                .collect();
+            let times: Vec<f64> = grid.iter().map(|pt| pt[0] + pt[1]).collect();
+            match confident_fastest(&within, &times, *confidence) {
+                Some(j) => (j, true, Some(within[j])),
+                None => (i, feasible, Some(within[i])),
+            }
+        }
+        _ => (i, feasible, None),
+    };
     let pt = grid[i];
     let mut decisions: Vec<([f64; 2], f64)> = boots
         .iter()
@@ -595,6 +623,7 @@ fn group(
         preheat_interval: Some(preheat_interval),
         models: Vec::<ModelWeight>::new(),
         feasible,
+        within_probability,
     });
     g
 }
