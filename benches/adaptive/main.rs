@@ -6,7 +6,8 @@
 //! compromise (1 per degree, 0.5 per second) and the fastest heating time
 //! whose expected |deviation| stays within 3°. It prints, per design,
 //! median and 90th-percentile specimens, regret and |chosen − optimum|,
-//! and how often the choice truly meets the tolerance.
+//! how often the choice truly meets the tolerance ("meets"), and how often
+//! the choices that claimed the asked confidence (0.9) truly did ("held").
 //!
 //! After the table it prints the information bound of those objectives on
 //! the same kind of cells (bound.rs): how well the fine grid, the coarse grid
@@ -103,7 +104,7 @@ fn main() {
             "\nobjective: {oname}; {replicates} replicates; e50_s 2.3..3.3, springback_sat 0.02..0.08, scatter_deg 0.3..1.0"
         );
         println!(
-            "{:<22} {:>9} {:>9} {:>11} {:>11} {:>10} {:>10} {:>8} {:>7}",
+            "{:<22} {:>9} {:>9} {:>11} {:>11} {:>10} {:>10} {:>8} {:>8} {:>7}",
             "design",
             "spec med",
             "spec p90",
@@ -112,6 +113,7 @@ fn main() {
             "|err| med",
             "|err| p90",
             "meets",
+            "held",
             "wall s"
         );
         for (i, (name, design)) in designs_for(objective).into_iter().enumerate() {
@@ -138,8 +140,13 @@ fn main() {
             let v: Value = serde_json::from_slice(&out.stdout).unwrap();
             let s = &v["summary"];
             let f = |k: &str, q: &str| s[k][q].as_f64().unwrap_or(f64::NAN);
+            let pct = |k: &str| {
+                s[k].as_f64()
+                    .map(|m| format!("{:.1}%", 100.0 * m))
+                    .unwrap_or_else(|| "-".into())
+            };
             println!(
-                "{:<22} {:>9.1} {:>9.1} {:>11.4} {:>11.4} {:>10.3} {:>10.3} {:>8} {:>7.1}",
+                "{:<22} {:>9.1} {:>9.1} {:>11.4} {:>11.4} {:>10.3} {:>10.3} {:>8} {:>8} {:>7.1}",
                 name,
                 f("specimens", "median"),
                 f("specimens", "p90"),
@@ -147,10 +154,8 @@ fn main() {
                 f("regret", "p90"),
                 f("abs_error_s", "median"),
                 f("abs_error_s", "p90"),
-                s["meets_tolerance"]
-                    .as_f64()
-                    .map(|m| format!("{:.1}%", 100.0 * m))
-                    .unwrap_or_else(|| "-".into()),
+                pct("meets_tolerance"),
+                pct("meets_when_confident"),
                 v["wall_time_s"].as_f64().unwrap_or(f64::NAN)
             );
         }
