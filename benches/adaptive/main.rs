@@ -86,6 +86,10 @@ fn main() {
             ("model, budget 9", adaptive("model", 9, "")),
             ("model, 9, stop 0.1 s", adaptive("model", 9, stop)),
             ("model, budget 6", adaptive("model", 6, "")),
+            // Larger budgets: how many specimens the search needs to match
+            // the 12- and 26-specimen grids.
+            ("model, budget 13", adaptive("model", 13, "")),
+            ("model, budget 20", adaptive("model", 20, "")),
             (
                 if free == "golden" {
                     "golden, budget 9"
