@@ -15,6 +15,7 @@
 
 use drivers::cellfile::{DEFAULT_SIM, Process, parse};
 use drivers::sim::process::expected_beta;
+use drivers::simulate::Stat;
 use nalgebra::{DMatrix, DVector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -165,17 +166,6 @@ fn c_optimal(p: &Process, idx: &[usize], c: &DVector<f64>) -> f64 {
     value
 }
 
-fn quantile(v: &mut [f64], q: f64) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let pos = q * (v.len() - 1) as f64;
-    let (i, f) = (pos.floor() as usize, pos.fract());
-    if i + 1 < v.len() {
-        v[i] * (1.0 - f) + v[i + 1] * f
-    } else {
-        v[i]
-    }
-}
-
 /// Prints, per objective and per set of unknowns, the median and 90th
 /// percentile over the drawn cells of the decision's asymptotic standard
 /// deviation for each design, and how many specimens the oracle needs to
@@ -230,7 +220,10 @@ pub fn print(cells: usize, objectives: &[(&str, Decision)]) {
                 need.push(per / v26);
             }
             let names: Vec<&str> = idx.iter().map(|i| NAMES[*i]).collect();
-            let q = |v: &mut Vec<f64>| format!("{:.3}/{:.3}", quantile(v, 0.5), quantile(v, 0.9));
+            let q = |v: &mut Vec<f64>| {
+                let st = Stat::of(std::mem::take(v));
+                format!("{:.3}/{:.3}", st.median, st.p90)
+            };
             println!(
                 "{:<26} {:<34} {:>5} {:>15} {:>15} {:>15} {:>17}",
                 oname,
@@ -243,11 +236,10 @@ pub fn print(cells: usize, objectives: &[(&str, Decision)]) {
                 q(&mut s26),
                 q(&mut s6),
                 q(&mut s9),
-                format!(
-                    "{:.1}/{:.1}",
-                    quantile(&mut need, 0.5),
-                    quantile(&mut need, 0.9)
-                )
+                {
+                    let st = Stat::of(need);
+                    format!("{:.1}/{:.1}", st.median, st.p90)
+                }
             );
         }
     }

@@ -502,34 +502,34 @@ pub fn summarise(outcomes: &[Outcome]) -> Summary {
         ),
         abs_error_s: Stat::of(judged.iter().filter_map(|t| t.abs_error_s).collect()),
         meets_tolerance: share(&tol),
-        attainable: share(
-            &judged
-                .iter()
-                .filter_map(|t| t.attainable)
-                .collect::<Vec<_>>(),
+        attainable: share_of(&judged, |_| true, |t| t.attainable),
+        meets_when_attainable: share_of(
+            &judged,
+            |t| t.attainable == Some(true),
+            |t| t.meets_tolerance,
         ),
-        meets_when_attainable: share(
-            &judged
-                .iter()
-                .filter(|t| t.attainable == Some(true))
-                .filter_map(|t| t.meets_tolerance)
-                .collect::<Vec<_>>(),
-        ),
-        confident: share(
-            &judged
-                .iter()
-                .filter(|t| t.regret.is_some())
-                .filter_map(|t| t.confident)
-                .collect::<Vec<_>>(),
-        ),
-        meets_when_confident: share(
-            &judged
-                .iter()
-                .filter(|t| t.confident == Some(true))
-                .filter_map(|t| t.meets_tolerance)
-                .collect::<Vec<_>>(),
+        confident: share_of(&judged, |t| t.regret.is_some(), |t| t.confident),
+        meets_when_confident: share_of(
+            &judged,
+            |t| t.confident == Some(true),
+            |t| t.meets_tolerance,
         ),
     }
+}
+
+/// The share of `flag` among the outcomes `keep` selects.
+fn share_of(
+    judged: &[&TargetOutcome],
+    keep: fn(&TargetOutcome) -> bool,
+    flag: fn(&TargetOutcome) -> Option<bool>,
+) -> Option<f64> {
+    share(
+        &judged
+            .iter()
+            .filter(|t| keep(t))
+            .filter_map(|t| flag(t))
+            .collect::<Vec<_>>(),
+    )
 }
 
 /// The share of `true`, or `None` when there is nothing to count.
@@ -562,5 +562,60 @@ mod tests {
         assert_eq!(s.median, 3.0);
         assert!((s.p90 - 4.6).abs() < 1e-12);
         assert_eq!(s.max, 5.0);
+    }
+
+    /// The tolerance figures count each share over its own population:
+    /// attainable over all targets, meets over the attainable ones and over
+    /// the ones that claimed the confidence.
+    #[test]
+    fn tolerance_shares() {
+        // (attainable, meets, confident)
+        let cases = [
+            (true, true, true),
+            (true, false, true),
+            (false, false, false),
+            (true, true, false),
+        ];
+        let outcome = |(attainable, meets, confident): (bool, bool, bool)| Outcome {
+            replicate: 0,
+            seed: 0,
+            drawn: Vec::new(),
+            status: "completed".into(),
+            specimens: 9,
+            failed: 0,
+            cell_time_s: 100.0,
+            targets: vec![TargetOutcome {
+                beta_target_deg: -45.0,
+                chosen_preheat_s: Some(3.0),
+                chosen_heating_s: Some(1.0),
+                optimum_preheat_s: 3.0,
+                optimum_heating_s: 1.0,
+                true_beta_deg: Some(-42.5),
+                cost_chosen: Some(4.0),
+                cost_optimum: 4.0,
+                regret: Some(0.0),
+                abs_error_s: Some(0.0),
+                meets_tolerance: Some(meets),
+                attainable: Some(attainable),
+                within_probability: Some(if confident { 0.95 } else { 0.5 }),
+                confident: Some(confident),
+            }],
+            notes: Vec::new(),
+        };
+        let s = summarise(&cases.map(outcome));
+        assert_eq!(s.meets_tolerance, Some(0.5));
+        assert_eq!(s.attainable, Some(0.75));
+        assert_eq!(s.meets_when_attainable, Some(2.0 / 3.0));
+        assert_eq!(s.confident, Some(0.5));
+        assert_eq!(s.meets_when_confident, Some(0.5));
+        // A compromise objective has none of them.
+        let mut o = outcome(cases[0]);
+        let t = &mut o.targets[0];
+        (t.meets_tolerance, t.attainable, t.confident) = (None, None, None);
+        let s = summarise(&[o]);
+        assert_eq!(
+            (s.meets_tolerance, s.attainable, s.confident),
+            (None, None, None)
+        );
     }
 }
