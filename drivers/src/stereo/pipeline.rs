@@ -75,6 +75,9 @@ pub struct Options {
     pub block_size: i32,
     /// Take every Nth pixel (in rows and columns) of the tape into the cloud.
     pub cloud_step: usize,
+    /// Where the disparity changes by at least this much per pixel (a side
+    /// steeper than about 60°), every pixel goes into the cloud.
+    pub steep_slope: f64,
     pub min_points: usize,
     pub min_side_points: usize,
     pub fit: FitMethod,
@@ -102,6 +105,7 @@ impl Default for Options {
             grey_max: 130.0,
             block_size: 5,
             cloud_step: 2,
+            steep_slope: 0.2,
             min_points: 400,
             min_side_points: 80,
             fit: FitMethod::Robust,
@@ -524,8 +528,21 @@ impl Pipeline {
                 // Neighbouring points share most of their matching windows
                 // (their errors are correlated), so a sparser grid of them
                 // loses little precision and saves most of the time.
-                let step = self.opts.cloud_step.max(1);
-                if (i % w) % step != 0 || (i / w) % step != 0 {
+                let (x, y) = (i % w, i / w);
+                // A steep side is foreshortened: each of its pixels covers
+                // more of the tape, so it is sampled densely (by surface
+                // rather than by pixel) to keep enough points on it.
+                let slope = if x > 0 && y > 0 && x + 1 < w && y + 1 < h {
+                    0.5 * (sm[i + 1] - sm[i - 1]).hypot(sm[i + w] - sm[i - w])
+                } else {
+                    0.0
+                };
+                let step = if (slope as f64) >= self.opts.steep_slope {
+                    1
+                } else {
+                    self.opts.cloud_step.max(1)
+                };
+                if x % step != 0 || y % step != 0 {
                     continue;
                 }
                 if inner_px[i] == 0 || (raw[i] - sm[i]).abs() > 1.0 {
@@ -603,6 +620,18 @@ impl Pipeline {
             .iter()
             .filter(|p| (p.dot(&mdir) - split.offset_mm).abs() > o.band_mm)
             .partition(|p| p.dot(&mdir) < split.offset_mm);
+        // A steep side's points are denser than the coarse grid, and their
+        // windows overlap the more: its standard errors count only the
+        // points on the coarse grid.
+        let step = o.cloud_step.max(1);
+        let coarse = |i: usize| (i % seg.w) % step == 0 && (i / seg.w) % step == 0;
+        let mut coarse_n = [0usize; 2];
+        for (p, &i) in cloud.iter().zip(&seg.pix) {
+            let u = p.dot(&mdir) - split.offset_mm;
+            if u.abs() > o.band_mm && coarse(i) {
+                coarse_n[usize::from(u >= 0.0)] += 1;
+            }
+        }
         let fit_plane = |pts: &[P3], seed: u64| match o.fit {
             FitMethod::LeastSquares => fit::fit_ls(pts),
             FitMethod::Robust => fit::fit_robust(pts, o.ransac_threshold_mm, seed),
@@ -628,6 +657,7 @@ impl Pipeline {
             // plane it lies on; the bend's seam (near both) to neither.
             let noise = p1.rms_mm.max(p2.rms_mm).max(0.05);
             let (mut f1, mut f2) = (Vec::new(), Vec::new());
+            coarse_n = [0, 0];
             let labels: Vec<u8> = seg
                 .rough
                 .iter()
@@ -647,8 +677,10 @@ impl Pipeline {
                 let (a, b) = (p1.distance(p).abs(), p2.distance(p).abs());
                 if a < 4.0 * noise && b > a + 3.0 * noise {
                     f1.push(*p);
+                    coarse_n[0] += usize::from(coarse(i));
                 } else if b < 4.0 * noise && a > b + 3.0 * noise {
                     f2.push(*p);
+                    coarse_n[1] += usize::from(coarse(i));
                 }
             }
             fixed = f1;
@@ -680,10 +712,10 @@ impl Pipeline {
         // Points whose matching windows overlap share their errors: about
         // one in CORRELATED is an independent measurement.
         const CORRELATED: f64 = 9.0;
-        let se = |p: &Plane| {
-            p.rms_mm / (p.spread_mm.max(1e-6) * (p.n as f64 / CORRELATED).max(1.0).sqrt())
+        let se = |p: &Plane, n: usize| {
+            p.rms_mm / (p.spread_mm.max(1e-6) * (n as f64 / CORRELATED).max(1.0).sqrt())
         };
-        let tilt_sd = (se(&p1).powi(2) + se(&p2).powi(2)).sqrt();
+        let tilt_sd = (se(&p1, coarse_n[0]).powi(2) + se(&p2, coarse_n[1]).powi(2)).sqrt();
         let beta_sd = tilt_sd.to_degrees();
         q.beta_sd_deg = Some(beta_sd);
         let sides = Some((fixed, free, p1, p2));
