@@ -5,7 +5,9 @@
 //!     cargo bench -p planrun-drivers --features stereo --bench stereo_accuracy
 //!
 //! `-- --step N` measures every Nth case of the grid; `-- --cases` prints
-//! every case; `-- --debug DIR` writes each case's debug images to DIR/NNNN.
+//! every case; `-- --debug DIR` writes each case's debug images to DIR/NNNN;
+//! `-- --seed-offset N` renders every case with other sensor noise (its
+//! seed plus N), to tell a method's gain from one noise draw's luck.
 
 use drivers::stereo::debug::write_debug;
 use drivers::stereo::pipeline::{Status, image_to_mat};
@@ -46,7 +48,16 @@ fn main() {
     let rig = Rig::standard();
     let cond = Conditions::default();
     let mut pipeline = testset::standard_pipeline(&rig).expect("pipeline");
-    let cases = testset::grid(step);
+    let seed_offset: u64 = args
+        .iter()
+        .position(|a| a == "--seed-offset")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
+    let mut cases = testset::grid(step);
+    for c in &mut cases {
+        c.seed += seed_offset;
+    }
     // (group label, |β| range)
     let groups: [(&str, f64, f64); 5] = [
         ("3 <= |b| < 10", 3.0, 10.0),
@@ -91,9 +102,10 @@ fn main() {
         rows.push((b.alpha_deg, b.beta_deg, m.status, eb, ea, el));
     }
     println!(
-        "\n{} rendered pairs (1280x720, 500 mm, noise sd {} grey levels), alpha -30..30 deg",
+        "\n{} rendered pairs (1280x720, 500 mm, noise sd {} grey levels, seed offset {}), alpha -30..30 deg",
         rows.len(),
-        cond.noise_sd
+        cond.noise_sd,
+        seed_offset
     );
     println!(
         "{:<18} {:>5} {:>5} {:>10} {:>10} {:>10} {:>10} {:>9} {:>11}",
