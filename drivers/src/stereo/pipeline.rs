@@ -624,7 +624,8 @@ impl Pipeline {
         // windows overlap the more: its standard errors count only the
         // points on the coarse grid.
         let step = o.cloud_step.max(1);
-        let coarse = |i: usize| (i % seg.w) % step == 0 && (i / seg.w) % step == 0;
+        let coarse =
+            |i: usize| (i % seg.w).is_multiple_of(step) && (i / seg.w).is_multiple_of(step);
         let mut coarse_n = [0usize; 2];
         for (p, &i) in cloud.iter().zip(&seg.pix) {
             let u = p.dot(&mdir) - split.offset_mm;
