@@ -7,7 +7,9 @@
 //! `-- --step N` measures every Nth case of the grid; `-- --cases` prints
 //! every case; `-- --debug DIR` writes each case's debug images to DIR/NNNN;
 //! `-- --seed-offset N` renders every case with other sensor noise (its
-//! seed plus N), to tell a method's gain from one noise draw's luck.
+//! seed plus N), to tell a method's gain from one noise draw's luck;
+//! `-- --noise SD` renders with sensor noise SD grey levels instead of the
+//! default 2 (e.g. 1 for the mean of four grabs of a still specimen).
 
 use drivers::stereo::debug::write_debug;
 use drivers::stereo::pipeline::{Status, image_to_mat};
@@ -31,29 +33,26 @@ fn median(v: &mut [f64]) -> f64 {
     }
 }
 
+/// The value after `--name` on the command line.
+fn flag<T: std::str::FromStr>(args: &[String], name: &str) -> Option<T> {
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1))
+        .and_then(|s| s.parse().ok())
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let step = args
-        .iter()
-        .position(|a| a == "--step")
-        .and_then(|i| args.get(i + 1))
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(1);
+    let step = flag(&args, "--step").unwrap_or(1);
     let show_cases = args.iter().any(|a| a == "--cases");
-    let debug_dir = args
-        .iter()
-        .position(|a| a == "--debug")
-        .and_then(|i| args.get(i + 1))
-        .map(std::path::PathBuf::from);
+    let debug_dir: Option<std::path::PathBuf> = flag(&args, "--debug");
     let rig = Rig::standard();
-    let cond = Conditions::default();
+    let mut cond = Conditions::default();
+    if let Some(sd) = flag(&args, "--noise") {
+        cond.noise_sd = sd;
+    }
     let mut pipeline = testset::standard_pipeline(&rig).expect("pipeline");
-    let seed_offset: u64 = args
-        .iter()
-        .position(|a| a == "--seed-offset")
-        .and_then(|i| args.get(i + 1))
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(0);
+    let seed_offset: u64 = flag(&args, "--seed-offset").unwrap_or(0);
     let mut cases = testset::grid(step);
     for c in &mut cases {
         c.seed += seed_offset;
