@@ -9,12 +9,13 @@
 //! `-- --seed-offset N` renders every case with other sensor noise (its
 //! seed plus N), to tell a method's gain from one noise draw's luck;
 //! `-- --noise SD` renders with sensor noise SD grey levels instead of the
-//! default 2 (e.g. 1 for the mean of four grabs of a still specimen).
+//! default 2; `-- --grabs N` measures the mean of N renderings of each
+//! specimen, each with its own noise (as `grabs: N` in a cell file).
 
 use drivers::stereo::debug::write_debug;
 use drivers::stereo::pipeline::{Status, image_to_mat};
-use drivers::stereo::render::render_pair;
 use drivers::stereo::render::{Conditions, Rig};
+use drivers::stereo::simcam::render_mean;
 use drivers::stereo::testset;
 
 /// α, β, status, β error, α error, l error of one case.
@@ -53,6 +54,7 @@ fn main() {
     }
     let mut pipeline = testset::standard_pipeline(&rig).expect("pipeline");
     let seed_offset: u64 = flag(&args, "--seed-offset").unwrap_or(0);
+    let grabs: u32 = flag(&args, "--grabs").unwrap_or(1);
     let mut cases = testset::grid(step);
     for c in &mut cases {
         c.seed += seed_offset;
@@ -69,9 +71,9 @@ fn main() {
     for (i, c) in cases.iter().enumerate() {
         let b = c.specimen.bend;
         let m = match &debug_dir {
-            None => testset::measure_case(&rig, &mut pipeline, c, &cond).expect("measure"),
+            None => testset::measure_case(&rig, &mut pipeline, c, &cond, grabs).expect("measure"),
             Some(dir) => {
-                let (l, r) = render_pair(&rig, &c.specimen, &cond, c.seed);
+                let (l, r) = render_mean(&rig, &c.specimen, &cond, c.seed, grabs);
                 let (m, d) = pipeline
                     .measure(&image_to_mat(&l).unwrap(), &image_to_mat(&r).unwrap(), true)
                     .expect("measure");
@@ -101,10 +103,11 @@ fn main() {
         rows.push((b.alpha_deg, b.beta_deg, m.status, eb, ea, el));
     }
     println!(
-        "\n{} rendered pairs (1280x720, 500 mm, noise sd {} grey levels, seed offset {}), alpha -30..30 deg",
+        "\n{} rendered pairs (1280x720, 500 mm, noise sd {} grey levels, seed offset {}, mean of {} grab(s)), alpha -30..30 deg",
         rows.len(),
         cond.noise_sd,
-        seed_offset
+        seed_offset,
+        grabs
     );
     println!(
         "{:<18} {:>5} {:>5} {:>10} {:>10} {:>10} {:>10} {:>9} {:>11}",

@@ -144,6 +144,15 @@ pub struct StereoConfig {
     pub replay: Option<String>,
     /// The stereo calibration file (OpenCV YAML).
     pub calibration: String,
+    /// Pairs grabbed per specimen and averaged (1 to 16, devices only): the
+    /// specimen stands still, so the mean divides the sensor noise by about
+    /// √grabs.
+    #[serde(default = "one")]
+    pub grabs: u32,
+}
+
+fn one() -> u32 {
+    1
 }
 
 /// How long the remote cell waits, s. A step that takes longer faults.
@@ -277,6 +286,9 @@ pub struct MeasurementConfig {
     pub beta_noise_deg: f64,
     pub alpha_noise_deg: f64,
     pub l_noise_mm: f64,
+    /// Stereo mode: pairs rendered per specimen (each with its own sensor
+    /// noise) and averaged before measuring, 1 to 16.
+    pub grabs: u32,
 }
 
 impl Default for MeasurementConfig {
@@ -286,9 +298,13 @@ impl Default for MeasurementConfig {
             beta_noise_deg: 0.5,
             alpha_noise_deg: 0.3,
             l_noise_mm: 0.3,
+            grabs: 1,
         }
     }
 }
+
+/// The most pairs a stereo measurement averages per specimen.
+pub const MAX_GRABS: u32 = 16;
 
 /// The cell files' JSON Schema, generated from these types.
 pub fn schema() -> schemars::Schema {
@@ -469,6 +485,15 @@ fn check(c: &CellFile, text: &str) -> Vec<Issue> {
             "this build has no stereo measurement (drivers' feature `stereo`); use `ideal`".into(),
         );
     }
+    if !(1..=MAX_GRABS).contains(&m.grabs) {
+        bad(
+            "measurement.grabs",
+            format!(
+                "pairs per specimen must be 1 to {MAX_GRABS} (got {})",
+                m.grabs
+            ),
+        );
+    }
     for (k, v) in [
         ("beta_noise_deg", m.beta_noise_deg),
         ("alpha_noise_deg", m.alpha_noise_deg),
@@ -542,7 +567,23 @@ fn check_remote(c: &CellFile, bad: &mut impl FnMut(&str, String)) {
         (Some(a), None) if !address(a) => {
             bad("remote.camera.sim", format!("`{a}` is not host:port"))
         }
-        (Some(_), None) | (None, Some(_)) => {}
+        (Some(_), None) => {}
+        (None, Some(st)) => {
+            if !(1..=MAX_GRABS).contains(&st.grabs) {
+                bad(
+                    "remote.camera.stereo.grabs",
+                    format!(
+                        "pairs per specimen must be 1 to {MAX_GRABS} (got {})",
+                        st.grabs
+                    ),
+                );
+            } else if st.grabs > 1 && st.replay.is_some() {
+                bad(
+                    "remote.camera.stereo.grabs",
+                    "a replayed folder holds one pair per specimen: grabs must be 1".into(),
+                );
+            }
+        }
         _ => bad(
             "remote.camera",
             "name exactly one of `sim` (host:port) and `stereo`".into(),
@@ -628,6 +669,27 @@ mod tests {
         assert_eq!(issues(&t), ["remote.timeouts.ack_s"]);
         let sim_keys = format!("{ok}process: {{e50_s: 3.0}}\nreal_time: 1\n");
         assert_eq!(issues(&sim_keys), ["process", "real_time"]);
+        // Grabs per specimen: devices may average, a replayed folder may not.
+        let stereo = |cam: &str| ok.replace("{sim: \"127.0.0.1:7010\"}", cam);
+        let devices = stereo("{stereo: {devices: [a, b], calibration: c.yml, grabs: 4}}");
+        let c = parse("r.yaml", &devices).unwrap();
+        assert_eq!(c.remote.unwrap().camera.stereo.unwrap().grabs, 4);
+        let replay = stereo("{stereo: {replay: d, calibration: c.yml, grabs: 4}}");
+        assert_eq!(issues(&replay), ["remote.camera.stereo.grabs"]);
+        let none = stereo("{stereo: {devices: [a, b], calibration: c.yml, grabs: 0}}");
+        assert_eq!(issues(&none), ["remote.camera.stereo.grabs"]);
+        let default = stereo("{stereo: {replay: d, calibration: c.yml}}");
+        assert_eq!(
+            parse("r.yaml", &default)
+                .unwrap()
+                .remote
+                .unwrap()
+                .camera
+                .stereo
+                .unwrap()
+                .grabs,
+            1
+        );
     }
 
     #[test]
@@ -642,5 +704,14 @@ mod tests {
         };
         assert_eq!(issues[0].path, "process.e_width_s");
         assert_eq!(issues[0].line, Some(5));
+        let e = parse(
+            "t.yaml",
+            "version: 1\nname: t\nkind: sim\nmeasurement: {mode: ideal, grabs: 17}\n",
+        )
+        .unwrap_err();
+        let Error::CellFile(engine::Error::Invalid { issues, .. }) = e else {
+            panic!("{e}")
+        };
+        assert_eq!(issues[0].path, "measurement.grabs");
     }
 }

@@ -38,7 +38,7 @@ fn rendered_bends_are_measured_within_the_bounds() {
     let mut beta_err = Vec::new();
     for c in &big {
         let b = c.specimen.bend;
-        let m = testset::measure_case(&rig, &mut p, c, &cond).unwrap();
+        let m = testset::measure_case(&rig, &mut p, c, &cond, 1).unwrap();
         assert_eq!(m.status, Status::Ok, "{b:?}: {}", m.reason);
         let eb = (m.beta_deg.unwrap() - b.beta_deg).abs();
         let ea = (m.alpha_deg.unwrap() - b.alpha_deg).abs();
@@ -59,7 +59,7 @@ fn rendered_bends_are_measured_within_the_bounds() {
         case(59.0, 0.0, 3.0, 43),
     ] {
         let b = c.specimen.bend;
-        let m = testset::measure_case(&rig, &mut p, &c, &cond).unwrap();
+        let m = testset::measure_case(&rig, &mut p, &c, &cond, 1).unwrap();
         match m.status {
             Status::Ok => {
                 let e = (m.beta_deg.unwrap() - b.beta_deg).abs();
@@ -71,7 +71,36 @@ fn rendered_bends_are_measured_within_the_bounds() {
     }
 
     // A flat tape has no bend to measure.
-    let m = testset::measure_case(&rig, &mut p, &case(60.0, 0.0, 0.0, 44), &cond).unwrap();
+    let m = testset::measure_case(&rig, &mut p, &case(60.0, 0.0, 0.0, 44), &cond, 1).unwrap();
     assert_eq!(m.status, Status::BetaTooSmall, "{m:?}");
     assert!(m.beta_deg.is_none() && m.alpha_deg.is_none());
+}
+
+/// The mean of several grabs of a still specimen divides the sensor noise,
+/// and with it the α error at small |β|, where α is noise-limited.
+#[test]
+fn averaging_grabs_lowers_the_alpha_error_at_small_beta() {
+    let rig = Rig::standard();
+    let cond = Conditions::default();
+    let mut p = testset::standard_pipeline(&rig).unwrap();
+    let cases = [
+        case(58.0, 0.0, 10.0, 50_061),
+        case(59.0, -15.0, -10.0, 50_062),
+        case(61.0, 20.0, 10.0, 50_063),
+        case(60.0, 10.0, -15.0, 50_064),
+    ];
+    let rms = |grabs: u32, p: &mut drivers::stereo::pipeline::Pipeline| {
+        let sq: f64 = cases
+            .iter()
+            .map(|c| {
+                let m = testset::measure_case(&rig, p, c, &cond, grabs).unwrap();
+                assert_eq!(m.status, Status::Ok, "{:?}: {}", c.specimen.bend, m.reason);
+                (m.alpha_deg.unwrap() - c.specimen.bend.alpha_deg).powi(2)
+            })
+            .sum();
+        (sq / cases.len() as f64).sqrt()
+    };
+    let (one, four) = (rms(1, &mut p), rms(4, &mut p));
+    eprintln!("α rms error at |β| 10–15°: one grab {one:.3}°, mean of four {four:.3}°");
+    assert!(four < 0.75 * one, "one grab {one:.3}°, four {four:.3}°");
 }

@@ -15,6 +15,7 @@ use std::path::Path;
 
 pub struct StereoCamera {
     source: Box<dyn CameraSource>,
+    grabs: u32,
     pipeline: Pipeline,
     what: String,
 }
@@ -52,15 +53,27 @@ impl StereoCamera {
             Pipeline::new(calib, Options::default()).map_err(|e| fault(e.to_string()))?;
         Ok(StereoCamera {
             source,
+            grabs: cfg.grabs,
             pipeline,
-            what: format!("{what}, calibrated for {w}x{h} ({})", cfg.calibration),
+            what: format!(
+                "{what}, calibrated for {w}x{h} ({}){}",
+                cfg.calibration,
+                if cfg.grabs > 1 {
+                    format!(", the mean of {} grabs per specimen", cfg.grabs)
+                } else {
+                    String::new()
+                }
+            ),
         })
     }
 }
 
 impl MeasurementSource for StereoCamera {
     fn measure(&mut self) -> Result<Measurement, CellFault> {
-        let (left, right) = self.source.grab().map_err(|e| fault(e.to_string()))?;
+        let (left, right) = self
+            .source
+            .grab_mean(self.grabs)
+            .map_err(|e| fault(e.to_string()))?;
         // Images of the wrong size are the camera's (or the file's) fault,
         // not the specimen's.
         let (m, _) = self
@@ -108,6 +121,7 @@ mod tests {
             devices: Vec::new(),
             replay: Some(dir.display().to_string()),
             calibration: dir.join("calib.yaml").display().to_string(),
+            grabs: 1,
         };
         let mut cam = StereoCamera::open(&cfg).unwrap();
         assert!(cam.check().unwrap().contains("replaying"));

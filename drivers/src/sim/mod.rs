@@ -302,7 +302,7 @@ impl SimCell {
     #[cfg(feature = "stereo")]
     fn stereo_measure(&mut self, b: Bent) -> Measurement {
         if self.camera.is_none() {
-            match crate::stereo::simcam::SimCamera::new() {
+            match crate::stereo::simcam::SimCamera::new(self.cfg.measurement.grabs) {
                 Ok(c) => self.camera = Some(c),
                 Err(e) => {
                     return Measurement::Failed {

@@ -1,10 +1,12 @@
 //! The simulated cell's stereo camera (`measurement: {mode: stereo}`): it
 //! renders the bent specimen with the standard rig and measures it with the
 //! real pipeline, so a plan on the simulated cell exercises the whole
-//! measurement, its errors and its refusals.
+//! measurement, its errors and its refusals. With `grabs` > 1 it renders
+//! that many pairs of the still specimen, each with its own sensor noise, and
+//! measures their mean, as the real camera source does.
 
 use super::pipeline::{Options, Pipeline, Status, image_to_mat};
-use super::render::{Conditions, Rig, Specimen, render_pair};
+use super::render::{Conditions, Image, Rig, Specimen, render_pair};
 use crate::Error;
 use engine::cell::Measurement;
 use engine::kinematics::Bend;
@@ -13,16 +15,18 @@ pub struct SimCamera {
     rig: Rig,
     cond: Conditions,
     pipeline: Pipeline,
+    grabs: u32,
 }
 
 impl SimCamera {
-    pub fn new() -> Result<SimCamera, Error> {
+    pub fn new(grabs: u32) -> Result<SimCamera, Error> {
         let rig = Rig::standard();
         let pipeline = Pipeline::new(rig.calibration(), Options::default())?;
         Ok(SimCamera {
             rig,
             cond: Conditions::default(),
             pipeline,
+            grabs: grabs.max(1),
         })
     }
 
@@ -34,7 +38,7 @@ impl SimCamera {
             length_mm,
             width_mm: 30.0,
         };
-        let (l, r) = render_pair(&self.rig, &s, &self.cond, seed);
+        let (l, r) = render_mean(&self.rig, &s, &self.cond, seed, self.grabs);
         let result = image_to_mat(&l)
             .and_then(|lm| Ok((lm, image_to_mat(&r)?)))
             .and_then(|(lm, rm)| self.pipeline.measure(&lm, &rm, false));
@@ -56,4 +60,37 @@ impl SimCamera {
             },
         }
     }
+}
+
+/// The mean of `grabs` renderings of one still specimen, each with its own
+/// sensor noise (grab g draws with `seed` + g).
+pub fn render_mean(
+    rig: &Rig,
+    s: &Specimen,
+    cond: &Conditions,
+    seed: u64,
+    grabs: u32,
+) -> (Image, Image) {
+    let pairs: Vec<(Image, Image)> = (0..grabs.max(1) as u64)
+        .map(|g| render_pair(rig, s, cond, seed.wrapping_add(g)))
+        .collect();
+    if pairs.len() == 1 {
+        return pairs.into_iter().next().expect("one pair");
+    }
+    let mean = |side: fn(&(Image, Image)) -> &Image| {
+        let first = side(&pairs[0]);
+        let n = pairs.len() as u32;
+        let data = (0..first.data.len())
+            .map(|i| {
+                let sum: u32 = pairs.iter().map(|p| side(p).data[i] as u32).sum();
+                ((sum + n / 2) / n) as u8
+            })
+            .collect();
+        Image {
+            width: first.width,
+            height: first.height,
+            data,
+        }
+    };
+    (mean(|p| &p.0), mean(|p| &p.1))
 }

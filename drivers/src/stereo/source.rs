@@ -1,6 +1,7 @@
 //! Where stereo pairs come from: the `CameraSource` port (grab one
-//! synchronised pair), a source that replays pairs from a folder, and two USB
-//! webcams through OpenCV's VideoCapture (the paper's first setup).
+//! synchronised pair, or the mean of several of a still specimen), a source
+//! that replays pairs from a folder, and two USB webcams through OpenCV's
+//! VideoCapture (the paper's first setup).
 
 use super::calib::cv;
 use crate::Error;
@@ -13,6 +14,58 @@ use std::path::{Path, PathBuf};
 /// together.
 pub trait CameraSource {
     fn grab(&mut self) -> Result<(Mat, Mat), Error>;
+
+    /// The mean of `n` grabs. The specimen stands still while it is
+    /// measured, so the mean keeps the scene and divides the sensor noise by
+    /// about √n; the plane fits' tilt noise, which limits α at small |β|,
+    /// falls with it.
+    fn grab_mean(&mut self, n: u32) -> Result<(Mat, Mat), Error> {
+        if n <= 1 {
+            return self.grab();
+        }
+        let (mut lefts, mut rights) = (Vec::new(), Vec::new());
+        for _ in 0..n {
+            let (l, r) = self.grab()?;
+            lefts.push(l);
+            rights.push(r);
+        }
+        Ok((mean_frames(&lefts)?, mean_frames(&rights)?))
+    }
+}
+
+/// The per-pixel mean of frames of one size and type, rounded back to that
+/// type.
+pub fn mean_frames(frames: &[Mat]) -> Result<Mat, Error> {
+    use opencv::core::{CV_64F, add};
+    let Some(first) = frames.first() else {
+        return Err(Error::Camera {
+            device: "camera".into(),
+            message: "no frames to average".into(),
+        });
+    };
+    let (size, typ) = (first.size().map_err(cv)?, first.typ());
+    let mut sum = Mat::default();
+    for (i, f) in frames.iter().enumerate() {
+        if f.size().map_err(cv)? != size || f.typ() != typ {
+            return Err(Error::Camera {
+                device: "camera".into(),
+                message: format!("grab {} differs in size or type from the first", i + 1),
+            });
+        }
+        let mut wide = Mat::default();
+        f.convert_to(&mut wide, CV_64F, 1.0, 0.0).map_err(cv)?;
+        if i == 0 {
+            sum = wide;
+        } else {
+            let mut next = Mat::default();
+            add(&sum, &wide, &mut next, &opencv::core::no_array(), -1).map_err(cv)?;
+            sum = next;
+        }
+    }
+    let mut out = Mat::default();
+    sum.convert_to(&mut out, typ, 1.0 / frames.len() as f64, 0.0)
+        .map_err(cv)?;
+    Ok(out)
 }
 
 /// Pairs `NNNN_left.png` / `NNNN_right.png` (any common prefix) of a folder,
@@ -161,6 +214,39 @@ impl CameraSource for WebcamPair {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_mean_of_grabs_is_per_pixel_and_checks_sizes() {
+        use opencv::core::{CV_8UC1, Scalar};
+        use opencv::prelude::MatTraitConstManual;
+        let frame = |v: &[u8]| Mat::from_slice(v).unwrap().try_clone().unwrap();
+        let m = mean_frames(&[
+            frame(&[10, 20, 200]),
+            frame(&[20, 30, 250]),
+            frame(&[30, 40, 255]),
+        ])
+        .unwrap();
+        assert_eq!(m.typ(), CV_8UC1);
+        assert_eq!(m.data_typed::<u8>().unwrap(), &[20, 30, 235]);
+        let small = Mat::new_rows_cols_with_default(1, 2, CV_8UC1, Scalar::all(0.0)).unwrap();
+        assert!(mean_frames(&[frame(&[1, 2, 3]), small]).is_err());
+        assert!(mean_frames(&[]).is_err());
+
+        // A source's grab_mean averages its successive grabs.
+        struct Ramp(u8);
+        impl CameraSource for Ramp {
+            fn grab(&mut self) -> Result<(Mat, Mat), Error> {
+                self.0 += 10;
+                let f = |v: u8| Mat::from_slice(&[v, v]).unwrap().try_clone().unwrap();
+                Ok((f(self.0), f(self.0 + 1)))
+            }
+        }
+        let mut src = Ramp(0);
+        let (l, r) = src.grab_mean(3).unwrap();
+        assert_eq!(l.data_typed::<u8>().unwrap(), &[20, 20]);
+        assert_eq!(r.data_typed::<u8>().unwrap(), &[21, 21]);
+        assert_eq!(src.0, 30, "three grabs");
+    }
 
     #[test]
     fn a_missing_webcam_is_a_clear_error() {

@@ -68,8 +68,9 @@ pub fn measure_case(
     pipeline: &mut Pipeline,
     case: &Case,
     cond: &Conditions,
+    grabs: u32,
 ) -> Result<StereoMeasurement, Error> {
-    let (l, r) = render_pair(rig, &case.specimen, cond, case.seed);
+    let (l, r) = super::simcam::render_mean(rig, &case.specimen, cond, case.seed, grabs);
     let (m, _) = pipeline.measure(&image_to_mat(&l)?, &image_to_mat(&r)?, false)?;
     Ok(m)
 }
