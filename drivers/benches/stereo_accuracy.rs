@@ -12,6 +12,7 @@
 //! default 2; `-- --grabs N` measures the mean of N renderings of each
 //! specimen, each with its own noise (as `grabs: N` in a cell file).
 
+use drivers::simulate::Stat;
 use drivers::stereo::debug::write_debug;
 use drivers::stereo::pipeline::{Status, image_to_mat};
 use drivers::stereo::render::{Conditions, Rig};
@@ -20,19 +21,6 @@ use drivers::stereo::testset;
 
 /// α, β, status, β error, α error, l error of one case.
 type Row = (f64, f64, Status, Option<f64>, Option<f64>, Option<f64>);
-
-fn median(v: &mut [f64]) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        (v[n / 2 - 1] + v[n / 2]) / 2.0
-    }
-}
 
 /// The value after `--name` on the command line.
 fn flag<T: std::str::FromStr>(args: &[String], name: &str) -> Option<T> {
@@ -129,8 +117,8 @@ fn main() {
                 a >= lo && (a < hi || (hi > 20.0 && a <= hi)) && !(lo > 20.0 && a <= lo)
             })
             .collect();
-        let mut eb: Vec<f64> = sel.iter().filter_map(|r| r.3.map(f64::abs)).collect();
-        let mut ea: Vec<f64> = sel.iter().filter_map(|r| r.4.map(f64::abs)).collect();
+        let eb: Vec<f64> = sel.iter().filter_map(|r| r.3.map(f64::abs)).collect();
+        let ea: Vec<f64> = sel.iter().filter_map(|r| r.4.map(f64::abs)).collect();
         let el: Vec<f64> = sel.iter().filter_map(|r| r.5.map(f64::abs)).collect();
         let too_small = sel.iter().filter(|r| r.2 == Status::BetaTooSmall).count();
         let maxb = eb.iter().cloned().fold(f64::NAN, f64::max);
@@ -141,9 +129,9 @@ fn main() {
             label,
             sel.len(),
             eb.len(),
-            median(&mut eb),
+            Stat::of(eb.clone()).median,
             maxb,
-            median(&mut ea),
+            Stat::of(ea.clone()).median,
             maxa,
             maxl,
             too_small
@@ -156,13 +144,13 @@ fn main() {
     );
     for tb in testset::TABLE3_BETA {
         let sel: Vec<_> = rows.iter().filter(|r| r.1 == tb).collect();
-        let mut e: Vec<f64> = sel.iter().filter_map(|r| r.3).collect();
+        let e: Vec<f64> = sel.iter().filter_map(|r| r.3).collect();
         let max = e.iter().map(|x| x.abs()).fold(f64::NAN, f64::max);
         println!(
             "{:>6.0} {:>5} {:>+10.3} {:>10.3}",
             tb,
             e.len(),
-            median(&mut e),
+            Stat::of(e.clone()).median,
             max
         );
     }

@@ -6,21 +6,12 @@
 //!
 //! `-- --threads N` sets OpenCV's thread count first (default: OpenCV's own).
 
+use drivers::simulate::Stat;
 use drivers::stereo::pipeline::{Timings, image_to_mat};
 use drivers::stereo::render::{Conditions, Rig, render_pair};
 use drivers::stereo::testset;
 
 type Stage = fn(&Timings) -> f64;
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        (v[n / 2 - 1] + v[n / 2]) / 2.0
-    }
-}
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -74,6 +65,6 @@ fn main() {
     for (name, f) in stages {
         let v: Vec<f64> = t.iter().map(f).collect();
         let max = v.iter().cloned().fold(0.0, f64::max);
-        println!("{:<24} {:>10.2} {:>10.2}", name, median(v), max);
+        println!("{:<24} {:>10.2} {:>10.2}", name, Stat::of(v).median, max);
     }
 }
