@@ -15,8 +15,7 @@
 use drivers::simulate::Stat;
 use drivers::stereo::debug::write_debug;
 use drivers::stereo::pipeline::{Status, image_to_mat};
-use drivers::stereo::render::{Conditions, Rig};
-use drivers::stereo::simcam::render_mean;
+use drivers::stereo::render::{Conditions, Rig, render_mean};
 use drivers::stereo::testset;
 
 /// α, β, status, β error, α error, l error of one case.

@@ -4,7 +4,8 @@
 //! the tape). The scene is the two flat sides of the tape bent per
 //! ../shared/GEOMETRY.md (engine's `kinematics::Bend`), black, lit by a
 //! speckle projector beside the cameras; the supply unit (a grey block behind
-//! the clamp edge) and a grey background far behind. Images get sensor noise.
+//! the clamp edge) and a grey background far behind. Images get sensor noise
+//! (`render_mean` averages several grabs of one still specimen).
 //! The rig's calibration is exactly what a calibration of these cameras
 //! should find, in the GEOMETRY.md file format. Checkerboards are rendered
 //! for testing `planrun camera calibrate`.
@@ -406,6 +407,39 @@ pub fn render_pair(rig: &Rig, s: &Specimen, c: &Conditions, seed: u64) -> (Image
         render(rig, &rig.left, s, c, seed),
         render(rig, &rig.right, s, c, seed ^ 0x5EED),
     )
+}
+
+/// The mean of `grabs` renderings of one still specimen, each with its own
+/// sensor noise (grab g draws with `seed` + g).
+pub fn render_mean(
+    rig: &Rig,
+    s: &Specimen,
+    cond: &Conditions,
+    seed: u64,
+    grabs: u32,
+) -> (Image, Image) {
+    let pairs: Vec<(Image, Image)> = (0..grabs.max(1) as u64)
+        .map(|g| render_pair(rig, s, cond, seed.wrapping_add(g)))
+        .collect();
+    if pairs.len() == 1 {
+        return pairs.into_iter().next().expect("one pair");
+    }
+    let mean = |side: fn(&(Image, Image)) -> &Image| {
+        let first = side(&pairs[0]);
+        let n = pairs.len() as u32;
+        let data = (0..first.data.len())
+            .map(|i| {
+                let sum: u32 = pairs.iter().map(|p| side(p).data[i] as u32).sum();
+                ((sum + n / 2) / n) as u8
+            })
+            .collect();
+        Image {
+            width: first.width,
+            height: first.height,
+            data,
+        }
+    };
+    (mean(|p| &p.0), mean(|p| &p.1))
 }
 
 /// A planar checkerboard of `cols` x `rows` squares (board frame: x, y in the

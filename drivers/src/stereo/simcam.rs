@@ -6,7 +6,7 @@
 //! measures their mean, as the real camera source does.
 
 use super::pipeline::{Options, Pipeline, Status, image_to_mat};
-use super::render::{Conditions, Image, Rig, Specimen, render_pair};
+use super::render::{Conditions, Rig, Specimen, render_mean};
 use crate::Error;
 use engine::cell::Measurement;
 use engine::kinematics::Bend;
@@ -60,37 +60,4 @@ impl SimCamera {
             },
         }
     }
-}
-
-/// The mean of `grabs` renderings of one still specimen, each with its own
-/// sensor noise (grab g draws with `seed` + g).
-pub fn render_mean(
-    rig: &Rig,
-    s: &Specimen,
-    cond: &Conditions,
-    seed: u64,
-    grabs: u32,
-) -> (Image, Image) {
-    let pairs: Vec<(Image, Image)> = (0..grabs.max(1) as u64)
-        .map(|g| render_pair(rig, s, cond, seed.wrapping_add(g)))
-        .collect();
-    if pairs.len() == 1 {
-        return pairs.into_iter().next().expect("one pair");
-    }
-    let mean = |side: fn(&(Image, Image)) -> &Image| {
-        let first = side(&pairs[0]);
-        let n = pairs.len() as u32;
-        let data = (0..first.data.len())
-            .map(|i| {
-                let sum: u32 = pairs.iter().map(|p| side(p).data[i] as u32).sum();
-                ((sum + n / 2) / n) as u8
-            })
-            .collect();
-        Image {
-            width: first.width,
-            height: first.height,
-            data,
-        }
-    };
-    (mean(|p| &p.0), mean(|p| &p.1))
 }

@@ -4,7 +4,7 @@
 //! sets are generated on demand, never stored in the repository.
 
 use super::pipeline::{Options, Pipeline, StereoMeasurement, image_to_mat};
-use super::render::{Conditions, Image, Rig, Specimen, render_pair};
+use super::render::{Conditions, Image, Rig, Specimen, render_mean, render_pair};
 use crate::Error;
 use engine::kinematics::Bend;
 use std::path::Path;
@@ -70,7 +70,7 @@ pub fn measure_case(
     cond: &Conditions,
     grabs: u32,
 ) -> Result<StereoMeasurement, Error> {
-    let (l, r) = super::simcam::render_mean(rig, &case.specimen, cond, case.seed, grabs);
+    let (l, r) = render_mean(rig, &case.specimen, cond, case.seed, grabs);
     let (m, _) = pipeline.measure(&image_to_mat(&l)?, &image_to_mat(&r)?, false)?;
     Ok(m)
 }
