@@ -58,7 +58,7 @@ remote:
     stereo:
       devices: [/dev/video0, /dev/video2]
       calibration: cells/stereo-calibration.yml
-      grabs: 1                  # pairs grabbed per specimen and averaged (1-16, devices only)
+      grabs: 4                  # pairs grabbed per specimen and averaged (1-16, devices only; a replay takes 1)
   timeouts:
     connect_s: 3.0              # opening a connection
     reply_s: 1.0                # one KukaVarProxy or camera reply

@@ -66,7 +66,7 @@ measurement:
   beta_noise_deg: 0.5
   alpha_noise_deg: 0.3
   l_noise_mm: 0.3
-  grabs: 1                      # stereo: pairs rendered per specimen (own noise each) and averaged
+  grabs: 4                      # stereo: pairs rendered per specimen (own noise each) and averaged
 
 # Deterministic fault injection, for testing how plans handle faults: the
 # specimens (0-based, in run order) at which the robot faults during the bend,

@@ -144,15 +144,23 @@ pub struct StereoConfig {
     pub replay: Option<String>,
     /// The stereo calibration file (OpenCV YAML).
     pub calibration: String,
-    /// Pairs grabbed per specimen and averaged (1 to 16, devices only): the
-    /// specimen stands still, so the mean divides the sensor noise by about
-    /// √grabs.
-    #[serde(default = "one")]
-    pub grabs: u32,
+    /// Pairs grabbed per specimen and averaged (1 to 16; devices only, and
+    /// 4 for them by default): the specimen stands still, so the mean
+    /// divides the sensor noise by about √grabs.
+    #[serde(default)]
+    pub grabs: Option<u32>,
 }
 
-fn one() -> u32 {
-    1
+impl StereoConfig {
+    /// The pairs to average per specimen: as given, or 1 for a replayed
+    /// folder (one pair per specimen) and `DEFAULT_GRABS` for devices.
+    pub fn grabs(&self) -> u32 {
+        self.grabs.unwrap_or(if self.replay.is_some() {
+            1
+        } else {
+            DEFAULT_GRABS
+        })
+    }
 }
 
 /// How long the remote cell waits, s. A step that takes longer faults.
@@ -287,7 +295,7 @@ pub struct MeasurementConfig {
     pub alpha_noise_deg: f64,
     pub l_noise_mm: f64,
     /// Stereo mode: pairs rendered per specimen (each with its own sensor
-    /// noise) and averaged before measuring, 1 to 16.
+    /// noise) and averaged before measuring, 1 to 16 (default 4).
     pub grabs: u32,
 }
 
@@ -298,13 +306,20 @@ impl Default for MeasurementConfig {
             beta_noise_deg: 0.5,
             alpha_noise_deg: 0.3,
             l_noise_mm: 0.3,
-            grabs: 1,
+            grabs: DEFAULT_GRABS,
         }
     }
 }
 
 /// The most pairs a stereo measurement averages per specimen.
 pub const MAX_GRABS: u32 = 16;
+
+/// The pairs a stereo measurement averages per specimen unless told: one
+/// pair's sensor noise (sd 2 grey levels) leaves α at |β| = 10° with an sd
+/// of 0.21–0.29° even at the information bound (stereo::bound), so that one
+/// pair in a few dozen misses 0.5°; four grabs halve it, for about 0.1 s of
+/// camera time per specimen.
+pub const DEFAULT_GRABS: u32 = 4;
 
 /// The cell files' JSON Schema, generated from these types.
 pub fn schema() -> schemars::Schema {
@@ -569,15 +584,15 @@ fn check_remote(c: &CellFile, bad: &mut impl FnMut(&str, String)) {
         }
         (Some(_), None) => {}
         (None, Some(st)) => {
-            if !(1..=MAX_GRABS).contains(&st.grabs) {
+            if !(1..=MAX_GRABS).contains(&st.grabs()) {
                 bad(
                     "remote.camera.stereo.grabs",
                     format!(
                         "pairs per specimen must be 1 to {MAX_GRABS} (got {})",
-                        st.grabs
+                        st.grabs()
                     ),
                 );
-            } else if st.grabs > 1 && st.replay.is_some() {
+            } else if st.grabs() > 1 && st.replay.is_some() {
                 bad(
                     "remote.camera.stereo.grabs",
                     "a replayed folder holds one pair per specimen: grabs must be 1".into(),
@@ -673,22 +688,28 @@ mod tests {
         let stereo = |cam: &str| ok.replace("{sim: \"127.0.0.1:7010\"}", cam);
         let devices = stereo("{stereo: {devices: [a, b], calibration: c.yml, grabs: 4}}");
         let c = parse("r.yaml", &devices).unwrap();
-        assert_eq!(c.remote.unwrap().camera.stereo.unwrap().grabs, 4);
+        assert_eq!(c.remote.unwrap().camera.stereo.unwrap().grabs(), 4);
         let replay = stereo("{stereo: {replay: d, calibration: c.yml, grabs: 4}}");
         assert_eq!(issues(&replay), ["remote.camera.stereo.grabs"]);
         let none = stereo("{stereo: {devices: [a, b], calibration: c.yml, grabs: 0}}");
         assert_eq!(issues(&none), ["remote.camera.stereo.grabs"]);
-        let default = stereo("{stereo: {replay: d, calibration: c.yml}}");
-        assert_eq!(
-            parse("r.yaml", &default)
+        let default_grabs = |cam: &str| {
+            parse("r.yaml", &stereo(cam))
                 .unwrap()
                 .remote
                 .unwrap()
                 .camera
                 .stereo
                 .unwrap()
-                .grabs,
+                .grabs()
+        };
+        assert_eq!(
+            default_grabs("{stereo: {replay: d, calibration: c.yml}}"),
             1
+        );
+        assert_eq!(
+            default_grabs("{stereo: {devices: [a, b], calibration: c.yml}}"),
+            DEFAULT_GRABS
         );
     }
 

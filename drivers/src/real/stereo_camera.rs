@@ -53,13 +53,13 @@ impl StereoCamera {
             Pipeline::new(calib, Options::default()).map_err(|e| fault(e.to_string()))?;
         Ok(StereoCamera {
             source,
-            grabs: cfg.grabs,
+            grabs: cfg.grabs(),
             pipeline,
             what: format!(
                 "{what}, calibrated for {w}x{h} ({}){}",
                 cfg.calibration,
-                if cfg.grabs > 1 {
-                    format!(", the mean of {} grabs per specimen", cfg.grabs)
+                if cfg.grabs() > 1 {
+                    format!(", the mean of {} grabs per specimen", cfg.grabs())
                 } else {
                     String::new()
                 }
@@ -121,7 +121,7 @@ mod tests {
             devices: Vec::new(),
             replay: Some(dir.display().to_string()),
             calibration: dir.join("calib.yaml").display().to_string(),
-            grabs: 1,
+            grabs: None,
         };
         let mut cam = StereoCamera::open(&cfg).unwrap();
         assert!(cam.check().unwrap().contains("replaying"));
