@@ -10,9 +10,16 @@
 //! seed plus N), to tell a method's gain from one noise draw's luck;
 //! `-- --noise SD` renders with sensor noise SD grey levels instead of the
 //! default 2; `-- --grabs N` measures the mean of N renderings of each
-//! specimen, each with its own noise (as `grabs: N` in a cell file).
+//! specimen, each with its own noise (as `grabs: N` in a cell file; the
+//! default is the cell's, 4).
+//! `-- --bound` adds the information bound (drivers/src/stereo/bound.rs):
+//! per group, the α sd that no unbiased method reaches from these images,
+//! how many pairs over 0.5° such a method would have on average, and how
+//! far the pipeline is from it; `-- --bound-only` prints the bound alone,
+//! for 1 to 16 grabs, in seconds.
 
 use drivers::simulate::Stat;
+use drivers::stereo::bound::{Bound, bound};
 use drivers::stereo::debug::write_debug;
 use drivers::stereo::pipeline::{Status, image_to_mat};
 use drivers::stereo::render::{Conditions, Rig, render_mean};
@@ -41,7 +48,7 @@ fn main() {
     }
     let mut pipeline = testset::standard_pipeline(&rig).expect("pipeline");
     let seed_offset: u64 = flag(&args, "--seed-offset").unwrap_or(0);
-    let grabs: u32 = flag(&args, "--grabs").unwrap_or(1);
+    let grabs: u32 = flag(&args, "--grabs").unwrap_or(drivers::cellfile::DEFAULT_GRABS);
     let mut cases = testset::grid(step);
     for c in &mut cases {
         c.seed += seed_offset;
@@ -54,6 +61,19 @@ fn main() {
         ("60 < |b| <= 70", 60.0, 70.0),
         ("70 < |b| <= 80", 70.0, 80.0),
     ];
+    let want_bound = args.iter().any(|a| a == "--bound" || a == "--bound-only");
+    let bounds: Vec<Option<Bound>> = if want_bound {
+        cases
+            .iter()
+            .map(|c| bound(&rig, &c.specimen, &cond))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    if args.iter().any(|a| a == "--bound-only") {
+        print_bound_only(&cases, &bounds, &cond, &groups);
+        return;
+    }
     let mut rows: Vec<Row> = Vec::new();
     for (i, c) in cases.iter().enumerate() {
         let b = c.specimen.bend;
@@ -108,14 +128,8 @@ fn main() {
         "max|l err|",
         "too_small"
     );
-    for (label, lo, hi) in groups {
-        let sel: Vec<_> = rows
-            .iter()
-            .filter(|r| {
-                let a = r.1.abs();
-                a >= lo && (a < hi || (hi > 20.0 && a <= hi)) && !(lo > 20.0 && a <= lo)
-            })
-            .collect();
+    for &(label, lo, hi) in &groups {
+        let sel: Vec<_> = rows.iter().filter(|r| in_group(r.1, lo, hi)).collect();
         let eb: Vec<f64> = sel.iter().filter_map(|r| r.3.map(f64::abs)).collect();
         let ea: Vec<f64> = sel.iter().filter_map(|r| r.4.map(f64::abs)).collect();
         let el: Vec<f64> = sel.iter().filter_map(|r| r.5.map(f64::abs)).collect();
@@ -153,6 +167,9 @@ fn main() {
             max
         );
     }
+    if want_bound {
+        print_bound(&rows, &bounds, &cond, grabs, &groups);
+    }
     let not_ok: Vec<_> = rows
         .iter()
         .filter(|r| r.2 != Status::Ok && r.1.abs() >= 10.0)
@@ -160,5 +177,144 @@ fn main() {
     println!("\npairs with |beta| >= 10 not measured: {}", not_ok.len());
     for r in not_ok {
         println!("  alpha {} beta {}: {}", r.0, r.1, r.2.as_str());
+    }
+}
+
+/// |β| in a group, as the table's groups are bounded.
+fn in_group(beta: f64, lo: f64, hi: f64) -> bool {
+    let a = beta.abs();
+    a >= lo && (a < hi || (hi > 20.0 && a <= hi)) && !(lo > 20.0 && a <= lo)
+}
+
+/// erfc(x) for x >= 0 (Abramowitz and Stegun 7.1.26, error below 1.5e-7).
+fn erfc(x: f64) -> f64 {
+    let t = 1.0 / (1.0 + 0.327_591_1 * x);
+    let poly = t
+        * (0.254_829_592
+            + t * (-0.284_496_736
+                + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
+    poly * (-x * x).exp()
+}
+
+/// The chance that an unbiased normal error of sd `sd` exceeds `limit`.
+fn p_over(sd: f64, limit: f64) -> f64 {
+    if sd <= 0.0 {
+        return 0.0;
+    }
+    erfc(limit / (sd * std::f64::consts::SQRT_2))
+}
+
+const ALPHA_LIMIT: f64 = 0.5;
+
+/// The bound's table beside the pipeline's errors.
+fn print_bound(
+    rows: &[Row],
+    bounds: &[Option<Bound>],
+    cond: &Conditions,
+    grabs: u32,
+    groups: &[(&str, f64, f64)],
+) {
+    println!(
+        "\nInformation bound on alpha (Cramer-Rao, unknown texture; noise sd {}, {} grab(s)):",
+        cond.noise_sd, grabs
+    );
+    println!(
+        "{:<18} {:>5} {:>10} {:>10} {:>10} {:>10} {:>12} {:>9}",
+        "group",
+        "pairs",
+        "med sd_a",
+        "max sd_a",
+        "rms a err",
+        "rms/bound",
+        "over 0.5 exp",
+        "over 0.5"
+    );
+    let (mut exp_all, mut none_all, mut over_all) = (0.0, 1.0, 0);
+    for &(label, lo, hi) in groups {
+        let mut sds = Vec::new();
+        let (mut err2, mut sd2, mut n, mut over) = (0.0, 0.0, 0usize, 0usize);
+        let mut expected = 0.0;
+        let mut none = 1.0;
+        for (r, b) in rows.iter().zip(bounds) {
+            if !in_group(r.1, lo, hi) {
+                continue;
+            }
+            let Some(b) = b else { continue };
+            let sd = b.sd(cond.noise_sd, grabs).alpha_deg;
+            sds.push(sd);
+            let p = p_over(sd, ALPHA_LIMIT);
+            expected += p;
+            none *= 1.0 - p;
+            if let Some(e) = r.4 {
+                err2 += e * e;
+                sd2 += sd * sd;
+                n += 1;
+                over += usize::from(e.abs() > ALPHA_LIMIT);
+            }
+        }
+        if lo >= 10.0 {
+            exp_all += expected;
+            none_all *= none;
+            over_all += over;
+        }
+        let max = sds.iter().cloned().fold(f64::NAN, f64::max);
+        println!(
+            "{:<18} {:>5} {:>10.3} {:>10.3} {:>10.3} {:>10.2} {:>12.2} {:>9}",
+            label,
+            sds.len(),
+            Stat::of(sds.clone()).median,
+            max,
+            (err2 / n.max(1) as f64).sqrt(),
+            (err2 / sd2.max(1e-12)).sqrt(),
+            expected,
+            over
+        );
+    }
+    println!(
+        "|beta| >= 10: pairs over {ALPHA_LIMIT} deg: {over_all}; an efficient unbiased method: {exp_all:.2} expected, none with probability {:.0}%",
+        none_all * 100.0
+    );
+}
+
+/// The bound alone, for several numbers of grabs.
+fn print_bound_only(
+    cases: &[testset::Case],
+    bounds: &[Option<Bound>],
+    cond: &Conditions,
+    groups: &[(&str, f64, f64)],
+) {
+    println!(
+        "Information bound on alpha (Cramer-Rao, unknown texture), {} specimens, noise sd {}:",
+        cases.len(),
+        cond.noise_sd
+    );
+    println!(
+        "{:<18} {:>6} {:>10} {:>10} {:>12} {:>10}",
+        "group", "grabs", "med sd_a", "max sd_a", "over 0.5 exp", "P(none)"
+    );
+    for grabs in [1u32, 2, 4, 8, 16] {
+        for &(label, lo, hi) in groups.iter().filter(|g| g.1 >= 10.0) {
+            let sds: Vec<f64> = cases
+                .iter()
+                .zip(bounds)
+                .filter(|(c, _)| in_group(c.specimen.bend.beta_deg, lo, hi))
+                .filter_map(|(_, b)| b.map(|b| b.sd(cond.noise_sd, grabs).alpha_deg))
+                .collect();
+            let expected: f64 = sds.iter().map(|&s| p_over(s, ALPHA_LIMIT)).sum();
+            let none: f64 = sds.iter().map(|&s| 1.0 - p_over(s, ALPHA_LIMIT)).product();
+            println!(
+                "{:<18} {:>6} {:>10.3} {:>10.3} {:>12.3} {:>9.1}%",
+                label,
+                grabs,
+                Stat::of(sds.clone()).median,
+                sds.iter().cloned().fold(f64::NAN, f64::max),
+                expected,
+                none * 100.0
+            );
+        }
+    }
+    let missing = bounds.iter().filter(|b| b.is_none()).count();
+    if missing > 0 {
+        println!("{missing} specimens without a bound (too little of the tape in view)");
     }
 }

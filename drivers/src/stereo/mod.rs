@@ -3,8 +3,10 @@
 //! (l, α, β) with its quality (`pipeline`, with the geometry in `fit`), its
 //! `--debug` images (`debug`), the simulated camera (`render`, `simcam`) and
 //! rendered test sets (`testset`), camera sources (`source`) and the
-//! checkerboard calibration (`calibrate`).
+//! checkerboard calibration (`calibrate`), and the information bound of a
+//! measurement on the simulated camera (`bound`).
 
+pub mod bound;
 pub mod calib;
 pub mod calibrate;
 pub mod debug;

@@ -67,7 +67,7 @@ impl Camera {
     }
 
     /// The unit ray (in the supply frame) through a pixel position.
-    fn ray(&self, u: f64, v: f64) -> P3 {
+    pub(crate) fn ray(&self, u: f64, v: f64) -> P3 {
         let (xd, yd) = ((u - self.cx) / self.fx, (v - self.cy) / self.fy);
         // Invert the distortion by fixed-point iteration, as cv::undistortPoints.
         let (mut x, mut y) = (xd, yd);
@@ -82,7 +82,7 @@ impl Camera {
         (self.pose.rotation * P3::new(x, y, 1.0)).normalize()
     }
 
-    fn center(&self) -> P3 {
+    pub(crate) fn center(&self) -> P3 {
         self.pose.translation.vector
     }
 
@@ -264,7 +264,7 @@ fn hit_box(o: &P3, d: &P3) -> Option<(f64, P3)> {
 }
 
 /// A specimen's geometry, computed once per image.
-struct Scene {
+pub(crate) struct Scene {
     c: P3,
     m: P3,
     n2: P3,
@@ -275,7 +275,7 @@ struct Scene {
 }
 
 impl Scene {
-    fn new(s: &Specimen) -> Scene {
+    pub(crate) fn new(s: &Specimen) -> Scene {
         let b = &s.bend;
         Scene {
             c: b.line_point().coords,
@@ -288,21 +288,30 @@ impl Scene {
     }
 }
 
-/// The nearest surface along a ray: distance, albedo, unit normal.
-fn trace(s: &Scene, c: &Conditions, o: &P3, d: &P3) -> Option<(f64, f64, P3)> {
+/// What a ray meets first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Surface {
+    FixedSide,
+    FreeSide,
+    Supply,
+    Background,
+}
+
+/// The nearest surface along a ray: distance, albedo, unit normal, which.
+fn trace(s: &Scene, c: &Conditions, o: &P3, d: &P3) -> Option<(f64, f64, P3, Surface)> {
     let (cpt, m) = (s.c, s.m);
     let on_tape = |p: &P3| p.x >= 0.0 && p.x <= s.length_mm && p.y.abs() <= s.half_width_mm;
-    let mut best: Option<(f64, f64, P3)> = None;
-    let mut take = |t: f64, albedo: f64, n: P3| {
-        if t > 1e-6 && best.is_none_or(|(bt, _, _)| t < bt) {
-            best = Some((t, albedo, n));
+    let mut best: Option<(f64, f64, P3, Surface)> = None;
+    let mut take = |t: f64, albedo: f64, n: P3, what: Surface| {
+        if t > 1e-6 && best.is_none_or(|(bt, ..)| t < bt) {
+            best = Some((t, albedo, n, what));
         }
     };
     if d.z.abs() > 1e-12 {
         let t = -o.z / d.z;
         let p = o + d * t;
         if on_tape(&p) && (p - cpt).dot(&m) <= 0.0 {
-            take(t, c.tape_albedo, P3::z());
+            take(t, c.tape_albedo, P3::z(), Surface::FixedSide);
         }
     }
     let n2 = s.n2;
@@ -312,37 +321,75 @@ fn trace(s: &Scene, c: &Conditions, o: &P3, d: &P3) -> Option<(f64, f64, P3)> {
         let p = o + d * t;
         let flat = cpt + s.unbend * (p - cpt);
         if on_tape(&flat) && (flat - cpt).dot(&m) > 0.0 {
-            take(t, c.tape_albedo, n2);
+            take(t, c.tape_albedo, n2, Surface::FreeSide);
         }
     }
     if let Some((t, n)) = hit_box(o, d) {
-        take(t, c.supply_albedo, n);
+        take(t, c.supply_albedo, n, Surface::Supply);
     }
     if d.z > 1e-12 {
-        take((BACKGROUND_Z - o.z) / d.z, c.background_albedo, P3::z());
+        take(
+            (BACKGROUND_Z - o.z) / d.z,
+            c.background_albedo,
+            P3::z(),
+            Surface::Background,
+        );
     }
     best
 }
 
-/// An image from a function of the pixel (its noiseless grey value), with
-/// sensor noise; rows are split over two threads, and each row's noise has
-/// its own seed, so the image does not depend on them.
-fn render_rows(
+/// The surface the ray through a pixel position meets first.
+pub(crate) fn surface_at(
+    s: &Scene,
+    c: &Conditions,
     cam: &Camera,
-    seed: u64,
-    noise_sd: f64,
-    grey_at: impl Fn(u32, u32) -> f64 + Sync,
-) -> Image {
+    u: f64,
+    v: f64,
+) -> Option<Surface> {
+    trace(s, c, &cam.center(), &cam.ray(u, v)).map(|h| h.3)
+}
+
+/// A camera's noiseless grey value at a pixel position (not rounded): the
+/// mean over 2x2 samples, since a sensor pixel integrates the light on its
+/// area, and the speckle must not alias differently in the two cameras.
+pub(crate) fn shade(rig: &Rig, s: &Scene, c: &Conditions, cam: &Camera, u: f64, v: f64) -> f64 {
+    let proj_inv = rig.projector.inverse();
+    let proj_center = rig.projector.translation.vector;
+    let o = cam.center();
+    let mut grey = 0.0;
+    for k in 0..4 {
+        let (du, dv) = ((k % 2) as f64 * 0.5 - 0.25, (k / 2) as f64 * 0.5 - 0.25);
+        let d = cam.ray(u + du, v + dv);
+        if let Some((t, albedo, n, _)) = trace(s, c, &o, &d) {
+            let p = o + d * t;
+            let q = proj_inv.transform_point(&Point3::from(p));
+            let to_light = proj_center - p;
+            let dist = to_light.norm();
+            let cos = n.dot(&to_light).abs() / dist;
+            let pattern = if q.z > 0.0 {
+                speckle(q.x / q.z / rig.speckle_cell, q.y / q.z / rig.speckle_cell)
+            } else {
+                0.0
+            };
+            let falloff = (520.0 / dist).powi(2);
+            grey += 0.25
+                * 255.0
+                * c.exposure
+                * albedo
+                * (c.ambient + (1.0 - c.ambient) * pattern * cos * falloff);
+        }
+    }
+    grey
+}
+
+/// A camera's noiseless image from a function of the pixel; rows are split
+/// over two threads.
+fn noiseless(cam: &Camera, grey_at: impl Fn(u32, u32) -> f64 + Sync) -> Vec<f64> {
     let (w, h) = (cam.width as usize, cam.height as usize);
-    let mut data = vec![0u8; w * h];
-    let row = |v: usize, out: &mut [u8]| {
-        let mut rng =
-            ChaCha8Rng::seed_from_u64(seed ^ (v as u64).wrapping_mul(0x2545_F491_4F6C_DD1D));
+    let mut data = vec![0.0; w * h];
+    let row = |v: usize, out: &mut [f64]| {
         for (u, px) in out.iter_mut().enumerate() {
-            let z: f64 = StandardNormal.sample(&mut rng);
-            *px = (grey_at(u as u32, v as u32) + noise_sd * z)
-                .round()
-                .clamp(0.0, 255.0) as u8;
+            *px = grey_at(u as u32, v as u32);
         }
     };
     let half = h / 2;
@@ -357,6 +404,22 @@ fn render_rows(
             row(half + v, out);
         }
     });
+    data
+}
+
+/// One grab of a noiseless image: sensor noise, rounded to 8 bits. Each
+/// row's noise has its own seed, so the image does not depend on threads.
+fn grab(cam: &Camera, grey: &[f64], seed: u64, noise_sd: f64) -> Image {
+    let w = cam.width as usize;
+    let mut data = vec![0u8; grey.len()];
+    for (v, (out, g)) in data.chunks_mut(w).zip(grey.chunks(w)).enumerate() {
+        let mut rng =
+            ChaCha8Rng::seed_from_u64(seed ^ (v as u64).wrapping_mul(0x2545_F491_4F6C_DD1D));
+        for (px, &g) in out.iter_mut().zip(g) {
+            let z: f64 = StandardNormal.sample(&mut rng);
+            *px = (g + noise_sd * z).round().clamp(0.0, 255.0) as u8;
+        }
+    }
     Image {
         width: cam.width,
         height: cam.height,
@@ -364,53 +427,36 @@ fn render_rows(
     }
 }
 
+/// An image from a function of the pixel (its noiseless grey value), with
+/// sensor noise.
+fn render_rows(
+    cam: &Camera,
+    seed: u64,
+    noise_sd: f64,
+    grey_at: impl Fn(u32, u32) -> f64 + Sync,
+) -> Image {
+    grab(cam, &noiseless(cam, grey_at), seed, noise_sd)
+}
+
+fn render_noiseless(rig: &Rig, cam: &Camera, s: &Specimen, c: &Conditions) -> Vec<f64> {
+    let scene = Scene::new(s);
+    noiseless(cam, |u, v| shade(rig, &scene, c, cam, u as f64, v as f64))
+}
+
 /// Renders one camera's image of a specimen.
 pub fn render(rig: &Rig, cam: &Camera, s: &Specimen, c: &Conditions, seed: u64) -> Image {
-    let scene = Scene::new(s);
-    let proj_inv = rig.projector.inverse();
-    let proj_center = rig.projector.translation.vector;
-    let o = cam.center();
-    render_rows(cam, seed, c.noise_sd, |u, v| {
-        // 2x2 samples per pixel: a sensor pixel integrates the light on its
-        // area, and the speckle must not alias differently in the two
-        // cameras.
-        let mut grey = 0.0;
-        for k in 0..4 {
-            let (du, dv) = ((k % 2) as f64 * 0.5 - 0.25, (k / 2) as f64 * 0.5 - 0.25);
-            let d = cam.ray(u as f64 + du, v as f64 + dv);
-            if let Some((t, albedo, n)) = trace(&scene, c, &o, &d) {
-                let p = o + d * t;
-                let q = proj_inv.transform_point(&Point3::from(p));
-                let to_light = proj_center - p;
-                let dist = to_light.norm();
-                let cos = n.dot(&to_light).abs() / dist;
-                let pattern = if q.z > 0.0 {
-                    speckle(q.x / q.z / rig.speckle_cell, q.y / q.z / rig.speckle_cell)
-                } else {
-                    0.0
-                };
-                let falloff = (520.0 / dist).powi(2);
-                grey += 0.25
-                    * 255.0
-                    * c.exposure
-                    * albedo
-                    * (c.ambient + (1.0 - c.ambient) * pattern * cos * falloff);
-            }
-        }
-        grey
-    })
+    grab(cam, &render_noiseless(rig, cam, s, c), seed, c.noise_sd)
 }
 
 /// Renders the left and right images of a specimen.
 pub fn render_pair(rig: &Rig, s: &Specimen, c: &Conditions, seed: u64) -> (Image, Image) {
-    (
-        render(rig, &rig.left, s, c, seed),
-        render(rig, &rig.right, s, c, seed ^ 0x5EED),
-    )
+    render_mean(rig, s, c, seed, 1)
 }
 
 /// The mean of `grabs` renderings of one still specimen, each with its own
-/// sensor noise (grab g draws with `seed` + g).
+/// sensor noise (grab g draws with `seed` + g), rounded to 8 bits as a
+/// camera source's mean is. The scene is traced once: only the noise differs
+/// between grabs.
 pub fn render_mean(
     rig: &Rig,
     s: &Specimen,
@@ -418,28 +464,27 @@ pub fn render_mean(
     seed: u64,
     grabs: u32,
 ) -> (Image, Image) {
-    let pairs: Vec<(Image, Image)> = (0..grabs.max(1) as u64)
-        .map(|g| render_pair(rig, s, cond, seed.wrapping_add(g)))
-        .collect();
-    if pairs.len() == 1 {
-        return pairs.into_iter().next().expect("one pair");
-    }
-    let mean = |side: fn(&(Image, Image)) -> &Image| {
-        let first = side(&pairs[0]);
-        let n = pairs.len() as u32;
-        let data = (0..first.data.len())
-            .map(|i| {
-                let sum: u32 = pairs.iter().map(|p| side(p).data[i] as u32).sum();
-                ((sum + n / 2) / n) as u8
-            })
-            .collect();
-        Image {
-            width: first.width,
-            height: first.height,
-            data,
+    let n = grabs.max(1);
+    let mean = |cam: &Camera, seed_of: &dyn Fn(u64) -> u64| {
+        let grey = render_noiseless(rig, cam, s, cond);
+        let mut sum = vec![0u32; grey.len()];
+        let mut last = None;
+        for g in 0..n as u64 {
+            let img = grab(cam, &grey, seed_of(seed.wrapping_add(g)), cond.noise_sd);
+            for (a, &b) in sum.iter_mut().zip(&img.data) {
+                *a += b as u32;
+            }
+            last = Some(img);
         }
+        let mut img = last.expect("at least one grab");
+        if n > 1 {
+            for (px, &a) in img.data.iter_mut().zip(&sum) {
+                *px = ((a + n / 2) / n) as u8;
+            }
+        }
+        img
     };
-    (mean(|p| &p.0), mean(|p| &p.1))
+    (mean(&rig.left, &|s| s), mean(&rig.right, &|s| s ^ 0x5EED))
 }
 
 /// A planar checkerboard of `cols` x `rows` squares (board frame: x, y in the
