@@ -42,6 +42,8 @@ impl Plane {
 /// fixed origin for numerical headroom.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Moments {
+    /// The points' count and the sum of their weights.
+    k: usize,
     n: f64,
     s: [f64; 3],
     ss: [f64; 6],
@@ -49,19 +51,24 @@ pub struct Moments {
 
 impl Moments {
     pub fn add(&mut self, p: &P3) {
-        self.n += 1.0;
+        self.add_weighted(p, 1.0);
+    }
+    pub fn add_weighted(&mut self, p: &P3, w: f64) {
+        self.k += 1;
+        self.n += w;
         for i in 0..3 {
-            self.s[i] += p[i];
+            self.s[i] += w * p[i];
         }
-        self.ss[0] += p.x * p.x;
-        self.ss[1] += p.x * p.y;
-        self.ss[2] += p.x * p.z;
-        self.ss[3] += p.y * p.y;
-        self.ss[4] += p.y * p.z;
-        self.ss[5] += p.z * p.z;
+        self.ss[0] += w * p.x * p.x;
+        self.ss[1] += w * p.x * p.y;
+        self.ss[2] += w * p.x * p.z;
+        self.ss[3] += w * p.y * p.y;
+        self.ss[4] += w * p.y * p.z;
+        self.ss[5] += w * p.z * p.z;
     }
     pub fn plus(&self, o: &Moments) -> Moments {
         let mut r = *self;
+        r.k += o.k;
         r.n += o.n;
         for i in 0..3 {
             r.s[i] += o.s[i];
@@ -73,6 +80,7 @@ impl Moments {
     }
     pub fn minus(&self, o: &Moments) -> Moments {
         let mut r = *self;
+        r.k -= o.k;
         r.n -= o.n;
         for i in 0..3 {
             r.s[i] -= o.s[i];
@@ -83,11 +91,12 @@ impl Moments {
         r
     }
     pub fn count(&self) -> usize {
-        self.n.round() as usize
+        self.k
     }
-    /// The least-squares plane and its sum of squared distances.
+    /// The (weighted) least-squares plane and its (weighted) sum of squared
+    /// distances.
     pub fn plane(&self) -> Option<(Plane, f64)> {
-        if self.n < 3.0 {
+        if self.k < 3 || self.n <= 0.0 {
             return None;
         }
         let n = self.n;
@@ -128,9 +137,16 @@ impl Moments {
 
 /// The least-squares plane of `points`.
 pub fn fit_ls(points: &[P3]) -> Option<Plane> {
+    fit_wls(points, &vec![1.0; points.len()])
+}
+
+/// The weighted least-squares plane of `points`: a point's weight is the
+/// inverse of its error's variance, up to a common factor. Its `rms_mm` is
+/// the weighted RMS distance.
+pub fn fit_wls(points: &[P3], weights: &[f64]) -> Option<Plane> {
     let mut m = Moments::default();
-    for p in points {
-        m.add(p);
+    for (p, &w) in points.iter().zip(weights) {
+        m.add_weighted(p, w);
     }
     m.plane().map(|(p, _)| p)
 }
@@ -138,8 +154,18 @@ pub fn fit_ls(points: &[P3]) -> Option<Plane> {
 /// A robust plane: RANSAC on three-point samples (scored on at most 4000
 /// points), then least squares on the inliers, twice.
 pub fn fit_robust(points: &[P3], threshold_mm: f64, seed: u64) -> Option<Plane> {
+    fit_robust_weighted(points, &vec![1.0; points.len()], threshold_mm, seed)
+}
+
+/// `fit_robust` with the inliers' least squares weighted (`fit_wls`).
+pub fn fit_robust_weighted(
+    points: &[P3],
+    weights: &[f64],
+    threshold_mm: f64,
+    seed: u64,
+) -> Option<Plane> {
     if points.len() < 10 {
-        return fit_ls(points);
+        return fit_wls(points, weights);
     }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let stride = (points.len() / 4000).max(1);
@@ -166,12 +192,13 @@ pub fn fit_robust(points: &[P3], threshold_mm: f64, seed: u64) -> Option<Plane> 
     let (_, mut normal, mut point) = best?;
     let mut plane = None;
     for _ in 0..2 {
-        let inliers: Vec<P3> = points
-            .iter()
-            .filter(|p| (*p - point).dot(&normal).abs() < threshold_mm)
-            .copied()
-            .collect();
-        let Some(p) = fit_ls(&inliers) else { break };
+        let mut m = Moments::default();
+        for (p, &w) in points.iter().zip(weights) {
+            if (p - point).dot(&normal).abs() < threshold_mm {
+                m.add_weighted(p, w);
+            }
+        }
+        let Some((p, _)) = m.plane() else { break };
         normal = p.normal;
         point = p.point;
         plane = Some(p);
