@@ -8,6 +8,9 @@ cd "$(dirname "$0")/.."
 
 scripts/setup.sh --test
 export PLANRUN_PYTHON="${PLANRUN_VENV:-$HOME/.cache/planrun/venv}/bin/python"
+# Clones share one build folder (.ci/run), and cargo may reuse a test binary
+# built in another clone: the snapshot tests must read this clone's snapshots.
+export INSTA_WORKSPACE_ROOT="$PWD"
 
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --quiet -- -D warnings
