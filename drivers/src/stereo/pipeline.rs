@@ -2,7 +2,8 @@
 //! made reliable): rectify (only the region the tape can be in), semi-global
 //! block matching over the disparity range that region implies, segmentation
 //! of the dark tape by grey value and position (largest connected region,
-//! median-filtered disparity), the point cloud in the supply frame, the split
+//! median-filtered disparity), sub-pixel refinement of each point's
+//! disparity, the point cloud in the supply frame, the split
 //! into the two sides and the plane fits (fit.rs), and (l, α, β) with their
 //! quality. A pair it cannot measure reliably gets a status and a reason
 //! instead of numbers.
@@ -197,8 +198,8 @@ const SEAM_RADIUS: usize = 4;
 /// and every tape pixel's rough point.
 struct Seg {
     cloud: Vec<P3>,
-    /// Each point's weight: the information of its disparity (the matching
-    /// window's summed squared gradient), to which its error's variance is
+    /// Each point's weight: its disparity's information from the
+    /// refinement's normal equations, to which its error's variance is
     /// inversely proportional.
     weight: Vec<f64>,
     pix: Vec<usize>,
