@@ -77,30 +77,29 @@ fn rendered_bends_are_measured_within_the_bounds() {
 }
 
 /// The mean of several grabs of a still specimen divides the sensor noise,
-/// and with it the α error at small |β|, where α is noise-limited.
+/// and with it the scatter of α at small |β| over noise draws (what is left
+/// at 4 grabs is mostly the pipeline's bias, which averaging cannot touch).
 #[test]
-fn averaging_grabs_lowers_the_alpha_error_at_small_beta() {
+fn averaging_grabs_lowers_the_alpha_scatter_at_small_beta() {
     let rig = Rig::standard();
     let cond = Conditions::default();
     let mut p = testset::standard_pipeline(&rig).unwrap();
-    let cases = [
-        case(58.0, 0.0, 10.0, 50_061),
-        case(59.0, -15.0, -10.0, 50_062),
-        case(61.0, 20.0, 10.0, 50_063),
-        case(60.0, 10.0, -15.0, 50_064),
-    ];
-    let rms = |grabs: u32, p: &mut drivers::stereo::pipeline::Pipeline| {
-        let sq: f64 = cases
+    let draws: Vec<_> = (0..8)
+        .map(|k| case(58.0, 0.0, 10.0, 50_061 + 10 * k))
+        .collect();
+    let sd = |grabs: u32, p: &mut drivers::stereo::pipeline::Pipeline| {
+        let a: Vec<f64> = draws
             .iter()
             .map(|c| {
                 let m = testset::measure_case(&rig, p, c, &cond, grabs).unwrap();
                 assert_eq!(m.status, Status::Ok, "{:?}: {}", c.specimen.bend, m.reason);
-                (m.alpha_deg.unwrap() - c.specimen.bend.alpha_deg).powi(2)
+                m.alpha_deg.unwrap()
             })
-            .sum();
-        (sq / cases.len() as f64).sqrt()
+            .collect();
+        let mean = a.iter().sum::<f64>() / a.len() as f64;
+        (a.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (a.len() - 1) as f64).sqrt()
     };
-    let (one, four) = (rms(1, &mut p), rms(4, &mut p));
-    eprintln!("α rms error at |β| 10–15°: one grab {one:.3}°, mean of four {four:.3}°");
+    let (one, four) = (sd(1, &mut p), sd(4, &mut p));
+    eprintln!("α sd over 8 noise draws at β 10°: one grab {one:.3}°, mean of four {four:.3}°");
     assert!(four < 0.75 * one, "one grab {one:.3}°, four {four:.3}°");
 }
