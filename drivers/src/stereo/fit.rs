@@ -135,11 +135,6 @@ impl Moments {
     }
 }
 
-/// The least-squares plane of `points`.
-pub fn fit_ls(points: &[P3]) -> Option<Plane> {
-    fit_wls(points, &vec![1.0; points.len()])
-}
-
 /// The weighted least-squares plane of `points`: a point's weight is the
 /// inverse of its error's variance, up to a common factor. Its `rms_mm` is
 /// the weighted RMS distance.
