@@ -9,6 +9,8 @@ use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use super::par;
+
 pub type P3 = Vector3<f64>;
 
 /// A fitted plane: unit normal, a point on it (the centroid of its points),
@@ -271,12 +273,15 @@ pub fn find_split(points: &[P3], max_angle: f64, bin_mm: f64, min_side: usize) -
         }
         best.map(|(e, at)| (e, at, curve))
     };
-    let mut best: Option<(f64, f64)> = None; // (error, angle)
+    // The directions are independent: searched at once, then taken in
+    // order (the first of equal errors wins).
+    let errors = |angles: &[f64]| par::map(angles, |&a| eval(a, false).map(|(e, _, _)| e));
     let coarse = 5f64.to_radians();
     let steps = (max_angle / coarse).round() as i32;
-    for k in -steps..=steps {
-        let a = k as f64 * coarse;
-        if let Some((e, _, _)) = eval(a, false)
+    let angles: Vec<f64> = (-steps..=steps).map(|k| k as f64 * coarse).collect();
+    let mut best: Option<(f64, f64)> = None; // (error, angle)
+    for (&a, e) in angles.iter().zip(errors(&angles)) {
+        if let Some(e) = e
             && best.is_none_or(|(be, _)| e < be)
         {
             best = Some((e, a));
@@ -284,10 +289,10 @@ pub fn find_split(points: &[P3], max_angle: f64, bin_mm: f64, min_side: usize) -
     }
     let (_, a0) = best?;
     let fine = 0.5f64.to_radians();
+    let angles: Vec<f64> = (-5..=5).map(|k| a0 + k as f64 * fine).collect();
     let mut best_fine = (f64::INFINITY, a0);
-    for k in -5..=5 {
-        let a = a0 + k as f64 * fine;
-        if let Some((e, _, _)) = eval(a, false)
+    for (&a, e) in angles.iter().zip(errors(&angles)) {
+        if let Some(e) = e
             && e < best_fine.0
         {
             best_fine = (e, a);

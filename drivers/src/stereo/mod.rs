@@ -11,6 +11,7 @@ pub mod calib;
 pub mod calibrate;
 pub mod debug;
 pub mod fit;
+pub mod par;
 pub mod pipeline;
 pub mod render;
 pub mod simcam;

@@ -10,6 +10,7 @@
 
 use super::calib::{Calibration, cv, m3, row, v3, values};
 use super::fit::{self, P3, Plane, Split};
+use super::par;
 use super::render::Image;
 use crate::Error;
 use nalgebra::{Matrix3, Matrix4, Vector4};
@@ -410,13 +411,17 @@ impl Pipeline {
             .check_size("<calibration>", ls.width as u32, ls.height as u32)?;
         let t0 = Instant::now();
         let mut rect = [Mat::default(), Mat::default()];
-        let mut fine: [Vec<f32>; 2] = Default::default();
-        let mut greys = [Mat::default(), Mat::default()];
-        for (i, img) in [left, right].into_iter().enumerate() {
-            let grey = to_grey(img)?;
-            fine[i] = remap_bspline(&grey, &self.fine_maps[i])?;
+        let greys = [to_grey(left)?, to_grey(right)?];
+        let views = [Grey::of(&greys[0])?, Grey::of(&greys[1])?];
+        let maps = &self.fine_maps;
+        let (fl, fr) = par::join(
+            || remap_bspline(&views[0], &maps[0]),
+            || remap_bspline(&views[1], &maps[1]),
+        );
+        let fine = [fl, fr];
+        for (i, grey) in greys.iter().enumerate() {
             imgproc::remap(
-                &grey,
+                grey,
                 &mut rect[i],
                 &self.maps[i].0,
                 &self.maps[i].1,
@@ -425,7 +430,6 @@ impl Pipeline {
                 core::Scalar::all(0.0),
             )
             .map_err(cv)?;
-            greys[i] = grey;
         }
         let t1 = Instant::now();
         let mut disp16 = Mat::default();
@@ -433,7 +437,7 @@ impl Pipeline {
             .compute(&rect[0], &rect[1], &mut disp16)
             .map_err(cv)?;
         let t2 = Instant::now();
-        let (seg, mask, disp) = self.segment(&rect[0], &fine, &greys, &disp16)?;
+        let (seg, mask, disp) = self.segment(&rect[0], &fine, &views, &disp16)?;
         let t3 = Instant::now();
         let (mut result, split, sides) = self.fit(&seg);
         let t4 = Instant::now();
@@ -464,7 +468,7 @@ impl Pipeline {
         &self,
         left: &Mat,
         fine: &[Vec<f32>; 2],
-        greys: &[Mat; 2],
+        greys: &[Grey; 2],
         disp16: &Mat,
     ) -> Result<(Seg, Mat, Mat), Error> {
         let mut disp = Mat::default();
@@ -552,17 +556,6 @@ impl Pipeline {
         let inner_px = inner.data_typed::<u8>().map_err(cv)?;
         let lab = labels.data_typed::<i32>().map_err(cv)?;
         let mut mask = vec![0u8; w * h];
-        let mut cloud = Vec::with_capacity(best.1 as usize);
-        let mut weight = Vec::with_capacity(best.1 as usize);
-        let mut pix = Vec::with_capacity(best.1 as usize);
-        // The refinement reads the right image through its cubic B-spline:
-        // the coefficients, row by row, of both rectifications.
-        let coefficients = |img: &[f32]| -> Vec<f32> {
-            img.chunks(w)
-                .flat_map(|row| bspline_coefficients(row).into_iter())
-                .collect()
-        };
-        let (left_b, right_b) = (&fine[0], coefficients(&fine[1]));
         // Steep points are refined on the bilinear rectification (below),
         // made only when the tape has any.
         let steep_at = |i: usize| {
@@ -574,14 +567,8 @@ impl Pipeline {
                 && 0.5 * ((sm[i + 1] - sm[i - 1]).hypot(sm[i + w] - sm[i - w])) as f64
                     >= self.opts.steep_slope
         };
-        let any_steep = best.0 > 0 && (0..w * h).any(|i| lab[i] == best.0 && steep_at(i));
-        let (left_l, right_l) = if any_steep {
-            let left = remap_fine(&greys[0], &self.fine_maps[0])?;
-            let right = coefficients(&remap_fine(&greys[1], &self.fine_maps[1])?);
-            (left, right)
-        } else {
-            (Vec::new(), Vec::new())
-        };
+        // The points to refine, and whether each is steep.
+        let mut todo: Vec<(usize, bool)> = Vec::new();
         if best.0 > 0 {
             for i in 0..w * h {
                 if lab[i] != best.0 {
@@ -607,25 +594,56 @@ impl Pipeline {
                 if inner_px[i] == 0 || (raw[i] - sm[i]).abs() > 1.0 {
                     continue;
                 }
-                // A refinement that strays from the matcher's (pixel-locked)
-                // disparity has found another minimum: an outlier.
-                // A steep side's texture is foreshortened to about the pixel
-                // pitch, where the B-spline rectification keeps the part
-                // that aliases differently in the two cameras and the
-                // bilinear one smooths it away.
-                let (li, ri) = if steep {
-                    (&left_l, &right_l)
+                todo.push((i, steep));
+            }
+        }
+        let any_steep = todo.iter().any(|&(_, steep)| steep);
+        // The refinement reads the right image through its cubic B-spline:
+        // the coefficients, row by row, of both rectifications.
+        let coefficients = |img: &[f32]| -> Vec<f32> {
+            img.chunks(w)
+                .flat_map(|row| bspline_coefficients(row).into_iter())
+                .collect()
+        };
+        let maps = &self.fine_maps;
+        let ((right_b, left_l), right_l) = par::join(
+            || {
+                let left_l = any_steep.then(|| remap_fine(&greys[0], &maps[0]));
+                (coefficients(&fine[1]), left_l.unwrap_or_default())
+            },
+            || {
+                if any_steep {
+                    coefficients(&remap_fine(&greys[1], &maps[1]))
                 } else {
-                    (left_b, &right_b)
-                };
-                if let Some((d, info)) = refine_disparity(li, ri, w, h, i % w, i / w, sm[i] as f64)
-                    && (d - sm[i] as f64).abs() < 0.75
-                {
-                    mask[i] = 255;
-                    cloud.push(point(i, d));
-                    weight.push(info);
-                    pix.push(i);
+                    Vec::new()
                 }
+            },
+        );
+        let left_b = &fine[0];
+        let refined: Vec<Option<(f64, f64)>> = par::map(&todo, |&(i, steep)| {
+            // A steep side's texture is foreshortened to about the pixel
+            // pitch, where the B-spline rectification keeps the part that
+            // aliases differently in the two cameras and the bilinear one
+            // smooths it away.
+            let (li, ri) = if steep {
+                (&left_l, &right_l)
+            } else {
+                (left_b, &right_b)
+            };
+            // A refinement that strays from the matcher's (pixel-locked)
+            // disparity has found another minimum: an outlier.
+            refine_disparity(li, ri, w, h, i % w, i / w, sm[i] as f64)
+                .filter(|(d, _)| (d - sm[i] as f64).abs() < 0.75)
+        });
+        let mut cloud = Vec::with_capacity(todo.len());
+        let mut weight = Vec::with_capacity(todo.len());
+        let mut pix = Vec::with_capacity(todo.len());
+        for (&(i, _), r) in todo.iter().zip(refined) {
+            if let Some((d, info)) = r {
+                mask[i] = 255;
+                cloud.push(point(i, d));
+                weight.push(info);
+                pix.push(i);
             }
         }
         // Every tape pixel's rough point (from the matcher's disparity), to
@@ -720,9 +738,10 @@ impl Pipeline {
                 planes = None;
                 break;
             }
-            let (Some(p1), Some(p2)) =
-                (fit_plane(&fixed, 11 + round), fit_plane(&free, 23 + round))
-            else {
+            let (Some(p1), Some(p2)) = par::join(
+                || fit_plane(&fixed, 11 + round),
+                || fit_plane(&free, 23 + round),
+            ) else {
                 break;
             };
             planes = Some((p1, p2));
@@ -736,29 +755,44 @@ impl Pipeline {
             let noise = p1.rms_mm.max(p2.rms_mm).max(0.05);
             let (mut f1, mut f2) = (Vec::new(), Vec::new());
             coarse_n = [0, 0];
-            let labels: Vec<u8> = seg
-                .rough
-                .iter()
-                .map(|r| match r {
-                    None => 0,
-                    Some(p) if p1.distance(p).abs() <= p2.distance(p).abs() => 1,
-                    Some(_) => 2,
-                })
-                .collect();
-            for ((p, &i), &wt) in cloud.iter().zip(&seg.pix).zip(&seg.weight) {
+            let label = |r: &Option<P3>| match r {
+                None => 0u8,
+                Some(p) if p1.distance(p).abs() <= p2.distance(p).abs() => 1,
+                Some(_) => 2,
+            };
+            let labels: Vec<u8> = par::ranges(seg.rough.len(), |r| {
+                seg.rough[r].iter().map(label).collect::<Vec<u8>>()
+            })
+            .concat();
+            let classify = |k: usize| {
+                let (p, i) = (&cloud[k], seg.pix[k]);
                 // A point whose matching windows reach over the bend's seam
                 // mixes both sides' depths: on a steep side that is several
                 // mm of it, so such points belong to neither.
                 if !seg.uniform(&labels, i, SEAM_RADIUS) {
-                    continue;
+                    return 0u8;
                 }
                 let (a, b) = (p1.distance(p).abs(), p2.distance(p).abs());
                 if a < 4.0 * noise && b > a + 3.0 * noise {
-                    f1.push((*p, wt));
-                    coarse_n[0] += usize::from(coarse(i));
+                    1
                 } else if b < 4.0 * noise && a > b + 3.0 * noise {
-                    f2.push((*p, wt));
-                    coarse_n[1] += usize::from(coarse(i));
+                    2
+                } else {
+                    0
+                }
+            };
+            let side = par::ranges(cloud.len(), |r| r.map(classify).collect::<Vec<u8>>()).concat();
+            for (((p, &i), &wt), s) in cloud.iter().zip(&seg.pix).zip(&seg.weight).zip(side) {
+                match s {
+                    1 => {
+                        f1.push((*p, wt));
+                        coarse_n[0] += usize::from(coarse(i));
+                    }
+                    2 => {
+                        f2.push((*p, wt));
+                        coarse_n[1] += usize::from(coarse(i));
+                    }
+                    _ => {}
                 }
             }
             fixed = f1;
@@ -898,11 +932,10 @@ impl Pipeline {
 /// sides. cv::remap quantises its maps to 1/32 pixel and rounds its output
 /// to 8 bits, in patterns that differ between the two cameras, while the
 /// refinement resolves thousandths of a pixel.
-fn remap_fine(grey: &Mat, (mx, my): &(Vec<f32>, Vec<f32>)) -> Result<Vec<f32>, Error> {
-    let (w, h) = (grey.cols() as i64, grey.rows() as i64);
-    let px = grey.data_typed::<u8>().map_err(cv)?;
-    Ok(mx
-        .iter()
+fn remap_fine(grey: &Grey, (mx, my): &(Vec<f32>, Vec<f32>)) -> Vec<f32> {
+    let (w, h) = (grey.w as i64, grey.h as i64);
+    let px = grey.px;
+    mx.iter()
         .zip(my)
         .map(|(&x, &y)| {
             let (x0, y0) = (x.floor(), y.floor());
@@ -916,7 +949,7 @@ fn remap_fine(grey: &Mat, (mx, my): &(Vec<f32>, Vec<f32>)) -> Result<Vec<f32>, E
             let (c, d) = (px[k + w as usize] as f32, px[k + w as usize + 1] as f32);
             (a * (1.0 - tx) + b * tx) * (1.0 - ty) + (c * (1.0 - tx) + d * tx) * ty
         })
-        .collect())
+        .collect()
 }
 
 /// The same through the image's cubic B-spline (computed on the maps'
@@ -926,9 +959,9 @@ fn remap_fine(grey: &Mat, (mx, my): &(Vec<f32>, Vec<f32>)) -> Result<Vec<f32>, E
 /// |β| = 10–20° was 0.30° with cv::remap, 0.26° with `remap_fine` and 0.15°
 /// with this (the refinement reading the right image through its B-spline
 /// in the last two).
-fn remap_bspline(grey: &Mat, (mx, my): &(Vec<f32>, Vec<f32>)) -> Result<Vec<f32>, Error> {
-    let (w, h) = (grey.cols() as i64, grey.rows() as i64);
-    let px = grey.data_typed::<u8>().map_err(cv)?;
+fn remap_bspline(grey: &Grey, (mx, my): &(Vec<f32>, Vec<f32>)) -> Vec<f32> {
+    let (w, h) = (grey.w as i64, grey.h as i64);
+    let px = grey.px;
     let (mut x0, mut x1, mut y0, mut y1) = (
         f32::INFINITY,
         f32::NEG_INFINITY,
@@ -957,8 +990,7 @@ fn remap_bspline(grey: &Mat, (mx, my): &(Vec<f32>, Vec<f32>)) -> Result<Vec<f32>
         ));
     }
     bspline_columns(&mut c, bw);
-    Ok(mx
-        .iter()
+    mx.iter()
         .zip(my)
         .map(|(&x, &y)| {
             let (fx, fy) = (x.floor(), y.floor());
@@ -977,7 +1009,7 @@ fn remap_bspline(grey: &Mat, (mx, my): &(Vec<f32>, Vec<f32>)) -> Result<Vec<f32>
             }
             v
         })
-        .collect())
+        .collect()
 }
 
 /// Sub-pixel disparity by Gauss-Newton on a 5x7 window (Lucas-Kanade along
@@ -1146,6 +1178,24 @@ fn bspline_weights(t: f64) -> ([f64; 4], [f64; 4]) {
             0.5 * t2,
         ],
     )
+}
+
+/// A continuous 8-bit grey image's pixels (`to_grey`'s), for the Rust
+/// stages that run in threads.
+struct Grey<'a> {
+    px: &'a [u8],
+    w: usize,
+    h: usize,
+}
+
+impl<'a> Grey<'a> {
+    fn of(m: &'a Mat) -> Result<Grey<'a>, Error> {
+        Ok(Grey {
+            px: m.data_typed::<u8>().map_err(cv)?,
+            w: m.cols() as usize,
+            h: m.rows() as usize,
+        })
+    }
 }
 
 /// A new (continuous) grey copy of an image.
