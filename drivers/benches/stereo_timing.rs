@@ -1,10 +1,13 @@
 //! The stereo measurement's time per 1280x720 pair, stage by stage (rectify,
 //! matching, segmentation and cloud, split and fit): the median over 24
-//! rendered pairs of the accuracy grid, after one warm-up pair.
+//! rendered pairs of the accuracy grid, each measured in 5 passes (after one
+//! warm-up pair), so that a burst of other work on the machine moves the
+//! median little.
 //!
 //!     cargo bench -p planrun-drivers --features stereo --bench stereo_timing
 //!
-//! `-- --threads N` sets OpenCV's thread count first (default: OpenCV's own).
+//! `-- --passes N` sets the passes; `-- --threads N` OpenCV's thread count
+//! (default: OpenCV's own; the pipeline's own stages use every core).
 
 use drivers::simulate::Stat;
 use drivers::stereo::pipeline::{Timings, image_to_mat};
@@ -15,14 +18,16 @@ type Stage = fn(&Timings) -> f64;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    if let Some(n) = args
-        .iter()
-        .position(|a| a == "--threads")
-        .and_then(|i| args.get(i + 1))
-        .and_then(|s| s.parse::<i32>().ok())
-    {
+    let flag = |name: &str| {
+        args.iter()
+            .position(|a| a == name)
+            .and_then(|i| args.get(i + 1))
+            .and_then(|s| s.parse::<i32>().ok())
+    };
+    if let Some(n) = flag("--threads") {
         opencv::core::set_num_threads(n).expect("set threads");
     }
+    let passes = flag("--passes").unwrap_or(5).max(1);
     let rig = Rig::standard();
     let cond = Conditions::default();
     let mut pipeline = testset::standard_pipeline(&rig).expect("pipeline");
@@ -38,21 +43,24 @@ fn main() {
         .measure(&pairs[0].0, &pairs[0].1, false)
         .expect("warm-up");
     let mut t: Vec<Timings> = Vec::new();
-    for (l, r) in &pairs {
-        let (m, _) = pipeline.measure(l, r, false).expect("measure");
-        t.push(m.timings);
+    for _ in 0..passes {
+        for (l, r) in &pairs {
+            let (m, _) = pipeline.measure(l, r, false).expect("measure");
+            t.push(m.timings);
+        }
     }
     let (rect, min_d, num_d) = pipeline.matching_window();
     println!(
-        "\n{} pairs 1280x720; matched region {}x{} px at ({}, {}), disparities {}..{}; OpenCV threads {}",
-        t.len(),
+        "\n{} pairs 1280x720 x {passes} passes; matched region {}x{} px at ({}, {}), disparities {}..{}; OpenCV threads {}, pipeline threads {}",
+        pairs.len(),
         rect.width,
         rect.height,
         rect.x,
         rect.y,
         min_d,
         min_d + num_d,
-        opencv::core::get_num_threads().unwrap_or(0)
+        opencv::core::get_num_threads().unwrap_or(0),
+        drivers::stereo::par::threads()
     );
     println!("{:<24} {:>10} {:>10}", "stage", "median ms", "max ms");
     let stages: [(&str, Stage); 5] = [

@@ -196,7 +196,7 @@ pub struct StereoMeasurement {
 const SEAM_RADIUS: usize = 4;
 
 /// The segmented tape: its sampled points with their pixels (crop index),
-/// and every tape pixel's rough point.
+/// and every tape pixel's rough point with its pixel.
 struct Seg {
     cloud: Vec<P3>,
     /// Each point's weight: its disparity's information from the
@@ -204,7 +204,7 @@ struct Seg {
     /// inversely proportional.
     weight: Vec<f64>,
     pix: Vec<usize>,
-    rough: Vec<Option<P3>>,
+    rough: Vec<(usize, P3)>,
     w: usize,
     h: usize,
 }
@@ -258,6 +258,9 @@ pub struct Pipeline {
     /// Homogeneous (crop column, crop row, crop disparity, 1) → supply frame.
     to_supply: Matrix4<f64>,
     sgbm: Ptr<StereoSGBM>,
+    /// Rectify the refinement's images at every pixel of the region, not
+    /// only on the spans its points need (for the test that they suffice).
+    fine_everywhere: bool,
 }
 
 fn cv_size(c: &Calibration) -> Size {
@@ -383,6 +386,7 @@ impl Pipeline {
             num_disp,
             to_supply,
             sgbm,
+            fine_everywhere: false,
         })
     }
 
@@ -413,12 +417,6 @@ impl Pipeline {
         let mut rect = [Mat::default(), Mat::default()];
         let greys = [to_grey(left)?, to_grey(right)?];
         let views = [Grey::of(&greys[0])?, Grey::of(&greys[1])?];
-        let maps = &self.fine_maps;
-        let (fl, fr) = par::join(
-            || remap_bspline(&views[0], &maps[0]),
-            || remap_bspline(&views[1], &maps[1]),
-        );
-        let fine = [fl, fr];
         for (i, grey) in greys.iter().enumerate() {
             imgproc::remap(
                 grey,
@@ -437,7 +435,7 @@ impl Pipeline {
             .compute(&rect[0], &rect[1], &mut disp16)
             .map_err(cv)?;
         let t2 = Instant::now();
-        let (seg, mask, disp) = self.segment(&rect[0], &fine, &views, &disp16)?;
+        let (seg, mask, disp) = self.segment(&rect[0], &views, &disp16)?;
         let t3 = Instant::now();
         let (mut result, split, sides) = self.fit(&seg);
         let t4 = Instant::now();
@@ -467,7 +465,6 @@ impl Pipeline {
     fn segment(
         &self,
         left: &Mat,
-        fine: &[Vec<f32>; 2],
         greys: &[Grey; 2],
         disp16: &Mat,
     ) -> Result<(Seg, Mat, Mat), Error> {
@@ -597,39 +594,13 @@ impl Pipeline {
                 todo.push((i, steep));
             }
         }
-        let any_steep = todo.iter().any(|&(_, steep)| steep);
-        // The refinement reads the right image through its cubic B-spline:
-        // the coefficients, row by row, of both rectifications.
-        let coefficients = |img: &[f32]| -> Vec<f32> {
-            img.chunks(w)
-                .flat_map(|row| bspline_coefficients(row).into_iter())
-                .collect()
-        };
-        let maps = &self.fine_maps;
-        let ((right_b, left_l), right_l) = par::join(
-            || {
-                let left_l = any_steep.then(|| remap_fine(&greys[0], &maps[0]));
-                (coefficients(&fine[1]), left_l.unwrap_or_default())
-            },
-            || {
-                if any_steep {
-                    coefficients(&remap_fine(&greys[1], &maps[1]))
-                } else {
-                    Vec::new()
-                }
-            },
-        );
-        let left_b = &fine[0];
+        let fine = FineImages::new(greys, &self.fine_maps, &todo, sm, w, self.fine_everywhere);
         let refined: Vec<Option<(f64, f64)>> = par::map(&todo, |&(i, steep)| {
             // A steep side's texture is foreshortened to about the pixel
             // pitch, where the B-spline rectification keeps the part that
             // aliases differently in the two cameras and the bilinear one
             // smooths it away.
-            let (li, ri) = if steep {
-                (&left_l, &right_l)
-            } else {
-                (left_b, &right_b)
-            };
+            let [li, ri] = &fine.images[usize::from(steep)];
             // A refinement that strays from the matcher's (pixel-locked)
             // disparity has found another minimum: an outlier.
             refine_disparity(li, ri, w, h, i % w, i / w, sm[i] as f64)
@@ -648,8 +619,9 @@ impl Pipeline {
         }
         // Every tape pixel's rough point (from the matcher's disparity), to
         // tell later which side each pixel's neighbourhood is on.
-        let rough: Vec<Option<P3>> = (0..w * h)
-            .map(|i| (mask[i] > 0).then(|| point(i, sm[i] as f64)))
+        let rough: Vec<(usize, P3)> = (0..w * h)
+            .filter(|&i| mask[i] > 0)
+            .map(|i| (i, point(i, sm[i] as f64)))
             .collect();
         let mask = Mat::new_rows_cols_with_data(h as i32, w as i32, &mask)
             .map_err(cv)?
@@ -755,15 +727,16 @@ impl Pipeline {
             let noise = p1.rms_mm.max(p2.rms_mm).max(0.05);
             let (mut f1, mut f2) = (Vec::new(), Vec::new());
             coarse_n = [0, 0];
-            let label = |r: &Option<P3>| match r {
-                None => 0u8,
-                Some(p) if p1.distance(p).abs() <= p2.distance(p).abs() => 1,
-                Some(_) => 2,
-            };
-            let labels: Vec<u8> = par::ranges(seg.rough.len(), |r| {
-                seg.rough[r].iter().map(label).collect::<Vec<u8>>()
-            })
-            .concat();
+            let mut labels = vec![0u8; seg.w * seg.h];
+            for (&(i, _), l) in seg.rough.iter().zip(par::map(&seg.rough, |(_, p)| {
+                if p1.distance(p).abs() <= p2.distance(p).abs() {
+                    1u8
+                } else {
+                    2
+                }
+            })) {
+                labels[i] = l;
+            }
             let classify = |k: usize| {
                 let (p, i) = (&cloud[k], seg.pix[k]);
                 // A point whose matching windows reach over the bend's seam
@@ -927,39 +900,193 @@ impl Pipeline {
     }
 }
 
+/// Per row of the matched region, the columns `lo..hi` an image is needed
+/// at. The refinement reads windows around a few thousand points, about a
+/// sixth of the region: rectifying only those rows' spans saves most of the
+/// rectification's time.
+#[derive(Debug, Clone)]
+struct Spans {
+    w: usize,
+    rows: Vec<(usize, usize)>,
+}
+
+impl Spans {
+    fn new(w: usize, h: usize) -> Spans {
+        Spans {
+            w,
+            rows: vec![(w, 0); h],
+        }
+    }
+
+    /// Every pixel.
+    fn full(w: usize, h: usize) -> Spans {
+        Spans {
+            w,
+            rows: vec![(0, w); h],
+        }
+    }
+
+    /// Adds columns `x0..=x1` of rows `y0..=y1` (clipped to the region).
+    fn cover(&mut self, x0: i64, x1: i64, y0: i64, y1: i64) {
+        let (x0, x1) = (
+            x0.max(0) as usize,
+            (x1 + 1).clamp(0, self.w as i64) as usize,
+        );
+        if x0 >= x1 {
+            return;
+        }
+        let h = self.rows.len() as i64;
+        for r in &mut self.rows[y0.clamp(0, h) as usize..(y1 + 1).clamp(0, h) as usize] {
+            *r = (r.0.min(x0), r.1.max(x1));
+        }
+    }
+
+    /// The same spans, `p` columns wider on either side.
+    fn padded(&self, p: usize) -> Spans {
+        let rows = self
+            .rows
+            .iter()
+            .map(|&(lo, hi)| {
+                if lo < hi {
+                    (lo.saturating_sub(p), (hi + p).min(self.w))
+                } else {
+                    (lo, hi)
+                }
+            })
+            .collect();
+        Spans { w: self.w, rows }
+    }
+
+    /// The non-empty rows' pixel index ranges.
+    fn ranges(&self) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
+        self.rows
+            .iter()
+            .enumerate()
+            .filter(|(_, (lo, hi))| lo < hi)
+            .map(|(y, &(lo, hi))| y * self.w + lo..y * self.w + hi)
+    }
+}
+
+/// How far (in columns) the refinement may read the right image from a
+/// point's column minus its matcher disparity: its window's half width,
+/// the largest disparity change it accepts, the slopes' largest shifts at
+/// the window's edges, and the B-spline's two taps.
+const REFINE_REACH: f64 = REFINE_HX as f64
+    + REFINE_MAX_SHIFT
+    + REFINE_MAX_GX * REFINE_HX as f64
+    + REFINE_MAX_GY * REFINE_HY as f64
+    + 2.0;
+
+/// Columns beyond a span that its row's B-spline coefficients are computed
+/// over: the recursive filter's start at a cut row forgets the cut as
+/// |z|^k (z = √3 − 2), below 2e-7 after 12 columns.
+const COEFFICIENT_PAD: usize = 12;
+
+/// The images the refinement reads, restricted to the spans its points
+/// need: `images[0]` for the points of flat sides (both rectified through
+/// the images' B-splines), `images[1]` for steep ones (bilinear); each the
+/// left image's samples and the right image's row-wise B-spline
+/// coefficients. Outside the spans they are zero.
+struct FineImages {
+    images: [[Vec<f32>; 2]; 2],
+}
+
+impl FineImages {
+    /// `full` rectifies every pixel (what the spans must agree with).
+    fn new(
+        greys: &[Grey; 2],
+        maps: &[(Vec<f32>, Vec<f32>); 2],
+        todo: &[(usize, bool)],
+        disparity: &[f32],
+        w: usize,
+        full: bool,
+    ) -> FineImages {
+        let h = maps[0].0.len() / w;
+        let mut left = [Spans::new(w, h), Spans::new(w, h)];
+        let mut right = left.clone();
+        for &(i, steep) in todo {
+            let (x, y) = ((i % w) as i64, (i / w) as i64);
+            let s = usize::from(steep);
+            left[s].cover(x - REFINE_HX, x + REFINE_HX, y - REFINE_HY, y + REFINE_HY);
+            let xr = x as f64 - disparity[i] as f64;
+            right[s].cover(
+                (xr - REFINE_REACH).floor() as i64,
+                (xr + REFINE_REACH).ceil() as i64,
+                y - REFINE_HY,
+                y + REFINE_HY,
+            );
+        }
+        if full {
+            left = [Spans::full(w, h), Spans::full(w, h)];
+            right = left.clone();
+        }
+        let right = right.map(|s| s.padded(COEFFICIENT_PAD));
+        let ([flat_l, steep_l], [flat_r, steep_r]) = par::join(
+            || {
+                [
+                    remap_bspline(&greys[0], &maps[0], &left[0]),
+                    remap_fine(&greys[0], &maps[0], &left[1]),
+                ]
+            },
+            || {
+                [
+                    row_coefficients(&remap_bspline(&greys[1], &maps[1], &right[0]), &right[0]),
+                    row_coefficients(&remap_fine(&greys[1], &maps[1], &right[1]), &right[1]),
+                ]
+            },
+        );
+        FineImages {
+            images: [[flat_l, flat_r], [steep_l, steep_r]],
+        }
+    }
+}
+
+/// The B-spline coefficients of each span (`bspline_coefficients`), zero
+/// elsewhere.
+fn row_coefficients(img: &[f32], spans: &Spans) -> Vec<f32> {
+    let mut out = vec![0f32; img.len()];
+    for r in spans.ranges() {
+        out[r.clone()].copy_from_slice(&bspline_coefficients(&img[r]));
+    }
+    out
+}
+
 /// An image (grey, continuous: `to_grey`'s) rectified through
-/// floating-point maps, bilinear, not rounded, for the refinement of steep
-/// sides. cv::remap quantises its maps to 1/32 pixel and rounds its output
-/// to 8 bits, in patterns that differ between the two cameras, while the
-/// refinement resolves thousandths of a pixel.
-fn remap_fine(grey: &Grey, (mx, my): &(Vec<f32>, Vec<f32>)) -> Vec<f32> {
+/// floating-point maps, bilinear, not rounded, on `spans` (zero elsewhere),
+/// for the refinement of steep sides. cv::remap quantises its maps to 1/32
+/// pixel and rounds its output to 8 bits, in patterns that differ between
+/// the two cameras, while the refinement resolves thousandths of a pixel.
+fn remap_fine(grey: &Grey, (mx, my): &(Vec<f32>, Vec<f32>), spans: &Spans) -> Vec<f32> {
     let (w, h) = (grey.w as i64, grey.h as i64);
     let px = grey.px;
-    mx.iter()
-        .zip(my)
-        .map(|(&x, &y)| {
+    let mut out = vec![0f32; mx.len()];
+    for r in spans.ranges() {
+        for k in r {
+            let (x, y) = (mx[k], my[k]);
             let (x0, y0) = (x.floor(), y.floor());
             let (tx, ty) = (x - x0, y - y0);
             let (x0, y0) = (x0 as i64, y0 as i64);
             if x0 < 0 || y0 < 0 || x0 + 1 >= w || y0 + 1 >= h {
-                return 0.0;
+                continue;
             }
-            let k = (y0 * w + x0) as usize;
-            let (a, b) = (px[k] as f32, px[k + 1] as f32);
-            let (c, d) = (px[k + w as usize] as f32, px[k + w as usize + 1] as f32);
-            (a * (1.0 - tx) + b * tx) * (1.0 - ty) + (c * (1.0 - tx) + d * tx) * ty
-        })
-        .collect()
+            let k0 = (y0 * w + x0) as usize;
+            let (a, b) = (px[k0] as f32, px[k0 + 1] as f32);
+            let (c, d) = (px[k0 + w as usize] as f32, px[k0 + w as usize + 1] as f32);
+            out[k] = (a * (1.0 - tx) + b * tx) * (1.0 - ty) + (c * (1.0 - tx) + d * tx) * ty;
+        }
+    }
+    out
 }
 
-/// The same through the image's cubic B-spline (computed on the maps'
-/// bounding box only), for every other point: bilinear rectification, like
-/// linear interpolation in the refinement, pulls matches towards whole
-/// pixels. With the noise averaged out (16 grabs), the RMS α error at
-/// |β| = 10–20° was 0.30° with cv::remap, 0.26° with `remap_fine` and 0.15°
-/// with this (the refinement reading the right image through its B-spline
-/// in the last two).
-fn remap_bspline(grey: &Grey, (mx, my): &(Vec<f32>, Vec<f32>)) -> Vec<f32> {
+/// The same through the image's cubic B-spline, for every other point:
+/// bilinear rectification, like linear interpolation in the refinement,
+/// pulls matches towards whole pixels. With the noise averaged out (16
+/// grabs), the RMS α error at |β| = 10–20° was 0.30° with cv::remap, 0.26°
+/// with `remap_fine` and 0.15° with this (the refinement reading the right
+/// image through its B-spline in the last two). The image's coefficients
+/// are computed on the bounding box of the spans' source pixels only.
+fn remap_bspline(grey: &Grey, (mx, my): &(Vec<f32>, Vec<f32>), spans: &Spans) -> Vec<f32> {
+    let mut out = vec![0f32; mx.len()];
     let (w, h) = (grey.w as i64, grey.h as i64);
     let px = grey.px;
     let (mut x0, mut x1, mut y0, mut y1) = (
@@ -968,35 +1095,42 @@ fn remap_bspline(grey: &Grey, (mx, my): &(Vec<f32>, Vec<f32>)) -> Vec<f32> {
         f32::INFINITY,
         f32::NEG_INFINITY,
     );
-    for (&x, &y) in mx.iter().zip(my) {
-        x0 = x0.min(x);
-        x1 = x1.max(x);
-        y0 = y0.min(y);
-        y1 = y1.max(y);
+    for r in spans.ranges() {
+        for (&x, &y) in mx[r.clone()].iter().zip(&my[r]) {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
     }
-    let bx0 = ((x0.floor() as i64) - 4).clamp(0, w - 1);
-    let bx1 = ((x1.ceil() as i64) + 4).clamp(0, w - 1);
-    let by0 = ((y0.floor() as i64) - 4).clamp(0, h - 1);
-    let by1 = ((y1.ceil() as i64) + 4).clamp(0, h - 1);
+    if !(x0 <= x1 && y0 <= y1) {
+        return out;
+    }
+    // The box's mirrored borders are as far from every span as a cut row
+    // is from its span (`COEFFICIENT_PAD`).
+    let pad = COEFFICIENT_PAD as i64;
+    let bx0 = ((x0.floor() as i64) - pad).clamp(0, w - 1);
+    let bx1 = ((x1.ceil() as i64) + pad).clamp(0, w - 1);
+    let by0 = ((y0.floor() as i64) - pad).clamp(0, h - 1);
+    let by1 = ((y1.ceil() as i64) + pad).clamp(0, h - 1);
     let (bw, bh) = ((bx1 - bx0 + 1) as usize, (by1 - by0 + 1) as usize);
     let mut c = vec![0f32; bw * bh];
-    for (y, out) in c.chunks_mut(bw).enumerate() {
+    let mut src_row = vec![0f32; bw];
+    for (y, dst) in c.chunks_mut(bw).enumerate() {
         let src = ((by0 as usize + y) * w as usize) + bx0 as usize;
-        out.copy_from_slice(&bspline_coefficients(
-            &px[src..src + bw]
-                .iter()
-                .map(|&v| v as f32)
-                .collect::<Vec<_>>(),
-        ));
+        for (v, &p) in src_row.iter_mut().zip(&px[src..src + bw]) {
+            *v = p as f32;
+        }
+        dst.copy_from_slice(&bspline_coefficients(&src_row));
     }
     bspline_columns(&mut c, bw);
-    mx.iter()
-        .zip(my)
-        .map(|(&x, &y)| {
+    for r in spans.ranges() {
+        for k in r {
+            let (x, y) = (mx[k], my[k]);
             let (fx, fy) = (x.floor(), y.floor());
             let (ix, iy) = (fx as i64 - bx0, fy as i64 - by0);
             if ix < 1 || iy < 1 || ix + 2 >= bw as i64 || iy + 2 >= bh as i64 {
-                return 0.0;
+                continue;
             }
             let (wx, _) = bspline_weights((x - fx) as f64);
             let (wy, _) = bspline_weights((y - fy) as f64);
@@ -1007,10 +1141,20 @@ fn remap_bspline(grey: &Grey, (mx, my): &(Vec<f32>, Vec<f32>)) -> Vec<f32> {
                 let r = &c[base + j * bw..base + j * bw + 4];
                 v += wyj as f32 * (wx[0] * r[0] + wx[1] * r[1] + wx[2] * r[2] + wx[3] * r[3]);
             }
-            v
-        })
-        .collect()
+            out[k] = v;
+        }
+    }
+    out
 }
+
+/// The refinement's window: (2 `REFINE_HX` + 1) x (2 `REFINE_HY` + 1) px.
+const REFINE_HX: i64 = 2;
+const REFINE_HY: i64 = 3;
+/// The most the refinement moves a disparity from the matcher's (px).
+const REFINE_MAX_SHIFT: f64 = 1.5;
+/// Its bounds on the disparity's slopes along and across the rows (px/px).
+const REFINE_MAX_GX: f64 = 0.9;
+const REFINE_MAX_GY: f64 = 1.5;
 
 /// Sub-pixel disparity by Gauss-Newton on a 5x7 window (Lucas-Kanade along
 /// the epipolar line, with the disparity's slope across the window: a steep
@@ -1031,8 +1175,8 @@ fn refine_disparity(
     y: usize,
     d0: f64,
 ) -> Option<(f64, f64)> {
-    const HX: i64 = 2;
-    const HY: i64 = 3;
+    const HX: i64 = REFINE_HX;
+    const HY: i64 = REFINE_HY;
     let (xi, yi) = (x as i64, y as i64);
     if yi < HY || yi + HY >= h as i64 || xi < HX || xi + HX >= w as i64 {
         return None;
@@ -1041,12 +1185,15 @@ fn refine_disparity(
     let (mut d, mut gx, mut gy) = (d0, 0.0f64, 0.0f64);
     let mut info = 0.0;
     for _ in 0..5 {
-        let mut a = nalgebra::Matrix3::<f64>::zeros();
-        let mut b = nalgebra::Vector3::<f64>::zeros();
+        // The normal equations' six distinct entries and right-hand side,
+        // for the unknowns' weights v = (1, dx, dy).
+        let (mut s, mut b) = ([0.0f64; 6], [0.0f64; 3]);
         for dy in -HY..=HY {
             let row = ((yi + dy) as usize) * w;
+            let fy = dy as f64;
             for dx in -HX..=HX {
-                let xr = (xi + dx) as f64 - (d + gx * dx as f64 + gy * dy as f64);
+                let fx = dx as f64;
+                let xr = (xi + dx) as f64 - (d + gx * fx + gy * fy);
                 let x0 = xr.floor();
                 let (wv, wd) = bspline_weights(xr - x0);
                 let x0 = x0 as i64;
@@ -1054,17 +1201,27 @@ fn refine_disparity(
                     return None;
                 }
                 let k = row + x0 as usize;
+                let c = &r[k - 1..k + 3];
                 let (mut rv, mut g) = (0.0, 0.0);
-                for (q, c) in r[k - 1..k + 3].iter().enumerate() {
-                    rv += wv[q] * *c as f64;
-                    g += wd[q] * *c as f64;
+                for q in 0..4 {
+                    rv += wv[q] * c[q] as f64;
+                    g += wd[q] * c[q] as f64;
                 }
                 let e = l[row + (xi + dx) as usize] as f64 - rv;
-                let v = nalgebra::Vector3::new(1.0, dx as f64, dy as f64);
-                a += v * v.transpose() * (g * g);
-                b += v * (g * e);
+                let (gg, ge) = (g * g, g * e);
+                s[0] += gg;
+                s[1] += fx * gg;
+                s[2] += fy * gg;
+                s[3] += (fx * fx) * gg;
+                s[4] += (fx * fy) * gg;
+                s[5] += (fy * fy) * gg;
+                b[0] += ge;
+                b[1] += fx * ge;
+                b[2] += fy * ge;
             }
         }
+        let a = nalgebra::Matrix3::new(s[0], s[1], s[2], s[1], s[3], s[4], s[2], s[4], s[5]);
+        let b = nalgebra::Vector3::new(b[0], b[1], b[2]);
         if a[(0, 0)] < 50.0 {
             return None;
         }
@@ -1073,9 +1230,9 @@ fn refine_disparity(
         info = 1.0 / inv[(0, 0)].max(1e-12);
         let step = inv * (-b);
         d += step.x;
-        gx = (gx + step.y).clamp(-0.9, 0.9);
-        gy = (gy + step.z).clamp(-1.5, 1.5);
-        if (d - d0).abs() > 1.5 {
+        gx = (gx + step.y).clamp(-REFINE_MAX_GX, REFINE_MAX_GX);
+        gy = (gy + step.z).clamp(-REFINE_MAX_GY, REFINE_MAX_GY);
+        if (d - d0).abs() > REFINE_MAX_SHIFT {
             return None;
         }
         if step.x.abs() < 0.003 {
@@ -1350,6 +1507,35 @@ mod tests {
                 g + wd[q] * c[k - 1 + q] as f64,
             )
         })
+    }
+
+    #[test]
+    fn the_refinement_reads_only_inside_its_spans() {
+        use crate::stereo::render::{Conditions, Rig, render_pair};
+        use crate::stereo::testset;
+        let rig = Rig::standard();
+        let mut p = testset::standard_pipeline(&rig).unwrap();
+        // A flat-sided bend and a steep one (refined on the bilinear images).
+        for (seed, (l, a, b)) in [(5u64, (60.0, 10.0, 15.0)), (6, (60.0, -20.0, 75.0))] {
+            let (left, right) = render_pair(
+                &rig,
+                &testset::specimen(l, a, b),
+                &Conditions::default(),
+                seed,
+            );
+            let (left, right) = (image_to_mat(&left).unwrap(), image_to_mat(&right).unwrap());
+            let mut run = |everywhere: bool| {
+                p.fine_everywhere = everywhere;
+                p.measure(&left, &right, false).unwrap().0
+            };
+            let (spans, full) = (run(false), run(true));
+            assert_eq!(spans.status, Status::Ok, "{}", spans.reason);
+            assert_eq!(spans.quality.points, full.quality.points);
+            let close = |x: Option<f64>, y: Option<f64>| (x.unwrap() - y.unwrap()).abs() < 1e-6;
+            assert!(close(spans.alpha_deg, full.alpha_deg), "{spans:?} {full:?}");
+            assert!(close(spans.beta_deg, full.beta_deg), "{spans:?} {full:?}");
+            assert!(close(spans.l_mm, full.l_mm), "{spans:?} {full:?}");
+        }
     }
 
     #[test]
