@@ -2,7 +2,7 @@
 //! threads. OpenCV's matcher already uses every core; without this the
 //! rectification, the refinement and the split search (most of a pair's
 //! time) would run on one. Every helper returns its results in input order,
-//! so a measurement is the same on any number of cores.
+//! so the threads never change a measurement.
 
 use std::ops::Range;
 use std::sync::OnceLock;

@@ -901,9 +901,10 @@ impl Pipeline {
 }
 
 /// Per row of the matched region, the columns `lo..hi` an image is needed
-/// at. The refinement reads windows around a few thousand points, about a
-/// sixth of the region: rectifying only those rows' spans saves most of the
-/// rectification's time.
+/// at. The refinement reads windows around a few thousand points: on the
+/// timing bench's pairs an eighth of the left image's region and a fifth of
+/// the right one's (its windows' reach along the rows), so rectifying only
+/// those spans saves most of the rectification's time.
 #[derive(Debug, Clone)]
 struct Spans {
     w: usize,
