@@ -553,8 +553,8 @@ impl Pipeline {
         let inner_px = inner.data_typed::<u8>().map_err(cv)?;
         let lab = labels.data_typed::<i32>().map_err(cv)?;
         let mut mask = vec![0u8; w * h];
-        // Steep points are refined on the bilinear rectification (below),
-        // made only when the tape has any.
+        // Steep points are refined on the bilinear rectification
+        // (`FineImages`).
         let steep_at = |i: usize| {
             let (x, y) = (i % w, i / w);
             x > 0
@@ -727,14 +727,16 @@ impl Pipeline {
             let noise = p1.rms_mm.max(p2.rms_mm).max(0.05);
             let (mut f1, mut f2) = (Vec::new(), Vec::new());
             coarse_n = [0, 0];
-            let mut labels = vec![0u8; seg.w * seg.h];
-            for (&(i, _), l) in seg.rough.iter().zip(par::map(&seg.rough, |(_, p)| {
+            // Which plane each tape pixel's rough point is nearer.
+            let nearer = par::map(&seg.rough, |(_, p)| {
                 if p1.distance(p).abs() <= p2.distance(p).abs() {
                     1u8
                 } else {
                     2
                 }
-            })) {
+            });
+            let mut labels = vec![0u8; seg.w * seg.h];
+            for (&(i, _), l) in seg.rough.iter().zip(nearer) {
                 labels[i] = l;
             }
             let classify = |k: usize| {
