@@ -167,8 +167,11 @@ pub struct Quality {
 /// Milliseconds per stage.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct Timings {
+    /// The 8-bit rectification the matcher reads.
     pub rectify_ms: f64,
     pub matching_ms: f64,
+    /// Segmentation, the refinement (with its float rectification on the
+    /// spans its windows read) and the point cloud.
     pub segmentation_ms: f64,
     pub fit_ms: f64,
 }
