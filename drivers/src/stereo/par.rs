@@ -1,8 +1,9 @@
-//! The measurement's Rust stages on all of the machine's cores, in scoped
-//! threads. OpenCV's matcher already uses every core; without this the
-//! rectification, the refinement and the split search (most of a pair's
-//! time) would run on one. Every helper returns its results in input order,
-//! so the threads never change a measurement.
+//! The measurement's Rust stages (and the renderer's rows) on all of the
+//! machine's cores, in scoped threads. OpenCV's matcher already uses every
+//! core; without this the rectification, the refinement and the split
+//! search (most of a pair's time) would run on one. Every helper returns its
+//! results in input order, so the threads never change a measurement or an
+//! image.
 
 use std::ops::Range;
 use std::sync::OnceLock;

@@ -12,6 +12,7 @@
 
 use super::calib::Calibration;
 use super::fit::P3;
+use super::par;
 use engine::kinematics::Bend;
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion};
 use rand::SeedableRng;
@@ -382,29 +383,16 @@ pub(crate) fn shade(rig: &Rig, s: &Scene, c: &Conditions, cam: &Camera, u: f64, 
     grey
 }
 
-/// A camera's noiseless image from a function of the pixel; rows are split
-/// over two threads.
+/// A camera's noiseless image from a function of the pixel, its rows split
+/// over the cores (`par`).
 fn noiseless(cam: &Camera, grey_at: impl Fn(u32, u32) -> f64 + Sync) -> Vec<f64> {
-    let (w, h) = (cam.width as usize, cam.height as usize);
-    let mut data = vec![0.0; w * h];
-    let row = |v: usize, out: &mut [f64]| {
-        for (u, px) in out.iter_mut().enumerate() {
-            *px = grey_at(u as u32, v as u32);
-        }
-    };
-    let half = h / 2;
-    let (top, bottom) = data.split_at_mut(half * w);
-    std::thread::scope(|sc| {
-        sc.spawn(|| {
-            for (v, out) in top.chunks_mut(w).enumerate() {
-                row(v, out);
-            }
-        });
-        for (v, out) in bottom.chunks_mut(w).enumerate() {
-            row(half + v, out);
-        }
-    });
-    data
+    let w = cam.width;
+    let grey_at = &grey_at;
+    par::ranges(cam.height as usize, |rows| {
+        rows.flat_map(|v| (0..w).map(move |u| grey_at(u, v as u32)))
+            .collect::<Vec<f64>>()
+    })
+    .concat()
 }
 
 /// One grab of a noiseless image: sensor noise, rounded to 8 bits. Each
