@@ -43,15 +43,15 @@ pub enum Command {
     /// Fit and choose again from the specimens of one or more runs (e.g. with other cost weights); bends nothing.
     Choose(ChooseArgs),
     /// The cell: `planrun cell check CELL` connects to each part and reports its state, moving nothing.
-    Cell(crate::remote::CellArgs),
+    Cell(crate::cmd::cell::CellArgs),
     /// Serve the simulated cell on loopback over the real cell's protocols (KukaVarProxy, socketcand, a sim camera).
-    CellSim(crate::remote::CellSimArgs),
+    CellSim(crate::cmd::cell::CellSimArgs),
     /// Measure one stereo pair: l, α, β and the measurement's quality.
-    Measure(crate::stereo::MeasureArgs),
+    Measure(crate::cmd::stereo::MeasureArgs),
     /// Write the simulated camera's stereo pairs, their truth and its calibration (a test set).
-    Render(crate::stereo::RenderArgs),
+    Render(crate::cmd::stereo::RenderArgs),
     /// The stereo camera: calibrate it from checkerboard pairs, grab pairs from two webcams.
-    Camera(crate::stereo::CameraArgs),
+    Camera(crate::cmd::stereo::CameraArgs),
     /// Print the JSON Schema of plan files, cell files or geometry-files (as shipped in schema/).
     Schema {
         #[arg(value_enum)]

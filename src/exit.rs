@@ -34,6 +34,14 @@ pub fn finish(result: anyhow::Result<()>) -> ExitCode {
     ExitCode::from(code_of(&e))
 }
 
+/// The exit code an error maps to (a run's own end carries its code).
+pub fn code(e: &anyhow::Error) -> u8 {
+    if let Some(ended) = e.downcast_ref::<RunEnded>() {
+        return ended.code;
+    }
+    code_of(e)
+}
+
 fn code_of(e: &anyhow::Error) -> u8 {
     for cause in e.chain() {
         if cause.downcast_ref::<engine::Error>().is_some() {

@@ -21,12 +21,10 @@ pub use table::{RunColumns, write_cycles};
 /// Errors of the recording layer.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("{path}: {source}")]
-    Io {
-        path: String,
-        #[source]
-        source: std::io::Error,
-    },
+    /// The io::Error is part of the message, not a source: printed with its
+    /// chain, the reason would otherwise appear twice.
+    #[error("{path}: {cause}")]
+    Io { path: String, cause: std::io::Error },
     #[error("{path}: {message}")]
     Format { path: String, message: String },
     #[error("cell `{cell}` is in use by run {holder}")]
@@ -36,9 +34,9 @@ pub enum Error {
 }
 
 pub(crate) fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
-    move |source| Error::Io {
+    move |cause| Error::Io {
         path: path.display().to_string(),
-        source,
+        cause,
     }
 }
 

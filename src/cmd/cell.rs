@@ -1,15 +1,13 @@
-//! The commands for the real cell: opening the cell a cell file names
-//! (simulated in-process, or remote), `planrun cell check` (connect to each
+//! The commands for the real cell: `planrun cell check` (connect to each
 //! part, report its state, move nothing) and `planrun cell-sim` (serve the
 //! simulated cell over the real cell's protocols on loopback).
 
 use crate::exit::{CELL, RunEnded};
 use clap::{Args, Subcommand};
-use drivers::cellfile::{CellFile, CellKind};
+use drivers::cellfile::CellKind;
+use drivers::load_cell;
 use drivers::real::simulator::CommandAt;
-use drivers::real::{CellSimulator, RemoteCell, SimFaults, SimOptions};
-use drivers::{SimCell, load_cell};
-use engine::cell::Cell;
+use drivers::real::{CellSimulator, SimFaults, SimOptions};
 use std::io::Write;
 use std::time::Duration;
 
@@ -66,21 +64,6 @@ pub struct CellSimArgs {
     /// Fault injection: this command is carried out but never acknowledged.
     #[arg(long, value_name = "COMMAND:N")]
     pub can_no_ack_at: Option<CommandAt>,
-}
-
-fn open_error(cfg: &CellFile, fault: engine::cell::CellFault) -> drivers::Error {
-    drivers::Error::Open {
-        cell: cfg.name.clone(),
-        fault,
-    }
-}
-
-/// The cell a cell file names, ready to run cycles on.
-pub fn open_cell(cfg: &CellFile, seed: u64) -> anyhow::Result<Box<dyn Cell>> {
-    Ok(match cfg.kind {
-        CellKind::Sim => Box::new(SimCell::new(cfg.clone(), seed)),
-        CellKind::Remote => Box::new(RemoteCell::open(cfg).map_err(|f| open_error(cfg, f))?),
-    })
 }
 
 pub fn cell(args: &CellArgs) -> anyhow::Result<()> {

@@ -1,15 +1,14 @@
-//! `planrun simulate` (a plan run many times on the simulated cell, judged
-//! against the truth it knows) and `planrun choose` (fit and choose again
-//! from runs already measured).
+//! `planrun simulate`: a plan run many times on the simulated cell with
+//! drawn process parameters, each choice judged against the truth the cell
+//! knows; the replicates' table, summary and report.
 
-use crate::cli::{ChooseArgs, SimulateArgs};
-use crate::output;
+use crate::cli::SimulateArgs;
 use anyhow::Context;
 use drivers::simulate::{self, Options, Outcome, Summary, Vary};
-use engine::plan::{self, ModelSelect};
+use engine::plan::{self};
 use indicatif::{ProgressBar, ProgressStyle};
+use results::rundir;
 use results::simtable::{Table, Values};
-use results::{Manifest, rundir};
 use serde_json::json;
 use std::fmt::Write;
 
@@ -19,7 +18,7 @@ pub const TABLE: &str = "simulation.parquet";
 pub const SUMMARY: &str = "summary.json";
 
 pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
-    let l = crate::run::load(&args.plan)?;
+    let l = crate::open::plan_and_cell(&args.plan.plan, args.plan.cell.as_deref())?;
     let vary = args
         .vary
         .iter()
@@ -37,7 +36,7 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
         .plan
         .seed
         .or(l.plan.seed)
-        .unwrap_or_else(crate::run::clock_seed);
+        .unwrap_or_else(crate::open::clock_seed);
     let threads = args.threads.unwrap_or_else(|| {
         std::thread::available_parallelism()
             .map(|n| n.get())
@@ -104,7 +103,7 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn usage(message: String) -> anyhow::Error {
+pub fn usage(message: String) -> anyhow::Error {
     anyhow::anyhow!(crate::exit::RunEnded {
         code: crate::exit::USAGE,
         message,
@@ -276,82 +275,4 @@ fn table(plan_name: &str, outcomes: &[Outcome]) -> Table {
         Values::Str(rows.iter().map(|(o, _)| o.notes.join("; ")).collect()),
     );
     t
-}
-
-pub fn choose(args: &ChooseArgs) -> anyhow::Result<()> {
-    let mut plans = Vec::new();
-    let mut cycles = Vec::new();
-    let mut ids = Vec::new();
-    for run in &args.runs {
-        let dir = crate::run::run_folder(run, &args.out)?;
-        let manifest = Manifest::read(&dir.file(rundir::MANIFEST))?;
-        let p = plan::parse(&manifest.plan_file, &manifest.plan_text)
-            .with_context(|| format!("run {}: its plan does not parse", dir.id))?;
-        let contents = results::journal::read_all(&dir.file(rundir::JOURNAL))?;
-        cycles.extend(contents.cycles);
-        plans.push((p, manifest.seed));
-        ids.push(dir.id);
-    }
-    let (mut base, first_seed) = plans.swap_remove(0);
-    let mut c = base.choose.clone().ok_or_else(|| {
-        usage(format!(
-            "run {}: its plan has no `choose:` section; give one with --objective",
-            ids[0]
-        ))
-    })?;
-    for (p, _) in &plans {
-        let pc = p.choose.as_ref();
-        if pc.map(|x| (x.parameter, x.surface)) != Some((c.parameter, c.surface)) {
-            return Err(usage(format!(
-                "plan `{}` does not choose {} as plan `{}` does: runs to pool must choose the same parameter",
-                p.name, c.parameter, base.name
-            )));
-        }
-    }
-    if let Some(o) = &args.objective {
-        c.objective = plan::parse_objective("--objective", o)?;
-    }
-    if let Some(m) = &args.model {
-        c.model = ModelSelect::from_key(m).ok_or_else(|| {
-            usage(format!(
-                "unknown model `{m}`; expected one of {}",
-                ModelSelect::KEYS.join(", ")
-            ))
-        })?;
-    }
-    if let Some(b) = args.bootstrap {
-        c.bootstrap = b;
-    }
-    base.choose = Some(c.clone());
-    let seed = args.seed.unwrap_or(first_seed);
-    let report = engine::fit::choose(&base, &cycles, seed)?;
-    if args.json {
-        let choices: Vec<serde_json::Value> =
-            report.choices.iter().map(output::choice_json).collect();
-        println!(
-            "{}",
-            json!({
-                "runs": ids,
-                "specimens": cycles.len(),
-                "objective": c.objective,
-                "model": c.model,
-                "choices": choices,
-                "fits": report,
-            })
-        );
-    } else {
-        println!(
-            "{} specimens from {} run(s): {}",
-            cycles.len(),
-            ids.len(),
-            ids.join(", ")
-        );
-        for ch in &report.choices {
-            println!("{}", output::choice_line(ch));
-        }
-        if report.choices.is_empty() {
-            println!("no choice: the data could not be fitted");
-        }
-    }
-    Ok(())
 }

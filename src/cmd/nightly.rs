@@ -1,0 +1,129 @@
+//! The nightly control's part of a run: its specimens from the current
+//! parameter-file and offset table, and after the night the chart point and,
+//! on a drift signal, the recalibration plans run in turn (each honouring the
+//! same stop token).
+
+use crate::cli::{PlanArgs, RunArgs};
+use crate::cmd::run::run;
+use crate::exit::INVALID;
+use crate::exit::RunEnded;
+use crate::open;
+use crate::stop::Stop;
+use anyhow::Context;
+use engine::interpreter::{RunStatus, RunSummary};
+use engine::record::CycleRecord;
+use results::{Manifest, RunDir, rundir};
+use std::path::Path;
+
+/// A control night's specimens, from the parameter-file and offset table it
+/// names. Without a parameter-file there is nothing to check yet: the error
+/// says which plan makes one.
+pub fn control_points(
+    c: &engine::control::ControlSpec,
+) -> anyhow::Result<Vec<engine::design::CyclePoint>> {
+    let params_path = Path::new(&c.params);
+    if !params_path.exists() {
+        let maker = c
+            .recalibrate
+            .first()
+            .map(|p| format!("; make one with `planrun {p}` (its first recalibration plan)"))
+            .unwrap_or_default();
+        anyhow::bail!(RunEnded {
+            code: INVALID,
+            message: format!(
+                "{}: no parameter-file yet: the nightly control bends its specimens with the current one{maker}",
+                c.params
+            ),
+        });
+    }
+    let params = open::params_file(params_path)?;
+    let offsets = match &c.offsets {
+        Some(p) if Path::new(p).is_file() => Some(open::offset_table(Path::new(p))?),
+        _ => None,
+    };
+    c.points(&params, offsets.as_ref())
+        .map_err(|m| anyhow::anyhow!("{}: {m}", c.params))
+}
+
+/// After a control night: put it on the chart (history: earlier nights of
+/// the same plan in this runs folder) and, on a signal, run the
+/// recalibration plans in turn.
+pub fn after_control_night(
+    c: &engine::control::ControlSpec,
+    dir: &RunDir,
+    manifest: &Manifest,
+    cycles: &[CycleRecord],
+    summary: &RunSummary,
+    json: bool,
+    stop: &Stop,
+) -> anyhow::Result<()> {
+    let out = dir.path.parent().unwrap_or(Path::new(".")).to_path_buf();
+    let history: Vec<engine::control::ChartPoint> = rundir::list(&out)?
+        .into_iter()
+        .filter(|(d, m)| m.plan_name == manifest.plan_name && d.id != dir.id)
+        .filter_map(|(d, _)| std::fs::read_to_string(d.file(rundir::CONTROL)).ok())
+        .filter_map(|t| serde_json::from_str(&t).ok())
+        .collect();
+    let Some(mut point) = engine::control::chart(&history, &dir.id, cycles, c) else {
+        return Ok(());
+    };
+    let mut failed = None;
+    if point.signal && summary.status == RunStatus::Completed && !c.recalibrate.is_empty() {
+        for p in &c.recalibrate {
+            if !json {
+                eprintln!(
+                    "drift: EWMA {:+.2}° beyond ±{:.2}°: recalibrating with {p}",
+                    point.ewma_deg, point.limit_deg
+                );
+            }
+            let before: Vec<String> = rundir::list(&out)?.into_iter().map(|(d, _)| d.id).collect();
+            let args = RunArgs {
+                plan: PlanArgs {
+                    plan: p.into(),
+                    cell: Some(manifest.cell_file.clone()).filter(|f| f != "<embedded sim cell>"),
+                    seed: Some(manifest.seed),
+                },
+                out: out.clone(),
+                json: false,
+                quiet: true,
+            };
+            let result = run(&args, stop);
+            let made: Vec<String> = rundir::list(&out)?
+                .into_iter()
+                .map(|(d, _)| d.id)
+                .filter(|id| !before.contains(id))
+                .collect();
+            point.recalibration_runs.extend(made);
+            // The night stays on the chart whatever became of its
+            // recalibration (a fault, a stop): the error is returned after.
+            if let Err(e) = result {
+                failed = Some(e.context(format!("recalibration with {p}")));
+                break;
+            }
+        }
+        point.recalibrated = failed.is_none();
+    }
+    let mut text = serde_json::to_vec_pretty(&point).context("serialising the control chart")?;
+    text.push(b'\n');
+    rundir::write_atomic(&dir.file(rundir::CONTROL), &text)?;
+    if !json {
+        eprintln!(
+            "control: mean error {:+.2}° (n {}), EWMA {:+.2}° against ±{:.2}°: {}",
+            point.mean_error_deg,
+            point.n,
+            point.ewma_deg,
+            point.limit_deg,
+            if point.recalibrated {
+                "drift, recalibrated"
+            } else if point.signal {
+                "drift"
+            } else {
+                "in control"
+            }
+        );
+    }
+    match failed {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}

@@ -1,0 +1,96 @@
+//! `planrun resume RUN`: takes up an interrupted run where its journal
+//! ends. The heated, unmeasured specimen is scrapped, the design is rebuilt
+//! from the journal's cycles, and the simulated cell replays them so that it
+//! stands where the uninterrupted run would.
+
+use crate::cli::ResumeArgs;
+use crate::cmd::run::{finish_plan, production_times};
+use crate::exit::RunEnded;
+use crate::open;
+use crate::session::Session;
+use crate::stop::Stop;
+use anyhow::Context;
+use drivers::SimCell;
+use engine::design::PlanDesign;
+use engine::interpreter;
+use engine::plan;
+use engine::record::CycleRecord;
+use results::{Manifest, rundir};
+
+pub fn resume(args: &ResumeArgs, stop: &Stop) -> anyhow::Result<()> {
+    let dir = open::run_folder(&args.run, &args.out)?;
+    let manifest = Manifest::read(&dir.file(rundir::MANIFEST))?;
+    if manifest.status == "completed" {
+        anyhow::bail!(RunEnded {
+            code: crate::exit::INVALID,
+            message: format!("run {} is complete: there is nothing to resume", dir.id),
+        });
+    }
+    let plan = plan::parse(&manifest.plan_file, &manifest.plan_text)
+        .context("only plan runs can be resumed (the run's plan does not parse)")?;
+    let mut cell = drivers::cellfile::parse(&manifest.cell_file, &manifest.cell_text)?;
+    // An injected crash happens once: the resumed run is past it.
+    cell.faults.crash_after_cycles = None;
+    let seed = manifest.seed;
+    let contents = results::journal::read_all(&dir.file(rundir::JOURNAL))?;
+    let mut design = PlanDesign::new(&plan, seed);
+    production_times(&plan, &mut design)?;
+    engine::resume::rebuild(&mut design, &contents.cycles)
+        .map_err(|e| anyhow::anyhow!("cannot resume {}: {e}", dir.id))?;
+    // The simulated cell replays the ended cycles to be where the
+    // uninterrupted run would be; a remote cell simply goes on.
+    let mut sim: Box<dyn engine::cell::Cell> = match cell.kind {
+        drivers::cellfile::CellKind::Sim => {
+            let mut sim = SimCell::new(cell.clone(), seed);
+            engine::resume::replay(&plan, &contents.cycles, &mut sim)
+                .map_err(|e| anyhow::anyhow!("cannot resume {}: {e}", dir.id))?;
+            Box::new(sim)
+        }
+        drivers::cellfile::CellKind::Remote => open::cell(&cell, seed)?,
+    };
+    let s = &plan.specimen;
+    let scrapped: Vec<CycleRecord> = contents
+        .unfinished
+        .iter()
+        .filter_map(|(seq, p, phase)| {
+            engine::resume::scrap(*seq, p, *phase, s.length_mm, s.l_mm, s.alpha_deg)
+        })
+        .collect();
+    let next_seq = contents
+        .cycles
+        .iter()
+        .map(|c| c.seq + 1)
+        .chain(contents.unfinished.iter().map(|u| u.0 + 1))
+        .max()
+        .unwrap_or(0);
+    let done = contents.cycles.len();
+    let mut session = Session::resume(dir, manifest, &cell, contents.cycles, args.json, stop)?;
+    for c in &scrapped {
+        session.journal.add(c)?;
+    }
+    if !args.json {
+        eprintln!(
+            "resuming {} after {done} cycles{}",
+            session.dir.id,
+            if scrapped.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    " ({} specimen(s) scrapped: heated, never measured)",
+                    scrapped.len()
+                )
+            }
+        );
+    }
+    let summary = interpreter::run_from(
+        &plan,
+        &mut design,
+        &mut *sim,
+        &mut session.journal,
+        &mut session.hooks,
+        next_seq,
+    );
+    finish_plan(
+        &plan, seed, session, &design, summary, args.json, false, stop,
+    )
+}
