@@ -14,7 +14,7 @@ use std::path::PathBuf;
 
 #[derive(Debug, Args)]
 pub struct MeasureArgs {
-    /// The stereo calibration file (OpenCV FileStorage YAML, ../shared/GEOMETRY.md).
+    /// The stereo calibration file (OpenCV FileStorage YAML, docs/geometry.md).
     #[arg(long, value_name = "FILE")]
     pub calib: PathBuf,
     /// The left (camera 1) image.

@@ -137,7 +137,7 @@ fn bad_inputs_give_clear_errors_and_exit_codes() {
     assert!(stderr(&o).contains("junk.yaml"), "{}", stderr(&o));
     assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
 
-    // OpenCV YAML without the keys GEOMETRY.md requires.
+    // OpenCV YAML without the keys docs/geometry.md requires.
     let partial = d.join("partial.yaml");
     std::fs::write(&partial, "%YAML:1.0\n---\nimage_width: 1280\n").unwrap();
     let o = measure(&d, &partial, &l, &r, &[]);

@@ -191,7 +191,7 @@ impl Default for RemoteTimeouts {
     }
 }
 
-/// The process model's parameters (PROCESS_MODEL.md, keys under `process:`).
+/// The process model's parameters (docs/process-model.md, keys under `process:`).
 #[derive(Debug, Clone, PartialEq, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Process {

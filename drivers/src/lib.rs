@@ -1,5 +1,5 @@
 //! Implementations of the engine's cell ports. This crate has the simulated
-//! cell (the digital twin of ../shared/PROCESS_MODEL.md) and the cell-file
+//! cell (the digital twin of docs/process-model.md) and the cell-file
 //! loader; the robot and CAN drivers, the remote cell and the cell simulator
 //! are behind the feature `remote` (SocketCAN behind `socketcan`), the camera
 //! and OpenCV measurement drivers behind their own features, so that none of
@@ -34,7 +34,7 @@ pub enum Error {
         fault: engine::cell::CellFault,
     },
     /// A stereo calibration file that is missing, malformed or does not fit
-    /// the images (../shared/GEOMETRY.md).
+    /// the images (docs/geometry.md).
     #[error("calibration file {path}: {message}")]
     Calibration { path: String, message: String },
     /// A stereo pair that cannot be read or written, or whose images do not

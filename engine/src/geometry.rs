@@ -1,5 +1,5 @@
 //! Geometry-files and the production bending program: the bends of a preform
-//! in production order (../shared/GEOMETRY.md: l from the previous bending
+//! in production order (docs/geometry.md: l from the previous bending
 //! line, α and β in the frame of the segment before), turned into the
 //! commanded program with the parameter-file's heating times for each bend's
 //! angle and the offset table's correction. Everything is checked before the

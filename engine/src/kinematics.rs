@@ -1,4 +1,4 @@
-//! The kinematic model of one bend (../shared/GEOMETRY.md): the bending line,
+//! The kinematic model of one bend (docs/geometry.md): the bending line,
 //! the rotation of the free side about it, and the gripper's path, a sequence
 //! of poses turning about the bending line from flat to the commanded β.
 //! Angles are radians inside, degrees in the public fields named `_deg`.
@@ -103,7 +103,7 @@ mod tests {
         assert!((a - b).norm() < 1e-4, "{a} != {b}");
     }
 
-    /// The test vectors of GEOMETRY.md, at a few values of l.
+    /// The test vectors of docs/geometry.md, at a few values of l.
     #[test]
     fn geometry_test_vectors() {
         for l in [0.0, 60.0, 123.4] {

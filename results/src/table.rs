@@ -1,6 +1,6 @@
 //! The cycle table: one row per specimen, one schema for every run, so that a
 //! single glob (`runs/*/cycles.parquet`) loads all runs in Polars, pyarrow or
-//! DuckDB. The columns are documented in results/README.md; [`SCHEMA`] is the
+//! DuckDB. The columns are documented in docs/reference.md; [`SCHEMA`] is the
 //! contract and a test holds the written file to it.
 
 use crate::Error;

@@ -1,4 +1,4 @@
-//! The process model of ../shared/PROCESS_MODEL.md, as pure functions: the
+//! The process model of docs/process-model.md, as pure functions: the
 //! expected achieved β of one bend from the heating times, the commanded angle
 //! and the conditions. The simulated cell draws scatter around it; tests and
 //! simulations use it as the truth a choice is judged against.
@@ -68,7 +68,7 @@ mod tests {
         );
     }
 
-    /// The source paper's heating-time example (PROCESS_MODEL.md).
+    /// The source paper's heating-time example (docs/process-model.md).
     #[test]
     fn reproduces_the_papers_heating_curve() {
         let p = Process::default();

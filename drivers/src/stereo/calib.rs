@@ -1,4 +1,4 @@
-//! The stereo calibration file of ../shared/GEOMETRY.md: an OpenCV
+//! The stereo calibration file of docs/geometry.md: an OpenCV
 //! FileStorage YAML file with the image size, both cameras' intrinsics and
 //! distortion, the stereo extrinsics (X2 = R X1 + T, mm) and T_supply_cam1.
 //! Read and written through OpenCV's own FileStorage, so files from OpenCV
@@ -13,7 +13,7 @@ use opencv::core::{
 };
 use std::path::Path;
 
-/// One stereo calibration, as GEOMETRY.md fixes it.
+/// One stereo calibration, as docs/geometry.md fixes it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Calibration {
     pub image_width: u32,

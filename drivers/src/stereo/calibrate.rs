@@ -3,7 +3,7 @@
 //! cv::stereoCalibrate for R and T, and T_supply_cam1 from one pair whose
 //! board lies in the supply frame (its first inner corner at the origin, its
 //! first row of corners along x, its first column along y, as
-//! cv::findChessboardCorners orders them). The result is a GEOMETRY.md
+//! cv::findChessboardCorners orders them). The result is a docs/geometry.md
 //! calibration file's content with its RMS reprojection error.
 
 use super::calib::{Calibration, cv, values};

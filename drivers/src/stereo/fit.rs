@@ -2,7 +2,7 @@
 //! (least squares and RANSAC with a least-squares refinement), the split of a
 //! tape's point cloud into its two sides (the paper's iterative split, taken
 //! over split lines of every direction, with the smallest normalised error),
-//! and (l, α, β) from the two planes exactly as ../shared/GEOMETRY.md defines
+//! and (l, α, β) from the two planes exactly as docs/geometry.md defines
 //! them. Every input here is in the supply frame, in mm.
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
@@ -310,7 +310,7 @@ pub fn find_split(points: &[P3], max_angle: f64, bin_mm: f64, min_side: usize) -
 }
 
 /// (l, α, β) from the fixed side's and the free side's planes, per
-/// GEOMETRY.md. `None` where the planes are (numerically) parallel.
+/// docs/geometry.md. `None` where the planes are (numerically) parallel.
 pub fn bend_from_planes(fixed: &Plane, free: &Plane) -> Option<(f64, f64, f64)> {
     let z = P3::z();
     let x = P3::x();

@@ -2,12 +2,12 @@
 //! cell's camera would see of a bent specimen, from its own camera model
 //! (pinhole with OpenCV's distortion model, two toed-in cameras 500 mm below
 //! the tape). The scene is the two flat sides of the tape bent per
-//! ../shared/GEOMETRY.md (engine's `kinematics::Bend`), black, lit by a
+//! docs/geometry.md (engine's `kinematics::Bend`), black, lit by a
 //! speckle projector beside the cameras; the supply unit (a grey block behind
 //! the clamp edge) and a grey background far behind. Images get sensor noise
 //! (`render_mean` averages several grabs of one still specimen).
 //! The rig's calibration is exactly what a calibration of these cameras
-//! should find, in the GEOMETRY.md file format. Checkerboards are rendered
+//! should find, in the docs/geometry.md file format. Checkerboards are rendered
 //! for testing `planrun camera calibrate`.
 
 use super::calib::Calibration;

@@ -1,5 +1,5 @@
 # yaml-language-server: $schema=../schema/cell.schema.json
-# planrun cell file: the real bending cell (../shared/PAPER.md, section 3): a
+# planrun cell file: the real bending cell (the source paper, section 3): a
 # KUKA robot driven over Ethernet through KukaVarProxy, running
 # krl/planrun_bend.src, and the supply unit (feed roller, clamp, cover,
 # halogen lamp, cutter) on the CAN bus (frames: docs/can-frames.md).
@@ -9,8 +9,8 @@
 #   planrun cell check cells/real.yaml
 #
 # connects to each part, reads its state (robot position and fault, the
-# supply unit's status, the camera) and moves nothing. README.md, "Running on
-# the real cell", has the set-up (CAN adapter, KukaVarProxy, the KRL program).
+# supply unit's status, the camera) and moves nothing. docs/operating.md
+# has the set-up (CAN adapter, KukaVarProxy, the KRL program).
 version: 1
 name: real
 kind: remote

@@ -3,7 +3,7 @@
 # This is the embedded default (`cell: sim` in a plan); copy it and change any
 # key to simulate another cell, then name the copy in a plan's `cell:` or with
 # `--cell FILE`. The process model and every key's meaning are in
-# ../shared/PROCESS_MODEL.md; the defaults reproduce the source paper's
+# docs/process-model.md; the defaults reproduce the source paper's
 # heating-time example (no bend up to 2.0 s, about -32° at 3.0 s, then
 # saturating near -43° for a -45° bend).
 version: 1
