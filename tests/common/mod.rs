@@ -1,5 +1,6 @@
-//! Helpers the end-to-end test files share: the repository, a fresh scratch
-//! folder, running the built `planrun`, the test Python, one JSON object.
+//! Helpers the end-to-end test files share: the repository and its plans, a
+//! fresh scratch folder, running the built `planrun`, the test Python, one
+//! JSON object, a run's cycles and folders, a parameter-file for production.
 // Each test file uses its own subset of these.
 #![allow(dead_code)]
 
@@ -55,4 +56,57 @@ pub fn journal_cycles(run_dir: &Path) -> Vec<Value> {
                 .cloned()
         })
         .collect()
+}
+
+pub fn plan(name: &str) -> String {
+    repo().join("plans").join(name).display().to_string()
+}
+
+/// The run folders under `<dir>/runs` (none if it does not exist).
+pub fn run_folders(dir: &Path) -> Vec<PathBuf> {
+    std::fs::read_dir(dir.join("runs"))
+        .map(|d| {
+            d.filter_map(|e| e.ok())
+                .map(|e| e.path())
+                .filter(|p| p.is_dir())
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// A parameter-file covering ±45° (reaching ±25..65°) at the heating time
+/// heat_sweep finds, as production would have it.
+pub fn write_params(dir: &Path) {
+    std::fs::create_dir_all(dir.join("params")).unwrap();
+    let entry = |b: f64| {
+        format!(
+            "- beta_deg: {b}\n  preheat_s: 3.0\n  heating_s: 1.7\n  run_id: test\n  updated_at: now\n"
+        )
+    };
+    std::fs::write(
+        dir.join("params/TC960.yaml"),
+        format!(
+            "version: 1\nmaterial: TC960\nentries:\n{}{}",
+            entry(-45.0),
+            entry(45.0)
+        ),
+    )
+    .unwrap();
+}
+
+/// The fields a cycle's outcome is judged by (not its number or times).
+pub fn outcome_of(c: &Value) -> Value {
+    let keys = [
+        "point",
+        "replicate",
+        "preheat_s",
+        "heating_s",
+        "beta_target_deg",
+        "beta_cmd_deg",
+        "measured_beta_deg",
+        "measured_alpha_deg",
+        "measured_l_mm",
+        "status",
+    ];
+    Value::Object(keys.iter().map(|k| (k.to_string(), c[k].clone())).collect())
 }

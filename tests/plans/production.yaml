@@ -1,4 +1,4 @@
-# The simulated production of the recalibration campaign (tests/cli.rs): a
+# The simulated production of the recalibration campaign (tests/schedule.rs): a
 # preform of negative bends that the -45° parameters cover.
 version: 1
 name: production

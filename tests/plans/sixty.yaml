@@ -1,4 +1,4 @@
-# A 60-cycle plan for the crash-and-resume test (tests/cli.rs).
+# A 60-cycle plan for the crash-and-resume test (tests/resume.rs).
 version: 1
 name: sixty
 material: TC960

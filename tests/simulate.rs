@@ -1,0 +1,144 @@
+//! End-to-end tests of the commands that judge and fit without bending:
+//! `planrun simulate` (a plan against the simulated truth, its table) and
+//! `planrun choose` (a run's specimens fitted again with other costs).
+
+use std::path::PathBuf;
+use std::process::Command;
+
+mod common;
+use common::{json, plan, planrun, python, run_folders};
+
+fn scratch(name: &str) -> PathBuf {
+    common::scratch_for("simulate", name)
+}
+
+#[test]
+fn simulate_judges_a_plan_against_the_truth_and_writes_its_table() {
+    let dir = scratch("simulate");
+    let heat = plan("heat_sweep.yaml");
+    let args = [
+        "simulate",
+        &heat,
+        "--replicates",
+        "8",
+        "--seed",
+        "5",
+        "--vary",
+        "e50_s=2.5..3.0",
+        "--vary",
+        "measurement.beta_noise_deg=0.3..0.6",
+        "--json",
+    ];
+    let v = json(&planrun(&dir, &args));
+    let s = &v["summary"];
+    assert_eq!(s["replicates"], 8);
+    assert_eq!(s["chosen"], 8);
+    assert_eq!(s["specimens"]["median"], 12.0);
+    // A heat sweep's choice is never worse than the optimum.
+    assert!(s["regret"]["median"].as_f64().unwrap() >= 0.0);
+    assert!(s["relative_regret"]["p90"].as_f64().unwrap() < 0.2, "{s}");
+    // Nothing is written to the parameter-file.
+    assert!(!dir.join("params").exists());
+    let table = dir
+        .join(v["simulation_dir"].as_str().unwrap())
+        .join("simulation.parquet");
+    let script = "import sys, polars as pl\n\
+        d = pl.read_parquet(sys.argv[1])\n\
+        assert d.height == 8, d.height\n\
+        assert d['process.e50_s'].is_between(2.5, 3.0).all()\n\
+        assert d['measurement.beta_noise_deg'].is_between(0.3, 0.6).all()\n\
+        assert (d['specimens'] == 12).all()\n\
+        assert (d['regret'] >= 0).all()\n\
+        print(d['replicate'].n_unique())\n";
+    let py = Command::new(python())
+        .args(["-c", script, table.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        py.status.success(),
+        "{}",
+        String::from_utf8_lossy(&py.stderr)
+    );
+    assert_eq!(String::from_utf8_lossy(&py.stdout).trim(), "8");
+    // The simulation's folder is not a run: `runs` lists none.
+    let listed = planrun(&dir, &["runs", "--json"]);
+    assert!(listed.status.success());
+    assert!(String::from_utf8_lossy(&listed.stdout).trim().is_empty());
+
+    // Same seed, same outcomes, whatever the threads.
+    let one_thread: Vec<&str> = args.iter().copied().chain(["--threads", "1"]).collect();
+    let again = json(&planrun(&dir, &one_thread));
+    assert_eq!(again["summary"], v["summary"]);
+}
+
+#[test]
+fn simulate_refuses_what_it_cannot_simulate() {
+    let dir = scratch("simulate-bad");
+    let bad_key = planrun(
+        &dir,
+        &["simulate", &plan("heat_sweep.yaml"), "--vary", "e50=2..3"],
+    );
+    assert_eq!(bad_key.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&bad_key.stderr).contains("process.e50_s"),
+        "{}",
+        String::from_utf8_lossy(&bad_key.stderr)
+    );
+    let bad_range = planrun(
+        &dir,
+        &["simulate", &plan("heat_sweep.yaml"), "--vary", "e50_s=3..2"],
+    );
+    assert_eq!(bad_range.status.code(), Some(2));
+    let no_choice = planrun(&dir, &["simulate", &plan("offset_table.yaml")]);
+    assert_eq!(no_choice.status.code(), Some(2));
+    assert!(run_folders(&dir).is_empty());
+}
+
+#[test]
+fn choose_fits_a_run_again_with_other_costs() {
+    let dir = scratch("choose");
+    let v = json(&planrun(
+        &dir,
+        &[&plan("heat_sweep.yaml"), "--seed", "3", "--json"],
+    ));
+    let id = v["run_id"].as_str().unwrap().to_string();
+    let before = v["choice"]["heating_s"].as_f64().unwrap();
+    let same = json(&planrun(&dir, &["choose", &id, "--json"]));
+    assert_eq!(same["choices"][0]["heating_s"].as_f64().unwrap(), before);
+    // Time costing four times as much: a shorter heating time.
+    let cheap = json(&planrun(
+        &dir,
+        &[
+            "choose",
+            &id,
+            "--objective",
+            "{compromise: {per_deg: 1.0, per_s: 2.0}}",
+            "--json",
+        ],
+    ));
+    let after = cheap["choices"][0]["heating_s"].as_f64().unwrap();
+    assert!(after < before, "{after} vs {before}");
+    assert_eq!(cheap["specimens"], 12);
+    // Two runs pooled.
+    let v2 = json(&planrun(
+        &dir,
+        &[&plan("heat_sweep.yaml"), "--seed", "4", "--json"],
+    ));
+    let pooled = json(&planrun(
+        &dir,
+        &["choose", &id, v2["run_id"].as_str().unwrap(), "--json"],
+    ));
+    assert_eq!(pooled["specimens"], 24);
+    // A bad objective names itself.
+    let bad = planrun(
+        &dir,
+        &[
+            "choose",
+            &id,
+            "--objective",
+            "{compromise: {per_deg: -1, per_s: 1}}",
+        ],
+    );
+    assert_eq!(bad.status.code(), Some(3));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("per_deg"));
+}
