@@ -8,6 +8,10 @@ cd "$(dirname "$0")/.."
 
 scripts/setup.sh --test
 export PLANRUN_PYTHON="${PLANRUN_VENV:-$HOME/.cache/planrun/venv}/bin/python"
+# A test that needs the Python (or its Chromium) skips itself when
+# PLANRUN_PYTHON is unset, so that `cargo test` passes on a laptop without
+# them; here a skip is a failure: the whole suite runs or none of it passes.
+export PLANRUN_REQUIRE_ALL=1
 # Clones share one build folder (.ci/run), and cargo may reuse a test binary
 # built in another clone: the snapshot tests must read this clone's snapshots.
 export INSTA_WORKSPACE_ROOT="$PWD"

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use std::process::Command;
 
 mod common;
-use common::{journal_cycles, json, plan, planrun, python, repo, write_params};
+use common::{journal_cycles, json, plan, planrun, python_or_skip, repo, write_params};
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch_for("bend", name)
@@ -152,21 +152,24 @@ fn an_offset_table_run_writes_its_table_and_report_and_a_failed_one_writes_nothi
     );
     // The report shows the error before and after, the correction curve and
     // the errors in run order.
-    let out = Command::new(python())
-        .arg(repo().join("tests/report_check.py"))
-        .arg(format!(
-            "{}:3:{}",
-            run_dir.join("report.html").display(),
-            j["specimens"]
-        ))
-        .output()
-        .expect("python3 runs");
-    assert!(
-        out.status.success(),
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let test = "an_offset_table_run_writes_its_table_and_report_and_a_failed_one_writes_nothing (its report in Chromium)";
+    if let Some(py) = python_or_skip(test) {
+        let out = Command::new(py)
+            .arg(repo().join("tests/report_check.py"))
+            .arg(format!(
+                "{}:3:{}",
+                run_dir.join("report.html").display(),
+                j["specimens"]
+            ))
+            .output()
+            .expect("python3 runs");
+        assert!(
+            out.status.success(),
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
 
     // A run a fault aborts leaves the table as it was.
     let cell = dir.join("faulty.yaml");

@@ -14,7 +14,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 mod common;
-use common::{planrun, python, repo};
+use common::{planrun, python_or_skip, repo};
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch_for("remote", name)
@@ -269,9 +269,13 @@ fn the_shipped_remote_cell_files_validate() {
 
 #[test]
 fn python_cans_socketcand_client_speaks_with_the_simulator() {
+    let Some(python) = python_or_skip("python_cans_socketcand_client_speaks_with_the_simulator")
+    else {
+        return;
+    };
     let sim = Sim::start(&[]);
     let (host, port) = sim.can.rsplit_once(':').unwrap();
-    let out = Command::new(python())
+    let out = Command::new(python)
         .arg(repo().join("tests/socketcand_python.py"))
         .args([host, port, "can0"])
         .output()

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use std::process::Command;
 
 mod common;
-use common::{json, plan, planrun, python, repo, write_params};
+use common::{json, plan, planrun, python_or_skip, repo, write_params};
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch_for("report", name)
@@ -15,6 +15,8 @@ fn scratch(name: &str) -> PathBuf {
 
 #[test]
 fn every_example_plan_runs_and_python_reads_all_runs_with_one_glob() {
+    // Without the test Python, the runs, reports and listings are still checked.
+    let python = python_or_skip("every_example_plan_runs_and_python_reads_all_runs_with_one_glob");
     let dir = scratch("all");
     let mut rows = 0;
     let mut runs = 0;
@@ -65,18 +67,20 @@ fn every_example_plan_runs_and_python_reads_all_runs_with_one_glob() {
     reports.push(format!("{}:1:0", dir.join("runs/history.html").display()));
 
     // The reports as a browser shows them: headless Chromium, no network.
-    let out = Command::new(python())
-        .arg(repo().join("tests/report_check.py"))
-        .args(&reports)
-        .output()
-        .expect("python3 runs");
-    assert!(
-        out.status.success(),
-        "reports failed in Chromium (the test command installs chromium and playwright):\n{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    eprintln!("{}", String::from_utf8_lossy(&out.stdout));
+    if let Some(python) = &python {
+        let out = Command::new(python)
+            .arg(repo().join("tests/report_check.py"))
+            .args(&reports)
+            .output()
+            .expect("python3 runs");
+        assert!(
+            out.status.success(),
+            "reports failed in Chromium (the test command installs chromium and playwright):\n{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        eprintln!("{}", String::from_utf8_lossy(&out.stdout));
+    }
     assert_eq!(rows, 12 + 24 + 8);
     let listed = planrun(&dir, &["runs"]);
     assert!(listed.status.success());
@@ -95,7 +99,11 @@ fn every_example_plan_runs_and_python_reads_all_runs_with_one_glob() {
     assert_eq!(lines[1]["plan"], "factorial");
     assert_eq!(lines[1]["choices"].as_array().unwrap().len(), 2);
     // factorial.yaml chooses for both of its targets.
-    let out = Command::new(python())
+    let Some(python) = &python else {
+        std::fs::remove_dir_all(&dir).unwrap();
+        return;
+    };
+    let out = Command::new(python)
         .arg(repo().join("tests/read_runs.py"))
         .arg(dir.join("runs"))
         .arg(rows.to_string())
@@ -110,7 +118,7 @@ fn every_example_plan_runs_and_python_reads_all_runs_with_one_glob() {
     );
     eprintln!("{}", String::from_utf8_lossy(&out.stdout));
     // The shipped example analysis runs over the same runs.
-    let out = Command::new(python())
+    let out = Command::new(python)
         .arg(repo().join("examples/analysis.py"))
         .arg(dir.join("runs"))
         .output()
@@ -128,6 +136,9 @@ fn every_example_plan_runs_and_python_reads_all_runs_with_one_glob() {
 /// its plots and cycle table, no console errors and no request off the page.
 #[test]
 fn every_example_plans_report_renders_in_chromium() {
+    let Some(python) = python_or_skip("every_example_plans_report_renders_in_chromium") else {
+        return;
+    };
     let dir = scratch("reports");
     write_params(&dir);
     std::fs::create_dir_all(dir.join("plans")).unwrap();
@@ -153,7 +164,7 @@ fn every_example_plans_report_renders_in_chromium() {
         reports.push(format!("{}:2:{}", report.display(), j["specimens"]));
     }
     assert!(reports.len() >= 7, "{names:?}");
-    let out = Command::new(python())
+    let out = Command::new(python)
         .arg(repo().join("tests/report_check.py"))
         .args(&reports)
         .output()

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::process::Command;
 
 mod common;
-use common::{planrun, python, repo};
+use common::{planrun, python_or_skip, repo};
 
 #[test]
 fn the_shipped_json_schemas_are_the_generated_ones() {
@@ -26,6 +26,9 @@ fn the_shipped_json_schemas_are_the_generated_ones() {
 /// the example plans pass both, every plan in tests/bad_plans fails both.
 #[test]
 fn the_json_schema_rejects_what_validate_rejects() {
+    let Some(python) = python_or_skip("the_json_schema_rejects_what_validate_rejects") else {
+        return;
+    };
     let mut good: Vec<PathBuf> = ["plans", "engine/tests/cases"]
         .iter()
         .flat_map(|d| std::fs::read_dir(repo().join(d)).unwrap())
@@ -39,7 +42,7 @@ fn the_json_schema_rejects_what_validate_rejects() {
         .collect();
     assert!(good.len() >= 6 && bad.len() >= 15);
 
-    let out = Command::new(python())
+    let out = Command::new(python)
         .arg(repo().join("tests/schema_check.py"))
         .arg(repo().join("schema/plan.schema.json"))
         .args(good.iter().chain(&bad))

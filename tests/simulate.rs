@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::Command;
 
 mod common;
-use common::{json, plan, planrun, python, run_folders};
+use common::{json, plan, planrun, python_or_skip, run_folders};
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch_for("simulate", name)
@@ -50,16 +50,20 @@ fn simulate_judges_a_plan_against_the_truth_and_writes_its_table() {
         assert (d['specimens'] == 12).all()\n\
         assert (d['regret'] >= 0).all()\n\
         print(d['replicate'].n_unique())\n";
-    let py = Command::new(python())
-        .args(["-c", script, table.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(
-        py.status.success(),
-        "{}",
-        String::from_utf8_lossy(&py.stderr)
-    );
-    assert_eq!(String::from_utf8_lossy(&py.stdout).trim(), "8");
+    let test =
+        "simulate_judges_a_plan_against_the_truth_and_writes_its_table (its table read by Polars)";
+    if let Some(python) = python_or_skip(test) {
+        let py = Command::new(python)
+            .args(["-c", script, table.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(
+            py.status.success(),
+            "{}",
+            String::from_utf8_lossy(&py.stderr)
+        );
+        assert_eq!(String::from_utf8_lossy(&py.stdout).trim(), "8");
+    }
     // The simulation's folder is not a run: `runs` lists none.
     let listed = planrun(&dir, &["runs", "--json"]);
     assert!(listed.status.success());
