@@ -1,13 +1,18 @@
 //! End-to-end tests of `planrun resume`: a run killed at random points, or cut
 //! by an injected power failure, resumes to the uninterrupted run's cycles; an
-//! adaptive run's journal rebuilds its search.
+//! adaptive run's journal rebuilds its search; a run of every design kind
+//! (static, adaptive, offset table, nightly control) resumes after SIGKILL.
 
 use serde_json::Value;
 use std::path::PathBuf;
 use std::process::Command;
+use std::time::Duration;
 
 mod common;
-use common::{journal_cycles, json, outcome_of, plan, planrun, repo, run_folders};
+use common::{
+    Background, copy_plans, journal_cycles, json, manifest, outcome_of, paced_cell, plan,
+    plan_on_cell, planrun, repo, run_folders, wait_for_cycles, write_params,
+};
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch_for("resume", name)
@@ -202,4 +207,112 @@ fn an_adaptive_run_records_its_search_and_resumes_after_a_kill() {
     let a: Vec<Value> = journal_cycles(&run).iter().map(outcome_of).collect();
     let b: Vec<Value> = journal_cycles(&copy).iter().map(outcome_of).collect();
     assert_eq!(a, b);
+}
+
+/// A shipped plan of design kind `kind`, on a paced cell (a cycle in about
+/// 0.15 s), in a scratch folder with a copy of plans/ and a parameter-file;
+/// the offset table with three fulcrums and one validation round.
+fn kind_on_a_paced_cell(name: &str, kind: &str) -> (PathBuf, String) {
+    let dir = scratch(name);
+    copy_plans(&dir);
+    write_params(&dir);
+    let cell = paced_cell(&dir, 0.012);
+    let mut text = plan_on_cell(kind, &cell);
+    if kind == "offset_table.yaml" {
+        text = text
+            .replace(
+                "fulcrums_deg: [-70, -55, -40, -25, -10, 10, 25, 40, 60]",
+                "fulcrums_deg: [-55, -25, 40]",
+            )
+            .replace("rounds: 3", "rounds: 1")
+            .replace("midpoints: true", "midpoints: false");
+    }
+    let file = format!("plans/paced-{kind}");
+    std::fs::write(dir.join(&file), text).unwrap();
+    (dir, file)
+}
+
+/// Issue 16: a plan of every design kind, killed (SIGKILL, as the README's
+/// systemd unit does after its stop timeout) in mid-run, resumes with
+/// `planrun resume` to the uninterrupted run's cycles, apart from the
+/// specimen heated when the process died (scrap). `resume` built the
+/// nightly control's design on the path that panicked.
+fn a_killed_run_of_this_kind_resumes(kind: &str) {
+    let (dir, file) = kind_on_a_paced_cell(&format!("kill-{kind}"), kind);
+    let run = |out: &str| {
+        vec![
+            file.clone(),
+            "--seed".into(),
+            "8".into(),
+            "--out".into(),
+            out.into(),
+        ]
+    };
+    let mut reference = run("reference");
+    reference.push("--json".into());
+    let reference = json(&planrun(
+        &dir,
+        &reference.iter().map(String::as_str).collect::<Vec<_>>(),
+    ));
+    assert_eq!(reference["status"], "completed", "{kind}");
+    let expected: Vec<Value> = journal_cycles(&dir.join(reference["run_dir"].as_str().unwrap()))
+        .iter()
+        .map(outcome_of)
+        .collect();
+    assert!(expected.len() >= 4, "{kind}: {} cycles", expected.len());
+
+    let args = run("killed");
+    let mut child = Background::start(&dir, &args.iter().map(String::as_str).collect::<Vec<_>>());
+    let Some(killed) = wait_for_cycles(&dir.join("killed"), 2, Duration::from_secs(60)) else {
+        panic!("{kind}: no 2 cycles within 60 s: {}", child.stderr());
+    };
+    // Into the next cycle, past its feed: its specimen may be heated.
+    std::thread::sleep(Duration::from_millis(60));
+    child.signal("KILL");
+    assert!(child.wait_for(Duration::from_secs(5)).is_some(), "{kind}");
+    assert!(
+        journal_cycles(&killed).len() < expected.len(),
+        "{kind}: killed too late"
+    );
+
+    let resumed = planrun(&dir, &["resume", killed.to_str().unwrap(), "--json"]);
+    let err = String::from_utf8_lossy(&resumed.stderr).into_owned();
+    assert!(!err.contains("panicked"), "{kind}: resume panicked: {err}");
+    let j = json(&resumed);
+    assert_eq!(j["status"], "completed", "{kind}");
+    let cycles = journal_cycles(&killed);
+    let mut seqs: Vec<u64> = cycles.iter().map(|c| c["seq"].as_u64().unwrap()).collect();
+    seqs.dedup();
+    assert_eq!(seqs.len(), cycles.len(), "{kind}: a cycle recorded twice");
+    let got: Vec<Value> = cycles
+        .iter()
+        .filter(|c| c["status"] != "scrap")
+        .map(outcome_of)
+        .collect();
+    assert_eq!(
+        got, expected,
+        "{kind}: the resumed run differs from the uninterrupted one"
+    );
+    assert_eq!(manifest(&killed)["status"], "completed", "{kind}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_killed_static_sweep_resumes() {
+    a_killed_run_of_this_kind_resumes("heat_sweep.yaml");
+}
+
+#[test]
+fn a_killed_adaptive_search_resumes() {
+    a_killed_run_of_this_kind_resumes("adaptive_heating.yaml");
+}
+
+#[test]
+fn a_killed_offset_table_resumes() {
+    a_killed_run_of_this_kind_resumes("offset_table.yaml");
+}
+
+#[test]
+fn a_killed_nightly_control_resumes() {
+    a_killed_run_of_this_kind_resumes("nightly.yaml");
 }

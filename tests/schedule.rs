@@ -1,12 +1,19 @@
 //! End-to-end tests of `planrun schedule` and the nightly control it runs:
 //! plans run when their cron schedule comes round; a two-week campaign with
-//! the nightly recalibration keeps production within a degree.
+//! the nightly recalibration keeps production within a degree; SIGINT and
+//! SIGTERM stop a scheduled plan of every design kind within a cycle; a plan
+//! that never ran, and a fresh checkout without a parameter-file, are
+//! announced as what they are.
 
 use serde_json::Value;
 use std::path::PathBuf;
+use std::time::{Duration, Instant};
 
 mod common;
-use common::{journal_cycles, json, plan, planrun, repo, run_folders};
+use common::{
+    Background, copy_plans, journal_cycles, json, manifest, paced_cell, plan, plan_on_cell,
+    planrun, repo, run_folders, unfinished_cycles, wait_for_cycles, write_params,
+};
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch_for("schedule", name)
@@ -198,4 +205,190 @@ fn a_two_week_campaign_keeps_production_within_a_degree() {
         !nights.is_empty() && nights.len() < 14,
         "recalibrating only on the nights the drift calls for: {nights:?}"
     );
+}
+
+/// A scratch folder for the scheduler: `sched/` holding the one plan
+/// `kind` (a shipped plan of that design kind, due at once, on a cell paced
+/// so that a cycle takes about 1 s), and a parameter-file.
+fn due_on_a_paced_cell(name: &str, kind: &str) -> PathBuf {
+    let dir = scratch(name);
+    write_params(&dir);
+    std::fs::create_dir_all(dir.join("sched")).unwrap();
+    let cell = paced_cell(&dir, 0.08);
+    let mut text = plan_on_cell(kind, &cell);
+    if !text.contains("\nschedule:") {
+        text = text.replacen("\ncell:", "\nschedule: \"0 2 * * *\"\ncell:", 1);
+    }
+    if kind == "offset_table.yaml" {
+        // Three fulcrums, one validation round: about 10 cycles.
+        text = text
+            .replace(
+                "fulcrums_deg: [-70, -55, -40, -25, -10, 10, 25, 40, 60]",
+                "fulcrums_deg: [-55, -25, 40]",
+            )
+            .replace("replicates: 3", "replicates: 2")
+            .replace("rounds: 3", "rounds: 1")
+            .replace("midpoints: true", "midpoints: false");
+    }
+    std::fs::write(dir.join("sched").join(kind), text).unwrap();
+    dir
+}
+
+/// Issue 16: under `planrun schedule`, SIGINT (Ctrl-C) and SIGTERM (the
+/// service manager's stop) did not stop the running plan. The scheduler
+/// must end the current cycle, switch the lamp off, mark the run
+/// interrupted and exit 130 within a cycle; `planrun resume` completes the
+/// run.
+fn a_signal_stops_the_scheduled_plan_within_a_cycle(kind: &str, signal: &str) {
+    let dir = due_on_a_paced_cell(&format!("{signal}-{kind}"), kind);
+    let mut scheduler = Background::start(&dir, &["schedule", "sched"]);
+    let Some(run) = wait_for_cycles(&dir.join("runs"), 1, Duration::from_secs(60)) else {
+        panic!("{kind}: no cycle ended within 60 s: {}", scheduler.stderr());
+    };
+    scheduler.signal(signal);
+    let signalled = Instant::now();
+    let ended_before = journal_cycles_so_far(&run);
+    let status = scheduler.wait_for(Duration::from_secs(5));
+    let after = signalled.elapsed();
+    let err = scheduler.stderr();
+    let Some(status) = status else {
+        panic!(
+            "{kind}: the scheduler still runs {after:?} after SIG{signal} ({} cycles since): {err}",
+            journal_cycles_so_far(&run) - ended_before
+        );
+    };
+    assert_eq!(
+        status.code(),
+        Some(130),
+        "{kind}: SIG{signal}: the scheduler exited {status} after {after:?}: {err}"
+    );
+    let ended = journal_cycles(&run).len();
+    assert!(
+        ended <= ended_before + 1,
+        "{kind}: {} cycles ended after SIG{signal}, not at most the one running",
+        ended - ended_before
+    );
+    // The cycle that was running ended (the lamp goes off at its end):
+    // nothing was left heated.
+    assert_eq!(unfinished_cycles(&run), Vec::<u64>::new(), "{kind}");
+    let m = manifest(&run);
+    assert_eq!(m["status"], "interrupted", "{kind}: {m}");
+    assert!(m["ended_at"].is_string(), "{kind}: {m}");
+    assert!(
+        err.contains("planrun resume"),
+        "{kind}: say how to go on: {err}"
+    );
+
+    let resumed = json(&planrun(&dir, &["resume", run.to_str().unwrap(), "--json"]));
+    assert_eq!(resumed["status"], "completed", "{kind}");
+    assert_eq!(manifest(&run)["status"], "completed", "{kind}");
+    let cycles = journal_cycles(&run);
+    let mut seqs: Vec<u64> = cycles.iter().map(|c| c["seq"].as_u64().unwrap()).collect();
+    seqs.dedup();
+    assert_eq!(seqs.len(), cycles.len(), "{kind}: a cycle recorded twice");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The ended cycles of a run's journal while it is being written.
+fn journal_cycles_so_far(run: &std::path::Path) -> usize {
+    common::journal_entries(run)
+        .iter()
+        .filter(|e| e.get("cycle").is_some())
+        .count()
+}
+
+#[test]
+fn sigint_stops_a_scheduled_static_sweep_within_a_cycle() {
+    a_signal_stops_the_scheduled_plan_within_a_cycle("heat_sweep.yaml", "INT");
+}
+
+#[test]
+fn sigterm_stops_a_scheduled_static_sweep_within_a_cycle() {
+    a_signal_stops_the_scheduled_plan_within_a_cycle("heat_sweep.yaml", "TERM");
+}
+
+#[test]
+fn sigint_stops_a_scheduled_adaptive_search_within_a_cycle() {
+    a_signal_stops_the_scheduled_plan_within_a_cycle("adaptive_heating.yaml", "INT");
+}
+
+#[test]
+fn sigterm_stops_a_scheduled_adaptive_search_within_a_cycle() {
+    a_signal_stops_the_scheduled_plan_within_a_cycle("adaptive_heating.yaml", "TERM");
+}
+
+#[test]
+fn sigint_stops_a_scheduled_offset_table_within_a_cycle() {
+    a_signal_stops_the_scheduled_plan_within_a_cycle("offset_table.yaml", "INT");
+}
+
+#[test]
+fn sigterm_stops_a_scheduled_offset_table_within_a_cycle() {
+    a_signal_stops_the_scheduled_plan_within_a_cycle("offset_table.yaml", "TERM");
+}
+
+#[test]
+fn sigint_stops_a_scheduled_nightly_control_within_a_cycle() {
+    a_signal_stops_the_scheduled_plan_within_a_cycle("nightly.yaml", "INT");
+}
+
+#[test]
+fn sigterm_stops_a_scheduled_nightly_control_within_a_cycle() {
+    a_signal_stops_the_scheduled_plan_within_a_cycle("nightly.yaml", "TERM");
+}
+
+/// Issue 16: the scheduler announced a plan that never ran as "due
+/// 1970-01-01T02:00:00". It says the plan never ran.
+#[test]
+fn schedule_announces_a_plan_that_never_ran_as_never_run() {
+    let dir = scratch("never");
+    std::fs::create_dir_all(dir.join("sched")).unwrap();
+    let text = std::fs::read_to_string(plan("heating_curve.yaml"))
+        .unwrap()
+        .replace("choose:", "schedule: \"0 2 * * *\"\nchoose:");
+    std::fs::write(dir.join("sched/curve.yaml"), text).unwrap();
+    let out = planrun(&dir, &["schedule", "sched", "--once"]);
+    let said =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{said}");
+    assert_eq!(run_folders(&dir).len(), 1, "a plan that never ran is due");
+    assert!(!said.contains("1970"), "{said}");
+    assert!(
+        said.lines()
+            .any(|l| l.contains("heating_curve") && l.contains("never")),
+        "the plan is not announced as never run: {said}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Issue 16: on a fresh checkout, `planrun schedule plans/ --once` stopped
+/// with "nightly: params/TC960.yaml: No such file or directory (os error 2):
+/// No such file or directory (os error 2)" and exited 0 (a systemd timer
+/// reported success). It names the missing parameter-file once, the plan
+/// that makes one, and exits non-zero.
+#[test]
+fn schedule_on_a_fresh_checkout_says_the_parameter_file_is_missing_once() {
+    let dir = scratch("fresh");
+    copy_plans(&dir);
+    let out = planrun(&dir, &["schedule", "plans/", "--once"]);
+    let said =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success(),
+        "a night that could not run must not exit 0: {said}"
+    );
+    assert_eq!(
+        said.matches("params/TC960.yaml").count(),
+        1,
+        "the missing file named once: {said}"
+    );
+    assert!(
+        said.matches("No such file or directory").count() <= 1,
+        "{said}"
+    );
+    assert!(
+        said.contains("plans/adaptive_heating.yaml"),
+        "the plan that makes the parameter-file is not named: {said}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }
