@@ -3,8 +3,9 @@
 //! (its cycles and choice equal the in-process simulated cell's, seed for
 //! seed), faults through the processes (a robot that stops answering, a
 //! killed planrun whose lamp the unit switches off), resuming a killed run
-//! on the remote cell, `planrun bend`, `planrun cell check`, and
-//! python-can's socketcand client talking to the simulator's CAN side.
+//! on the remote cell, `planrun bend`, `planrun cell check`, SIGINT and
+//! SIGTERM stopping `planrun run` and `planrun schedule` with the lamp off,
+//! and python-can's socketcand client talking to the simulator's CAN side.
 
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
@@ -506,4 +507,54 @@ fn ctrl_c_stops_a_remote_run_between_cycles_with_the_lamp_off() {
     let ev = sim.events_until("can: connection closed", Duration::from_secs(2));
     let last_lamp = ev.iter().rev().find(|e| e.contains("lamp ")).unwrap();
     assert!(last_lamp.starts_with("event: lamp off"), "{ev:?}");
+}
+
+/// Issue 16: SIGINT and SIGTERM did not stop a plan `planrun schedule` ran.
+/// On the remote cell the lamp is seen: the scheduler ends the running
+/// cycle, the simulator's last lamp event is "lamp off", the run is marked
+/// interrupted and the scheduler exits 130.
+fn a_signal_stops_a_scheduled_remote_run_with_the_lamp_off(signal: &str) {
+    let dir = scratch(&format!("schedule-{signal}"));
+    let paced = common::paced_cell(&dir, 0.05);
+    let sim = Sim::start(&["--cell", &paced]);
+    let cell = sim.cell_file(&dir, FAST);
+    std::fs::create_dir_all(dir.join("sched")).unwrap();
+    let plan = common::plan_on_cell("heat_sweep.yaml", &cell).replacen(
+        "\ncell:",
+        "\nschedule: \"0 2 * * *\"\ncell:",
+        1,
+    );
+    std::fs::write(dir.join("sched/heat_sweep.yaml"), plan).unwrap();
+    let mut scheduler = common::Background::start(&dir, &["schedule", "sched"]);
+    let ev = sim.events_until("lamp on", Duration::from_secs(20));
+    assert!(
+        ev.iter().any(|e| e.contains("lamp on")),
+        "{ev:?} {}",
+        scheduler.stderr()
+    );
+    scheduler.signal(signal);
+    let status = scheduler.wait_for(Duration::from_secs(5));
+    assert_eq!(
+        status.and_then(|s| s.code()),
+        Some(130),
+        "SIG{signal}: the scheduler ended with {status:?} (None: still running after 5 s): {}",
+        scheduler.stderr()
+    );
+    let ev = sim.events_until("can: connection closed", Duration::from_secs(2));
+    let last_lamp = ev.iter().rev().find(|e| e.contains("lamp ")).unwrap();
+    assert!(last_lamp.starts_with("event: lamp off"), "{ev:?}");
+    let run = only_run(&dir);
+    assert_eq!(common::manifest(&run)["status"], "interrupted");
+    let c = cycles(&run);
+    assert!(!c.is_empty() && c.len() < 12, "{}", c.len());
+}
+
+#[test]
+fn sigint_stops_a_scheduled_remote_run_with_the_lamp_off() {
+    a_signal_stops_a_scheduled_remote_run_with_the_lamp_off("INT");
+}
+
+#[test]
+fn sigterm_stops_a_scheduled_remote_run_with_the_lamp_off() {
+    a_signal_stops_a_scheduled_remote_run_with_the_lamp_off("TERM");
 }
