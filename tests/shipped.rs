@@ -154,10 +154,33 @@ fn offset_table_show_problems(name: &str, plan: &serde_yaml::Value, show: &str) 
     problems
 }
 
+/// What a nightly control's `show` must say: its control specimens' angles
+/// and the recalibration plans a drift signal starts. The problems found.
+fn control_show_problems(name: &str, plan: &serde_yaml::Value, show: &str) -> Vec<String> {
+    let c = &plan["design"]["control"];
+    let printed = angles(show);
+    let betas = c["beta_deg"].as_sequence().unwrap();
+    let plans = c["recalibrate"].as_sequence().unwrap();
+    betas
+        .iter()
+        .map(|b| b.as_f64().unwrap())
+        .filter(|b| !printed.contains(b))
+        .map(|b| format!("{name}: show prints no control specimen at {b}°"))
+        .chain(
+            plans
+                .iter()
+                .map(|p| p.as_str().unwrap())
+                .filter(|p| !show.contains(p))
+                .map(|p| format!("{name}: show does not name the recalibration {p}")),
+        )
+        .collect()
+}
+
 /// `planrun validate` and `planrun show` of every shipped plan: both exit 0;
 /// `show`'s text is as in tests/snapshots/<plan>.snap. A plan's snapshot is
 /// only compared once its `show` has said what the run will do (no panic;
-/// an offset table's targets are its fulcrums).
+/// an offset table's targets are its fulcrums; an adaptive search's stopping
+/// rule; the nightly control's specimens and the plans a drift starts).
 #[test]
 fn every_shipped_plan_validates_and_shows_what_it_will_do() {
     let dir = workshop("show");
@@ -181,8 +204,11 @@ fn every_shipped_plan_validates_and_shows_what_it_will_do() {
             continue;
         }
         let plan = yaml(&dir.join(&file));
-        let p = if plan["design"].get("offset_table").is_some() {
+        let d = &plan["design"];
+        let p = if d.get("offset_table").is_some() {
             offset_table_show_problems(name, &plan, &out)
+        } else if d.get("control").is_some() {
+            control_show_problems(name, &plan, &out)
         } else {
             adaptive_show_problems(name, &plan, &out)
         };
@@ -361,22 +387,12 @@ fn show_prints_the_nightly_controls_specimens_and_its_recalibration_plans() {
         "exit {:?}: {err}",
         out.status.code()
     );
-    let printed = angles(&text);
-    for beta in [-45.0, -30.0] {
-        assert!(
-            printed.contains(&beta),
-            "no control specimen at {beta}°: {text}"
-        );
-    }
-    for p in [
-        "plans/adaptive_heating.yaml",
-        "plans/offset_table_nightly.yaml",
-    ] {
-        assert!(
-            text.contains(p),
-            "the recalibration {p} is not named: {text}"
-        );
-    }
+    let problems = control_show_problems(
+        "nightly.yaml",
+        &yaml(&dir.join("plans/nightly.yaml")),
+        &text,
+    );
+    assert!(problems.is_empty(), "{problems:?}\n{text}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
