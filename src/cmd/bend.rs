@@ -4,6 +4,7 @@
 //! cannot be made.
 
 use crate::cli::BendArgs;
+use crate::exit::{IO, RunEnded};
 use crate::open;
 use crate::output;
 use crate::session::{self, Session, Source};
@@ -20,6 +21,15 @@ pub fn bend(args: &BendArgs, stop: &Stop) -> anyhow::Result<()> {
         .params
         .clone()
         .unwrap_or_else(|| format!("params/{}.yaml", geometry.material).into());
+    if !params_path.exists() {
+        anyhow::bail!(RunEnded {
+            code: IO,
+            message: format!(
+                "{}: no parameter-file: a preform's heating times come from it; make one with a plan that writes it (`choose.write`, e.g. plans/heat_sweep.yaml), or name one with --params",
+                params_path.display()
+            ),
+        });
+    }
     let params = open::params_file(&params_path)?;
     let offsets_path = args.offsets.clone().or_else(|| {
         Some(format!("params/{}.offsets.yaml", geometry.material).into())
