@@ -4,10 +4,10 @@
 //! `planrun run` does. Run with `cargo bench --bench cycles`; it prints
 //! cycles per second for each of a few repetitions and their median.
 
-use drivers::{SimCell, load_cell};
 use engine::design::Schedule;
 use engine::interpreter::{NoHooks, RunStatus, run};
 use results::{Journal, RunColumns, SyncPolicy, write_cycles};
+use sim::{SimCell, load_cell};
 use std::time::Instant;
 
 fn main() {

@@ -39,14 +39,20 @@ fn code_of(e: &anyhow::Error) -> u8 {
         if cause.downcast_ref::<engine::Error>().is_some() {
             return INVALID;
         }
-        if let Some(d) = cause.downcast_ref::<drivers::Error>() {
+        if let Some(d) = cause.downcast_ref::<sim::Error>() {
             return match d {
-                drivers::Error::Read { .. } => IO,
-                drivers::Error::CellFile(_) => INVALID,
-                drivers::Error::Open { .. } => CELL,
-                drivers::Error::Calibration { .. } | drivers::Error::Images { .. } => INVALID,
-                drivers::Error::Camera { .. } => IO,
-                drivers::Error::OpenCv(_) => 1,
+                sim::Error::Read { .. } => IO,
+                sim::Error::CellFile(_) => INVALID,
+            };
+        }
+        if let Some(real::Error::Open { .. }) = cause.downcast_ref::<real::Error>() {
+            return CELL;
+        }
+        if let Some(d) = cause.downcast_ref::<stereo::Error>() {
+            return match d {
+                stereo::Error::Calibration { .. } | stereo::Error::Images { .. } => INVALID,
+                stereo::Error::Camera { .. } => IO,
+                stereo::Error::OpenCv(_) => 1,
             };
         }
         if let Some(results::Error::Busy { .. }) = cause.downcast_ref::<results::Error>() {

@@ -1,7 +1,6 @@
 //! What the command prints: the dry run's schedule, the end-of-run summary
 //! table, and the `--json` object.
 
-use drivers::CellFile;
 use engine::design::{Estimate, Schedule};
 use engine::fit::{ChoiceReport, Chosen};
 use engine::interpreter::RunSummary;
@@ -9,6 +8,7 @@ use engine::plan::Plan;
 use engine::record::CycleRecord;
 use results::{Manifest, RunDir};
 use serde_json::json;
+use sim::CellFile;
 use std::fmt::Write;
 
 pub fn schedule(plan: &Plan, cell: &CellFile, s: &Schedule, e: &Estimate) -> String {

@@ -5,11 +5,11 @@
 
 use crate::exit::{CELL, RunEnded};
 use clap::{Args, Subcommand};
-use drivers::cellfile::{CellFile, CellKind};
-use drivers::real::simulator::CommandAt;
-use drivers::real::{CellSimulator, RemoteCell, SimFaults, SimOptions};
-use drivers::{SimCell, load_cell};
 use engine::cell::Cell;
+use real::simulator::CommandAt;
+use real::{CellSimulator, RemoteCell, SimFaults, SimOptions};
+use sim::cellfile::{CellFile, CellKind};
+use sim::{SimCell, load_cell};
 use std::io::Write;
 use std::time::Duration;
 
@@ -68,8 +68,8 @@ pub struct CellSimArgs {
     pub can_no_ack_at: Option<CommandAt>,
 }
 
-fn open_error(cfg: &CellFile, fault: engine::cell::CellFault) -> drivers::Error {
-    drivers::Error::Open {
+fn open_error(cfg: &CellFile, fault: engine::cell::CellFault) -> real::Error {
+    real::Error::Open {
         cell: cfg.name.clone(),
         fault,
     }
@@ -87,12 +87,12 @@ pub fn cell(args: &CellArgs) -> anyhow::Result<()> {
     let CellCommand::Check { cell, json } = &args.command;
     let cfg = load_cell(cell)?;
     let parts = match cfg.kind {
-        CellKind::Sim => vec![drivers::real::cell::PartCheck {
+        CellKind::Sim => vec![real::cell::PartCheck {
             part: "cell",
             ok: true,
             state: "the in-process simulated cell: nothing to connect to".into(),
         }],
-        CellKind::Remote => drivers::real::cell::check(&cfg),
+        CellKind::Remote => real::cell::check(&cfg),
     };
     for p in &parts {
         if *json {

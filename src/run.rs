@@ -4,7 +4,6 @@ use crate::cli::{BendArgs, PlanArgs, ReportArgs, ResumeArgs, RunArgs, RunsArgs};
 use crate::exit::{ABORTED, INTERRUPTED, IO, RunEnded};
 use crate::output;
 use anyhow::Context;
-use drivers::{CellFile, SimCell, load_cell};
 use engine::design::{PlanDesign, Schedule};
 use engine::interpreter::{self, RunHooks, RunStatus, RunSummary};
 use engine::params::ParamEntry;
@@ -12,6 +11,7 @@ use engine::plan::{self, CellRef, Plan};
 use engine::record::CycleRecord;
 use indicatif::{ProgressBar, ProgressStyle};
 use results::{Journal, Manifest, RunColumns, RunDir, SyncPolicy, rundir};
+use sim::{CellFile, SimCell, load_cell};
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -165,8 +165,8 @@ struct Session {
 /// of the process loses nothing the kernel has).
 fn journal_policy(cell: &CellFile) -> SyncPolicy {
     match cell.kind {
-        drivers::cellfile::CellKind::Sim => SyncPolicy::Grouped(1000),
-        drivers::cellfile::CellKind::Remote => SyncPolicy::EveryCycle,
+        sim::cellfile::CellKind::Sim => SyncPolicy::Grouped(1000),
+        sim::cellfile::CellKind::Remote => SyncPolicy::EveryCycle,
     }
 }
 
@@ -526,7 +526,7 @@ pub fn resume(args: &ResumeArgs) -> anyhow::Result<()> {
     }
     let plan = plan::parse(&manifest.plan_file, &manifest.plan_text)
         .context("only plan runs can be resumed (the run's plan does not parse)")?;
-    let mut cell = drivers::cellfile::parse(&manifest.cell_file, &manifest.cell_text)?;
+    let mut cell = sim::cellfile::parse(&manifest.cell_file, &manifest.cell_text)?;
     // An injected crash happens once: the resumed run is past it.
     cell.faults.crash_after_cycles = None;
     let seed = manifest.seed;
@@ -538,13 +538,13 @@ pub fn resume(args: &ResumeArgs) -> anyhow::Result<()> {
     // The simulated cell replays the ended cycles to be where the
     // uninterrupted run would be; a remote cell simply goes on.
     let mut sim: Box<dyn engine::cell::Cell> = match cell.kind {
-        drivers::cellfile::CellKind::Sim => {
+        sim::cellfile::CellKind::Sim => {
             let mut sim = SimCell::new(cell.clone(), seed);
             engine::resume::replay(&plan, &contents.cycles, &mut sim)
                 .map_err(|e| anyhow::anyhow!("cannot resume {}: {e}", dir.id))?;
             Box::new(sim)
         }
-        drivers::cellfile::CellKind::Remote => crate::remote::open_cell(&cell, seed)?,
+        sim::cellfile::CellKind::Remote => crate::remote::open_cell(&cell, seed)?,
     };
     let s = &plan.specimen;
     let scrapped: Vec<CycleRecord> = contents
@@ -709,7 +709,7 @@ pub fn runs(args: &RunsArgs) -> anyhow::Result<()> {
 pub fn schema(kind: crate::cli::SchemaKind) -> anyhow::Result<()> {
     let schema = match kind {
         crate::cli::SchemaKind::Plan => engine::plan::raw::schema(),
-        crate::cli::SchemaKind::Cell => drivers::cellfile::schema(),
+        crate::cli::SchemaKind::Cell => sim::cellfile::schema(),
         crate::cli::SchemaKind::Geometry => engine::geometry::schema(),
     };
     println!("{}", serde_json::to_string_pretty(&schema)?);

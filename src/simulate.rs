@@ -5,12 +5,12 @@
 use crate::cli::{ChooseArgs, SimulateArgs};
 use crate::output;
 use anyhow::Context;
-use drivers::simulate::{self, Options, Outcome, Summary, Vary};
 use engine::plan::{self, ModelSelect};
 use indicatif::{ProgressBar, ProgressStyle};
 use results::simtable::{Table, Values};
 use results::{Manifest, rundir};
 use serde_json::json;
+use sim::simulate::{self, Options, Outcome, Summary, Vary};
 use std::fmt::Write;
 
 /// The simulation's table.
@@ -27,7 +27,7 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
         .collect::<Result<Vec<_>, _>>()
         .map_err(usage)?;
     simulate::check(&l.plan).map_err(usage)?;
-    if l.cell.kind != drivers::cellfile::CellKind::Sim {
+    if l.cell.kind != sim::cellfile::CellKind::Sim {
         return Err(usage(format!(
             "cell `{}` is a remote cell: a plan is simulated on a simulated cell (kind: sim)",
             l.cell.name

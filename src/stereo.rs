@@ -6,11 +6,11 @@
 use crate::exit::RunEnded;
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
-use drivers::stereo::calib::Calibration;
-use drivers::stereo::pipeline::{Options, Pipeline, Status, read_image};
-use drivers::stereo::render::{Conditions, Rig};
-use drivers::stereo::{calibrate, debug, source, testset};
 use std::path::PathBuf;
+use stereo::calib::Calibration;
+use stereo::pipeline::{Options, Pipeline, Status, read_image};
+use stereo::render::{Conditions, Rig};
+use stereo::{calibrate, debug, source, testset};
 
 #[derive(Debug, Args)]
 pub struct MeasureArgs {
@@ -120,7 +120,7 @@ pub fn measure(a: &MeasureArgs) -> Result<()> {
     let (m, dbg) = pipeline
         .measure(&left, &right, a.debug.is_some())
         .map_err(|e| match e {
-            drivers::Error::Calibration { message, .. } => drivers::Error::Calibration {
+            stereo::Error::Calibration { message, .. } => stereo::Error::Calibration {
                 path: a.calib.display().to_string(),
                 message,
             },
@@ -129,8 +129,8 @@ pub fn measure(a: &MeasureArgs) -> Result<()> {
     if let (Some(dir), Some(d)) = (&a.debug, &dbg) {
         debug::write_debug(dir, d, &m)?;
         let (fl, fr) = pipeline.rectify_full(&left, &right)?;
-        drivers::stereo::pipeline::write_image(&dir.join("rectified_full_left.png"), &fl)?;
-        drivers::stereo::pipeline::write_image(&dir.join("rectified_full_right.png"), &fr)?;
+        stereo::pipeline::write_image(&dir.join("rectified_full_left.png"), &fl)?;
+        stereo::pipeline::write_image(&dir.join("rectified_full_right.png"), &fr)?;
     }
     if a.json {
         println!("{}", serde_json::to_string(&m)?);
@@ -251,14 +251,8 @@ pub fn camera(a: &CameraArgs) -> Result<()> {
                 .with_context(|| format!("cannot create {}", g.out.display()))?;
             for i in 0..g.count {
                 let (l, r) = cam.grab()?;
-                drivers::stereo::pipeline::write_image(
-                    &g.out.join(format!("{i:04}_left.png")),
-                    &l,
-                )?;
-                drivers::stereo::pipeline::write_image(
-                    &g.out.join(format!("{i:04}_right.png")),
-                    &r,
-                )?;
+                stereo::pipeline::write_image(&g.out.join(format!("{i:04}_left.png")), &l)?;
+                stereo::pipeline::write_image(&g.out.join(format!("{i:04}_right.png")), &r)?;
             }
             println!("grabbed {} pairs into {}", g.count, g.out.display());
             Ok(())

@@ -13,12 +13,12 @@
 //! oracle's 9 specimens do not match the 26-point grid, no 9-specimen search
 //! will either with the same estimator.
 
-use drivers::cellfile::{DEFAULT_SIM, Process, parse};
-use drivers::sim::process::expected_beta;
-use drivers::simulate::Stat;
 use nalgebra::{DMatrix, DVector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use sim::cellfile::{DEFAULT_SIM, Process, parse};
+use sim::process::expected_beta;
+use sim::simulate::Stat;
 
 const PREHEAT_S: f64 = 3.0;
 const TARGET_DEG: f64 = -45.0;

@@ -6,5 +6,5 @@ use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else { return };
-    let _ = drivers::cellfile::parse("fuzz.yaml", text);
+    let _ = sim::cellfile::parse("fuzz.yaml", text);
 });

@@ -1,0 +1,30 @@
+//! The simulated cell and what runs on it: the cell-file loader
+//! (`cellfile`, with the embedded `cells/sim.yaml`), the process model of
+//! ../shared/PROCESS_MODEL.md as pure functions (`process`), the simulated
+//! cell [`SimCell`] that implements the engine's `Cell` port (`cell`), and
+//! the Monte Carlo simulation of a plan (`simulate`).
+//!
+//! The cell-file loader lives here because every cell starts from a cell
+//! file and the simulated cell is the one every build has: the real cell's
+//! crate and the stereo crate depend on this one, never the reverse.
+
+pub mod cell;
+pub mod cellfile;
+pub mod process;
+pub mod simulate;
+
+pub use cell::SimCell;
+pub use cellfile::{CellFile, load_cell};
+
+/// Errors of the simulated cell's crate.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("cannot read cell file {path}: {source}")]
+    Read {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    CellFile(#[from] engine::Error),
+}

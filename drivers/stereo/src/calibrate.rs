@@ -1,0 +1,246 @@
+//! Stereo calibration from checkerboard pairs with OpenCV (what the paper did
+//! in Matlab): corners in both images, each camera's intrinsics, then
+//! cv::stereoCalibrate for R and T, and T_supply_cam1 from one pair whose
+//! board lies in the supply frame (its first inner corner at the origin, its
+//! first row of corners along x, its first column along y, as
+//! cv::findChessboardCorners orders them). The result is a GEOMETRY.md
+//! calibration file's content with its RMS reprojection error.
+
+use super::calib::{Calibration, cv, values};
+use super::pipeline::read_image;
+use crate::Error;
+use nalgebra::{Matrix3, Matrix4, Vector3};
+use opencv::calib3d;
+use opencv::core::{self, Mat, MatTraitConst, Point2f, Point3f, Size, TermCriteria, Vector};
+use opencv::imgproc;
+use std::path::PathBuf;
+
+pub struct CalibrationResult {
+    pub calibration: Calibration,
+    /// Pairs in which both images showed the whole board.
+    pub used: usize,
+}
+
+fn corners(img: &Mat, pattern: Size) -> Result<Option<Vector<Point2f>>, Error> {
+    let grey = if img.channels() == 3 {
+        let mut g = Mat::default();
+        imgproc::cvt_color(img, &mut g, imgproc::COLOR_BGR2GRAY, 0).map_err(cv)?;
+        g
+    } else {
+        img.try_clone().map_err(cv)?
+    };
+    let mut pts = Vector::<Point2f>::new();
+    let flags = calib3d::CALIB_CB_ADAPTIVE_THRESH | calib3d::CALIB_CB_NORMALIZE_IMAGE;
+    if !calib3d::find_chessboard_corners(&grey, pattern, &mut pts, flags).map_err(cv)? {
+        return Ok(None);
+    }
+    let crit = TermCriteria::new(core::TermCriteria_COUNT + core::TermCriteria_EPS, 50, 1e-4)
+        .map_err(cv)?;
+    imgproc::corner_sub_pix(&grey, &mut pts, Size::new(5, 5), Size::new(-1, -1), crit)
+        .map_err(cv)?;
+    Ok(Some(pts))
+}
+
+fn mat3(m: &Mat) -> Result<Matrix3<f64>, Error> {
+    Ok(Matrix3::from_row_slice(&values(m)?.2))
+}
+
+/// Calibrates from pairs of images of a board with `pattern` = (columns,
+/// rows) inner corners of `square_mm`.
+pub fn calibrate_pairs(
+    pairs: &[(PathBuf, PathBuf)],
+    pattern: (i32, i32),
+    square_mm: f64,
+    supply_pair: usize,
+) -> Result<CalibrationResult, Error> {
+    let bad = |m: String| Error::Images { message: m };
+    let size_pat = Size::new(pattern.0, pattern.1);
+    let mut board = Vector::<Point3f>::new();
+    for r in 0..pattern.1 {
+        for c in 0..pattern.0 {
+            board.push(Point3f::new(
+                (c as f64 * square_mm) as f32,
+                (r as f64 * square_mm) as f32,
+                0.0,
+            ));
+        }
+    }
+    let (mut obj, mut img1, mut img2) = (
+        Vector::<Vector<Point3f>>::new(),
+        Vector::<Vector<Point2f>>::new(),
+        Vector::<Vector<Point2f>>::new(),
+    );
+    let mut size: Option<Size> = None;
+    let mut supply_corners = None;
+    for (i, (lp, rp)) in pairs.iter().enumerate() {
+        let (l, r) = (read_image(lp)?, read_image(rp)?);
+        let (ls, rs) = (l.size().map_err(cv)?, r.size().map_err(cv)?);
+        if ls != rs || size.is_some_and(|s| s != ls) {
+            return Err(bad(format!(
+                "{} and {}: all images must have one size",
+                lp.display(),
+                rp.display()
+            )));
+        }
+        size = Some(ls);
+        let (Some(c1), Some(c2)) = (corners(&l, size_pat)?, corners(&r, size_pat)?) else {
+            if i == supply_pair {
+                return Err(bad(format!(
+                    "the supply pair ({}) does not show the whole {}x{} board in both images",
+                    lp.display(),
+                    pattern.0,
+                    pattern.1
+                )));
+            }
+            continue;
+        };
+        if i == supply_pair {
+            supply_corners = Some(c1.clone());
+        }
+        obj.push(board.clone());
+        img1.push(c1);
+        img2.push(c2);
+    }
+    let size = size.ok_or_else(|| bad("no pairs".into()))?;
+    if obj.len() < 3 {
+        return Err(bad(format!(
+            "the {}x{} board was found in both images of only {} pairs (at least 3 needed)",
+            pattern.0,
+            pattern.1,
+            obj.len()
+        )));
+    }
+    let supply_corners =
+        supply_corners.ok_or_else(|| bad(format!("there is no pair number {supply_pair}")))?;
+    let crit = TermCriteria::new(core::TermCriteria_COUNT + core::TermCriteria_EPS, 100, 1e-7)
+        .map_err(cv)?;
+    let mono = |pts: &Vector<Vector<Point2f>>| -> Result<(Mat, Mat), Error> {
+        let (mut k, mut d) = (Mat::default(), Mat::default());
+        let (mut rv, mut tv) = (Vector::<Mat>::new(), Vector::<Mat>::new());
+        calib3d::calibrate_camera(&obj, pts, size, &mut k, &mut d, &mut rv, &mut tv, 0, crit)
+            .map_err(cv)?;
+        Ok((k, d))
+    };
+    let (mut k1, mut d1) = mono(&img1)?;
+    let (mut k2, mut d2) = mono(&img2)?;
+    let (mut r, mut t, mut e, mut f) = (
+        Mat::default(),
+        Mat::default(),
+        Mat::default(),
+        Mat::default(),
+    );
+    let rms = calib3d::stereo_calibrate(
+        &obj,
+        &img1,
+        &img2,
+        &mut k1,
+        &mut d1,
+        &mut k2,
+        &mut d2,
+        size,
+        &mut r,
+        &mut t,
+        &mut e,
+        &mut f,
+        calib3d::CALIB_USE_INTRINSIC_GUESS,
+        crit,
+    )
+    .map_err(cv)?;
+    let (mut rvec, mut tvec) = (Mat::default(), Mat::default());
+    calib3d::solve_pnp(
+        &board,
+        &supply_corners,
+        &k1,
+        &d1,
+        &mut rvec,
+        &mut tvec,
+        false,
+        calib3d::SOLVEPNP_ITERATIVE,
+    )
+    .map_err(cv)?;
+    let mut rb = Mat::default();
+    calib3d::rodrigues(&rvec, &mut rb, &mut core::no_array()).map_err(cv)?;
+    // The board → camera 1 transform; the board is the supply frame.
+    let (rb, tb) = (mat3(&rb)?, Vector3::from_row_slice(&values(&tvec)?.2));
+    let mut cam1_from_supply = Matrix4::identity();
+    cam1_from_supply.fixed_view_mut::<3, 3>(0, 0).copy_from(&rb);
+    cam1_from_supply.fixed_view_mut::<3, 1>(0, 3).copy_from(&tb);
+    let t_supply_cam1 = cam1_from_supply
+        .try_inverse()
+        .ok_or_else(|| Error::OpenCv("singular board pose".into()))?;
+    Ok(CalibrationResult {
+        calibration: Calibration {
+            image_width: size.width as u32,
+            image_height: size.height as u32,
+            k1: mat3(&k1)?,
+            d1: values(&d1)?.2,
+            k2: mat3(&k2)?,
+            d2: values(&d2)?.2,
+            r: mat3(&r)?,
+            t: Vector3::from_row_slice(&values(&t)?.2),
+            t_supply_cam1,
+            reprojection_error_px: Some(rms),
+        },
+        used: obj.len(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::{Rig, calibration_boards, render_board};
+    use crate::testset::write_png;
+
+    #[test]
+    fn calibrating_rendered_boards_finds_the_renderers_cameras() {
+        let rig = Rig::standard();
+        let dir = std::env::temp_dir().join(format!("planrun-calib-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut pairs = Vec::new();
+        for (i, b) in calibration_boards().iter().enumerate() {
+            let (lp, rp) = (
+                dir.join(format!("{i:04}_left.png")),
+                dir.join(format!("{i:04}_right.png")),
+            );
+            write_png(&lp, &render_board(&rig.left, b, 1.0, i as u64)).unwrap();
+            write_png(&rp, &render_board(&rig.right, b, 1.0, 100 + i as u64)).unwrap();
+            pairs.push((lp, rp));
+        }
+        let res = calibrate_pairs(&pairs, (9, 6), 20.0, 0).unwrap();
+        let c = res.calibration;
+        let truth = rig.calibration();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(res.used, 7);
+        let rms = c.reprojection_error_px.unwrap();
+        println!(
+            "reprojection error {rms:.3} px; fx1 {:.2} (true {:.2}); |T - T_true| {:.3} mm",
+            c.k1[(0, 0)],
+            truth.k1[(0, 0)],
+            (c.t - truth.t).norm()
+        );
+        assert!(rms < 0.3, "reprojection error {rms} px");
+        for (k, kt) in [(&c.k1, &truth.k1), (&c.k2, &truth.k2)] {
+            for (i, j) in [(0, 0), (1, 1), (0, 2), (1, 2)] {
+                assert!(
+                    (k[(i, j)] - kt[(i, j)]).abs() < 5.0,
+                    "K {i}{j}: {} vs {}",
+                    k[(i, j)],
+                    kt[(i, j)]
+                );
+            }
+        }
+        assert!((c.t - truth.t).norm() < 0.5, "T {:?} vs {:?}", c.t, truth.t);
+        let dr = (c.r.transpose() * truth.r).trace();
+        let angle = ((dr - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees();
+        assert!(angle < 0.1, "R differs by {angle}°");
+        let dt = c.t_supply_cam1 - truth.t_supply_cam1;
+        assert!(
+            dt.fixed_view::<3, 1>(0, 3).norm() < 1.5,
+            "T_supply_cam1 {dt}"
+        );
+        assert!(
+            dt.fixed_view::<3, 3>(0, 0).norm() < 0.005,
+            "T_supply_cam1 {dt}"
+        );
+    }
+}
