@@ -2,14 +2,14 @@
 //! validated), a cell, a run folder, a parameter-file or an offset table.
 //! Every error names the file concerned once.
 
-use drivers::cellfile::{CellFile, CellKind};
-use drivers::real::RemoteCell;
-use drivers::{SimCell, load_cell};
 use engine::cell::Cell;
 use engine::offset::OffsetTable;
 use engine::params::ParamFile;
 use engine::plan::{self, CellRef, Plan};
+use real::RemoteCell;
 use results::{RunDir, rundir};
+use sim::cellfile::{CellFile, CellKind};
+use sim::{SimCell, load_cell};
 use std::path::Path;
 
 /// A plan with the cell it runs on, both validated.
@@ -79,12 +79,10 @@ pub fn run_folder(run: &Path, out: &Path) -> anyhow::Result<RunDir> {
 pub fn cell(cfg: &CellFile, seed: u64) -> anyhow::Result<Box<dyn Cell>> {
     Ok(match cfg.kind {
         CellKind::Sim => Box::new(SimCell::new(cfg.clone(), seed)),
-        CellKind::Remote => {
-            Box::new(RemoteCell::open(cfg).map_err(|fault| drivers::Error::Open {
-                cell: cfg.name.clone(),
-                fault,
-            })?)
-        }
+        CellKind::Remote => Box::new(RemoteCell::open(cfg).map_err(|fault| real::Error::Open {
+            cell: cfg.name.clone(),
+            fault,
+        })?),
     })
 }
 

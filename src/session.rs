@@ -6,11 +6,11 @@
 use crate::exit::{ABORTED, INTERRUPTED, IO, RunEnded};
 use crate::stop::Stop;
 use anyhow::Context;
-use drivers::CellFile;
 use engine::interpreter::{RunHooks, RunStatus, RunSummary};
 use engine::record::CycleRecord;
 use indicatif::{ProgressBar, ProgressStyle};
 use results::{Journal, Manifest, RunColumns, RunDir, SyncPolicy, rundir};
+use sim::CellFile;
 use std::path::Path;
 
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
@@ -68,8 +68,8 @@ pub struct Session {
 /// of the process loses nothing the kernel has).
 pub fn journal_policy(cell: &CellFile) -> SyncPolicy {
     match cell.kind {
-        drivers::cellfile::CellKind::Sim => SyncPolicy::Grouped(1000),
-        drivers::cellfile::CellKind::Remote => SyncPolicy::EveryCycle,
+        sim::cellfile::CellKind::Sim => SyncPolicy::Grouped(1000),
+        sim::cellfile::CellKind::Remote => SyncPolicy::EveryCycle,
     }
 }
 

@@ -9,8 +9,8 @@ use crate::open;
 use crate::output;
 use crate::session::{self, Session, Source};
 use crate::stop::Stop;
-use drivers::load_cell;
 use engine::interpreter;
+use sim::load_cell;
 
 pub fn bend(args: &BendArgs, stop: &Stop) -> anyhow::Result<()> {
     let file = args.geometry.display().to_string();

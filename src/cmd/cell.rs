@@ -4,10 +4,10 @@
 
 use crate::exit::{CELL, RunEnded};
 use clap::{Args, Subcommand};
-use drivers::cellfile::CellKind;
-use drivers::load_cell;
-use drivers::real::simulator::CommandAt;
-use drivers::real::{CellSimulator, SimFaults, SimOptions};
+use real::simulator::CommandAt;
+use real::{CellSimulator, SimFaults, SimOptions};
+use sim::cellfile::CellKind;
+use sim::load_cell;
 use std::io::Write;
 use std::time::Duration;
 
@@ -70,12 +70,12 @@ pub fn cell(args: &CellArgs) -> anyhow::Result<()> {
     let CellCommand::Check { cell, json } = &args.command;
     let cfg = load_cell(cell)?;
     let parts = match cfg.kind {
-        CellKind::Sim => vec![drivers::real::cell::PartCheck {
+        CellKind::Sim => vec![real::cell::PartCheck {
             part: "cell",
             ok: true,
             state: "the in-process simulated cell: nothing to connect to".into(),
         }],
-        CellKind::Remote => drivers::real::cell::check(&cfg),
+        CellKind::Remote => real::cell::check(&cfg),
     };
     for p in &parts {
         if *json {

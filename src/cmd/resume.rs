@@ -10,12 +10,12 @@ use crate::open;
 use crate::session::Session;
 use crate::stop::Stop;
 use anyhow::Context;
-use drivers::SimCell;
 use engine::design::PlanDesign;
 use engine::interpreter;
 use engine::plan;
 use engine::record::CycleRecord;
 use results::{Manifest, rundir};
+use sim::SimCell;
 
 pub fn resume(args: &ResumeArgs, stop: &Stop) -> anyhow::Result<()> {
     let dir = open::run_folder(&args.run, &args.out)?;
@@ -28,7 +28,7 @@ pub fn resume(args: &ResumeArgs, stop: &Stop) -> anyhow::Result<()> {
     }
     let plan = plan::parse(&manifest.plan_file, &manifest.plan_text)
         .context("only plan runs can be resumed (the run's plan does not parse)")?;
-    let mut cell = drivers::cellfile::parse(&manifest.cell_file, &manifest.cell_text)?;
+    let mut cell = sim::cellfile::parse(&manifest.cell_file, &manifest.cell_text)?;
     // An injected crash happens once: the resumed run is past it.
     cell.faults.crash_after_cycles = None;
     let seed = manifest.seed;
@@ -40,13 +40,13 @@ pub fn resume(args: &ResumeArgs, stop: &Stop) -> anyhow::Result<()> {
     // The simulated cell replays the ended cycles to be where the
     // uninterrupted run would be; a remote cell simply goes on.
     let mut sim: Box<dyn engine::cell::Cell> = match cell.kind {
-        drivers::cellfile::CellKind::Sim => {
+        sim::cellfile::CellKind::Sim => {
             let mut sim = SimCell::new(cell.clone(), seed);
             engine::resume::replay(&plan, &contents.cycles, &mut sim)
                 .map_err(|e| anyhow::anyhow!("cannot resume {}: {e}", dir.id))?;
             Box::new(sim)
         }
-        drivers::cellfile::CellKind::Remote => open::cell(&cell, seed)?,
+        sim::cellfile::CellKind::Remote => open::cell(&cell, seed)?,
     };
     let s = &plan.specimen;
     let scrapped: Vec<CycleRecord> = contents

@@ -24,7 +24,7 @@ pub fn runs(args: &RunsArgs) -> anyhow::Result<()> {
 pub fn schema(kind: crate::cli::SchemaKind) -> anyhow::Result<()> {
     let schema = match kind {
         crate::cli::SchemaKind::Plan => engine::plan::raw::schema(),
-        crate::cli::SchemaKind::Cell => drivers::cellfile::schema(),
+        crate::cli::SchemaKind::Cell => sim::cellfile::schema(),
         crate::cli::SchemaKind::Geometry => engine::geometry::schema(),
     };
     println!("{}", serde_json::to_string_pretty(&schema)?);

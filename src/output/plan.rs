@@ -1,9 +1,9 @@
 //! The dry run: what `planrun show` prints of a plan's run.
 
 use super::duration;
-use drivers::CellFile;
 use engine::design::{Estimate, Schedule};
 use engine::plan::Plan;
+use sim::CellFile;
 use std::fmt::Write;
 
 pub fn schedule(plan: &Plan, cell: &CellFile, s: &Schedule, e: &Estimate) -> String {
