@@ -203,7 +203,7 @@ fn num(x: f64, ok: bool) -> String {
     }
 }
 
-pub fn search_notes(notes: &[engine::adaptive::SearchNote]) -> String {
+pub fn search_notes(notes: &[engine::design::adaptive::SearchNote]) -> String {
     let mut o = String::new();
     for n in notes {
         let _ = writeln!(
@@ -470,7 +470,7 @@ pub fn param_versions(all: &[results::params::Version]) -> String {
                         .unwrap_or_default()
                 );
             }
-        } else if let Ok(t) = engine::offset::OffsetTable::parse(&v.text) {
+        } else if let Ok(t) = engine::offsets::OffsetTable::parse(&v.text) {
             let _ = writeln!(
                 o,
                 "  offset table of {} by run {} ({}), {} fulcrums",

@@ -623,7 +623,7 @@ pub fn bend(args: &BendArgs) -> anyhow::Result<()> {
     });
     let offsets = match &offsets_path {
         Some(p) if !args.no_offsets => {
-            Some(engine::offset::OffsetTable::parse(&read(p)?).map_err(|e| {
+            Some(engine::offsets::OffsetTable::parse(&read(p)?).map_err(|e| {
                 results::Error::Format {
                     path: p.display().to_string(),
                     message: format!("not an offset table: {}", e.message),
@@ -788,7 +788,7 @@ pub fn params(args: &crate::cli::ParamsArgs) -> anyhow::Result<()> {
 /// A control night's specimens, from the parameter-file and offset table it
 /// names.
 fn control_points(
-    c: &engine::control::ControlSpec,
+    c: &engine::plan::ControlSpec,
 ) -> anyhow::Result<Vec<engine::design::CyclePoint>> {
     let read = |p: &str| -> anyhow::Result<String> {
         Ok(std::fs::read_to_string(p).map_err(|e| results::Error::Io {
@@ -804,7 +804,7 @@ fn control_points(
     })?;
     let offsets = match &c.offsets {
         Some(p) if Path::new(p).is_file() => {
-            Some(engine::offset::OffsetTable::parse(&read(p)?).map_err(|e| {
+            Some(engine::offsets::OffsetTable::parse(&read(p)?).map_err(|e| {
                 results::Error::Format {
                     path: p.clone(),
                     message: format!("not an offset table: {}", e.message),
@@ -813,7 +813,7 @@ fn control_points(
         }
         _ => None,
     };
-    c.points(&params, offsets.as_ref())
+    engine::design::control::points(c, &params, offsets.as_ref())
         .map_err(|m| anyhow::anyhow!(m))
 }
 
@@ -821,7 +821,7 @@ fn control_points(
 /// the same plan in this runs folder) and, on a signal, run the
 /// recalibration plans in turn.
 fn nightly(
-    c: &engine::control::ControlSpec,
+    c: &engine::plan::ControlSpec,
     dir: &RunDir,
     manifest: &Manifest,
     cycles: &[CycleRecord],
@@ -829,13 +829,13 @@ fn nightly(
     json: bool,
 ) -> anyhow::Result<()> {
     let out = dir.path.parent().unwrap_or(Path::new(".")).to_path_buf();
-    let history: Vec<engine::control::ChartPoint> = rundir::list(&out)?
+    let history: Vec<engine::design::control::ChartPoint> = rundir::list(&out)?
         .into_iter()
         .filter(|(d, m)| m.plan_name == manifest.plan_name && d.id != dir.id)
         .filter_map(|(d, _)| std::fs::read_to_string(d.file(rundir::CONTROL)).ok())
         .filter_map(|t| serde_json::from_str(&t).ok())
         .collect();
-    let Some(mut point) = engine::control::chart(&history, &dir.id, cycles, c) else {
+    let Some(mut point) = engine::design::control::chart(&history, &dir.id, cycles, c) else {
         return Ok(());
     };
     if point.signal && summary.status == RunStatus::Completed && !c.recalibrate.is_empty() {

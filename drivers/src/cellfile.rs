@@ -8,7 +8,7 @@
 use crate::Error;
 use engine::cell::{CellLimits, Timing};
 use engine::error::Issue;
-use engine::plan::locate::issue_at;
+use engine::locate::issue_at;
 use schemars::JsonSchema;
 use serde::Deserialize;
 

@@ -61,7 +61,7 @@ impl Vary {
             format!("process.{key}")
         };
         if !VARY_KEYS.contains(&full.as_str()) {
-            let near = engine::plan::locate::nearest(&full, VARY_KEYS)
+            let near = engine::locate::nearest(&full, VARY_KEYS)
                 .map(|n| format!(" (did you mean `{n}`?)"))
                 .unwrap_or_default();
             return Err(format!(

@@ -9,7 +9,7 @@ use drivers::sim::process::expected_beta;
 use drivers::{SimCell, load_cell};
 use engine::design::{DesignState, PlanDesign};
 use engine::interpreter::{NoHooks, RunStatus, run};
-use engine::offset::OffsetTable;
+use engine::offsets::OffsetTable;
 use engine::plan::{Plan, parse};
 use engine::record::CycleRecord;
 

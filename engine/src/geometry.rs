@@ -6,16 +6,13 @@
 //! first bend: a bend outside the cell's limits, an angle no parameter-file
 //! entry covers, or an offset table of another material refuses the program.
 
-use crate::cell::CellLimits;
 use crate::error::{Error, Issue};
-use crate::offset::OffsetTable;
-use crate::params::ParamFile;
-use crate::plan::locate::issue_at;
+use crate::limits::CellLimits;
+use crate::locate::issue_at;
+use crate::offsets::OffsetTable;
+use crate::params::{ENTRY_REACH_DEG, ParamFile, heating_for};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
-
-/// How far (degrees) a parameter-file entry reaches on its side of 0°.
-pub const ENTRY_REACH_DEG: f64 = 20.0;
 
 #[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
@@ -134,32 +131,6 @@ pub fn parse(file: &str, text: &str) -> Result<Geometry, Error> {
         file: file.into(),
         text: text.into(),
     })
-}
-
-/// The heating times for `beta` from the parameter-file: the entries on its
-/// side within reach, interpolated between the two nearest.
-pub fn heating_for(params: &ParamFile, beta: f64) -> Option<(f64, f64)> {
-    let mut near: Vec<&crate::params::ParamEntry> = params
-        .entries
-        .iter()
-        .filter(|e| {
-            e.beta_deg.signum() == beta.signum() && (e.beta_deg - beta).abs() <= ENTRY_REACH_DEG
-        })
-        .collect();
-    near.sort_by(|a, b| a.beta_deg.total_cmp(&b.beta_deg));
-    let below = near.iter().rev().find(|e| e.beta_deg <= beta);
-    let above = near.iter().find(|e| e.beta_deg >= beta);
-    match (below, above) {
-        (Some(a), Some(b)) if b.beta_deg > a.beta_deg => {
-            let u = (beta - a.beta_deg) / (b.beta_deg - a.beta_deg);
-            Some((
-                a.preheat_s + u * (b.preheat_s - a.preheat_s),
-                a.heating_s + u * (b.heating_s - a.heating_s),
-            ))
-        }
-        (Some(e), _) | (_, Some(e)) => Some((e.preheat_s, e.heating_s)),
-        _ => None,
-    }
 }
 
 /// The commanded program, or every reason it cannot run.

@@ -6,16 +6,29 @@
 //! hand it text, a cell and a recorder, so every decision it makes can be
 //! replayed and tested without hardware.
 
-pub mod adaptive;
+//!
+//! The modules are layered (ARCHITECTURE.md; `tests/layers.rs` keeps it so):
+//! each uses only modules of its own layer or below, and none import each
+//! other.
+//!
+//! - L0 `error`, `locate`, `yaml`, `kinematics`, `limits`
+//! - L1 `params`, `offsets`
+//! - L2 `plan` (with the designs' specs)
+//! - L3 `record`
+//! - L4 `cell`, `fit`, `geometry`
+//! - L5 `design`
+//! - L6 `interpreter`, `resume`
+
 pub mod cell;
-pub mod control;
 pub mod design;
 pub mod error;
 pub mod fit;
 pub mod geometry;
 pub mod interpreter;
 pub mod kinematics;
-pub mod offset;
+pub mod limits;
+pub mod locate;
+pub mod offsets;
 pub mod params;
 pub mod plan;
 pub mod record;

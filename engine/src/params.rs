@@ -1,9 +1,13 @@
 //! The parameter-file the production bending program reads: per material, the
 //! heating times to use for each target angle, with the run that set them.
-//! This module is the model and its update rule; writing the file atomically is
-//! the recording layer's job.
+//! This module is the model, its update rule and the lookup of an angle's
+//! times ([`heating_for`]); writing the file atomically is the recording
+//! layer's job.
 
 use serde::{Deserialize, Serialize};
+
+/// How far (degrees) a parameter-file entry reaches on its side of 0°.
+pub const ENTRY_REACH_DEG: f64 = 20.0;
 
 /// One target angle's parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -60,6 +64,32 @@ impl ParamFile {
         format!(
             "# planrun parameter-file: heating times per target angle; written by planrun, do not edit by hand\n{body}"
         )
+    }
+}
+
+/// The heating times for `beta` from the parameter-file: the entries on its
+/// side within reach, interpolated between the two nearest.
+pub fn heating_for(params: &ParamFile, beta: f64) -> Option<(f64, f64)> {
+    let mut near: Vec<&ParamEntry> = params
+        .entries
+        .iter()
+        .filter(|e| {
+            e.beta_deg.signum() == beta.signum() && (e.beta_deg - beta).abs() <= ENTRY_REACH_DEG
+        })
+        .collect();
+    near.sort_by(|a, b| a.beta_deg.total_cmp(&b.beta_deg));
+    let below = near.iter().rev().find(|e| e.beta_deg <= beta);
+    let above = near.iter().find(|e| e.beta_deg >= beta);
+    match (below, above) {
+        (Some(a), Some(b)) if b.beta_deg > a.beta_deg => {
+            let u = (beta - a.beta_deg) / (b.beta_deg - a.beta_deg);
+            Some((
+                a.preheat_s + u * (b.preheat_s - a.preheat_s),
+                a.heating_s + u * (b.heating_s - a.heating_s),
+            ))
+        }
+        (Some(e), _) | (_, Some(e)) => Some((e.preheat_s, e.heating_s)),
+        _ => None,
     }
 }
 

@@ -1,7 +1,21 @@
 //! One cycle's record: what was commanded, what was measured, and how the cycle
-//! ended. The journal, the tables and the fits all read this one type.
+//! ended. The journal, the tables and the fits all read this one type. The
+//! point a design asks for ([`CyclePoint`]) lives here too, since a record is
+//! made from one and the recording port reports progress on one.
 
 use serde::{Deserialize, Serialize};
+
+/// The parameters of one cycle as the design asks for them.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CyclePoint {
+    pub point: u32,
+    pub replicate: u32,
+    pub preheat_s: f64,
+    pub heating_s: f64,
+    pub beta_target_deg: f64,
+    /// β to command: the target, or the target corrected by an offset table.
+    pub beta_cmd_deg: f64,
+}
 
 /// How a cycle ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -109,7 +123,7 @@ impl CycleRecord {
     /// A cycle about to start: what is commanded, nothing measured yet.
     pub fn commanded(
         seq: u32,
-        p: &crate::design::CyclePoint,
+        p: &CyclePoint,
         length_mm: f64,
         l_mm: f64,
         alpha_deg: f64,

@@ -52,7 +52,7 @@ fn suggest(message: &str) -> Option<String> {
     let (head, tail) = message.split_once("expected")?;
     let unknown = head.split('`').nth(1)?;
     let candidates: Vec<&str> = tail.split('`').skip(1).step_by(2).collect();
-    crate::plan::locate::nearest(unknown, candidates).map(str::to_string)
+    crate::locate::nearest(unknown, candidates).map(str::to_string)
 }
 
 /// Serialises `value` as YAML text.

@@ -3,9 +3,9 @@
 //! when it stops and what it notes can be checked exactly; and the plan
 //! language's refusals of adaptive designs, each naming its field.
 
-use engine::adaptive::Strategy;
 use engine::cell::CellLimits;
 use engine::design::{DesignState, PlanDesign};
+use engine::plan::Strategy;
 use engine::plan::{check_against_cell, parse};
 use engine::record::{CycleRecord, CycleStatus};
 use std::fmt::Write;

@@ -82,7 +82,7 @@ fn replace(path: &Path, old: Option<&str>, new: &str, stamp: &str) -> Result<Upd
 /// replace a file that is not an offset table of the same material.
 pub fn write_offsets(
     path: &Path,
-    table: &engine::offset::OffsetTable,
+    table: &engine::offsets::OffsetTable,
     stamp: &str,
 ) -> Result<Updated, Error> {
     let old = match std::fs::read_to_string(path) {
@@ -91,7 +91,7 @@ pub fn write_offsets(
         Err(e) => return Err(io(path)(e)),
     };
     if let Some(t) = &old {
-        let current = engine::offset::OffsetTable::parse(t).map_err(|e| Error::Format {
+        let current = engine::offsets::OffsetTable::parse(t).map_err(|e| Error::Format {
             path: path.display().to_string(),
             message: format!("not an offset table ({}); not overwritten", e.message),
         })?;

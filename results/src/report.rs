@@ -565,7 +565,7 @@ fn offset_plots(off: &Value) -> String {
     if let (Some(lo), Some(hi)) = (fulcrums.first(), fulcrums.last()) {
         let curve: Vec<[f64; 2]> = (0..=200)
             .map(|i| lo.0 + (hi.0 - lo.0) * i as f64 / 200.0)
-            .map(|t| [t, engine::offset::correction(&fulcrums, t)])
+            .map(|t| [t, engine::offsets::correction(&fulcrums, t)])
             .collect();
         out.push_str(
             &Plot {

@@ -3,9 +3,13 @@
 //! rest of the engine relies on: levels are finite and non-empty, times are
 //! non-negative, the chosen parameter is one the design varies.
 
-pub mod locate;
 pub mod raw;
+pub mod spec;
 mod validate;
+
+pub use spec::{
+    AdaptiveSpec, ControlSpec, FulcrumChoice, MIN_FULCRUM_DEG, OffsetSpec, Rule, Strategy,
+};
 
 pub use validate::{check_against_cell, parse, parse_objective};
 
@@ -116,12 +120,12 @@ pub struct Design {
     pub replicates: u32,
     pub order: Order,
     /// The offset-table search, for `DesignKind::OffsetTable`.
-    pub offset: Option<crate::offset::OffsetSpec>,
+    pub offset: Option<OffsetSpec>,
     /// The nightly control, for `DesignKind::Control`.
-    pub control: Option<crate::control::ControlSpec>,
+    pub control: Option<ControlSpec>,
     /// The adaptive search, for `DesignKind::Adaptive`; `factors` then hold
     /// each searched parameter's [from, to] (and the target angles).
-    pub adaptive: Option<crate::adaptive::AdaptiveSpec>,
+    pub adaptive: Option<AdaptiveSpec>,
 }
 
 impl Design {

@@ -3,11 +3,11 @@
 //! path and position. Rules that need the cell (angle limits, the lamp limit)
 //! are in [`check_against_cell`], run before the first cycle.
 
-use super::locate::{issue_at, nearest};
 use super::raw::*;
 use super::*;
-use crate::cell::CellLimits;
 use crate::error::{Error, Issue};
+use crate::limits::CellLimits;
+use crate::locate::{issue_at, nearest};
 use crate::yaml;
 
 /// Upper bound on a design's size: far beyond any real plan, low enough that a
@@ -428,7 +428,7 @@ impl<'a> Validator<'a> {
                 order: Order::AsWritten,
                 offset: None,
                 adaptive: None,
-                control: Some(crate::control::ControlSpec {
+                control: Some(ControlSpec {
                     beta_deg: c.beta_deg.clone(),
                     replicates,
                     params: c.params.clone(),
@@ -618,17 +618,17 @@ impl<'a> Validator<'a> {
         }
         let dims = factors.len();
         let strategy = match a.strategy.as_deref() {
-            None => crate::adaptive::Strategy::Model,
-            Some(k) => match crate::adaptive::Strategy::from_key(k) {
+            None => Strategy::Model,
+            Some(k) => match Strategy::from_key(k) {
                 Some(s) => s,
                 None => {
                     self.issues.push(Issue {
-                        suggestion: nearest(k, crate::adaptive::Strategy::KEYS).map(str::to_string),
+                        suggestion: nearest(k, Strategy::KEYS).map(str::to_string),
                         ..self.located(
                             &format!("{key}.strategy"),
                             format!(
                                 "unknown strategy `{k}`; expected one of {}",
-                                crate::adaptive::Strategy::KEYS.join(", ")
+                                Strategy::KEYS.join(", ")
                             ),
                         )
                     });
@@ -638,7 +638,7 @@ impl<'a> Validator<'a> {
         };
         let pilot = a.pilot.unwrap_or(if dims == 1 { 3 } else { 6 });
         let least_pilot = if dims == 1 { 3 } else { 5 };
-        if strategy == crate::adaptive::Strategy::Model && pilot < least_pilot {
+        if strategy == Strategy::Model && pilot < least_pilot {
             self.issue(
                 &format!("{key}.pilot"),
                 format!(
@@ -661,7 +661,7 @@ impl<'a> Validator<'a> {
             }
             Some(b) => b,
         };
-        if strategy == crate::adaptive::Strategy::Model && budget <= pilot {
+        if strategy == Strategy::Model && budget <= pilot {
             self.issue(
                 &format!("{key}.budget"),
                 format!("{budget} leaves no specimen after the {pilot} pilot specimens"),
@@ -737,7 +737,7 @@ impl<'a> Validator<'a> {
             order: Order::AsWritten,
             offset: None,
             control: None,
-            adaptive: Some(crate::adaptive::AdaptiveSpec {
+            adaptive: Some(AdaptiveSpec {
                 factors: factors
                     .iter()
                     .map(|f| f.factor)
@@ -757,7 +757,7 @@ impl<'a> Validator<'a> {
         })
     }
 
-    fn offset(&mut self, o: &RawOffsetTable) -> Option<crate::offset::OffsetSpec> {
+    fn offset(&mut self, o: &RawOffsetTable) -> Option<OffsetSpec> {
         let key = "design.offset_table";
         let mut ok = true;
         let choice = match (&o.fulcrums_deg, &o.fulcrums) {
@@ -792,7 +792,7 @@ impl<'a> Validator<'a> {
                     );
                     return None;
                 }
-                Some(crate::offset::FulcrumChoice {
+                Some(FulcrumChoice {
                     range_deg: range,
                     budget: c.budget as usize,
                     cost_per_specimen_deg: cost,
@@ -869,10 +869,10 @@ impl<'a> Validator<'a> {
                     "applies to `rule: paper` only",
                 );
                 ok = false;
-                crate::offset::Rule::Fit
+                Rule::Fit
             }
-            (RawRule::Fit, None) => crate::offset::Rule::Fit,
-            (RawRule::Paper, t) => crate::offset::Rule::Threshold {
+            (RawRule::Fit, None) => Rule::Fit,
+            (RawRule::Paper, t) => Rule::Threshold {
                 threshold_deg: t.unwrap_or(1.5),
             },
         };
@@ -882,7 +882,7 @@ impl<'a> Validator<'a> {
             self.issue(&format!("{key}.write"), "must be a file path");
             ok = false;
         }
-        let spec = crate::offset::OffsetSpec {
+        let spec = OffsetSpec {
             fulcrums_deg: sorted,
             replicates,
             rule,

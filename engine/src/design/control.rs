@@ -3,63 +3,36 @@
 //! calls for recalibration. The chart restarts after each recalibration,
 //! since the parameters it watched have changed.
 
-use crate::design::CyclePoint;
-use crate::geometry::heating_for;
-use crate::offset::OffsetTable;
-use crate::params::ParamFile;
-use crate::record::CycleRecord;
+use crate::offsets::OffsetTable;
+use crate::params::{ParamFile, heating_for};
+use crate::plan::ControlSpec;
+use crate::record::{CyclePoint, CycleRecord};
 use serde::{Deserialize, Serialize};
 
-/// A validated control design.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct ControlSpec {
-    pub beta_deg: Vec<f64>,
-    pub replicates: u32,
-    /// The parameter-file whose times are watched.
-    pub params: String,
-    /// The offset table applied, if any.
-    pub offsets: Option<String>,
-    /// EWMA weight of the newest night, in (0, 1].
-    pub lambda: f64,
-    /// Control limits at this many standard errors of the EWMA.
-    pub limit_sigma: f64,
-    /// Errors smaller than this are not worth recalibrating for, however
-    /// significant (the limits are never narrower).
-    pub tolerance_deg: f64,
-    /// Plans run in turn when the chart signals.
-    pub recalibrate: Vec<String>,
-}
-
-impl ControlSpec {
-    pub fn cycles(&self) -> usize {
-        self.beta_deg.len() * self.replicates as usize
-    }
-
-    /// The control specimens: each angle `replicates` times, with the
-    /// parameter-file's heating times and the offset table's command.
-    pub fn points(
-        &self,
-        params: &ParamFile,
-        offsets: Option<&OffsetTable>,
-    ) -> Result<Vec<CyclePoint>, String> {
-        let mut out = Vec::new();
-        for r in 0..self.replicates {
-            for (i, b) in self.beta_deg.iter().enumerate() {
-                let (preheat_s, heating_s) = heating_for(params, *b).ok_or_else(|| {
-                    format!("no entry of {} covers the control angle {b}°", self.params)
-                })?;
-                out.push(CyclePoint {
-                    point: i as u32,
-                    replicate: r,
-                    preheat_s,
-                    heating_s,
-                    beta_target_deg: *b,
-                    beta_cmd_deg: offsets.map(|t| t.command(*b)).unwrap_or(*b),
-                });
-            }
+/// The control specimens: each angle `replicates` times, with the
+/// parameter-file's heating times and the offset table's command.
+pub fn points(
+    spec: &ControlSpec,
+    params: &ParamFile,
+    offsets: Option<&OffsetTable>,
+) -> Result<Vec<CyclePoint>, String> {
+    let mut out = Vec::new();
+    for r in 0..spec.replicates {
+        for (i, b) in spec.beta_deg.iter().enumerate() {
+            let (preheat_s, heating_s) = heating_for(params, *b).ok_or_else(|| {
+                format!("no entry of {} covers the control angle {b}°", spec.params)
+            })?;
+            out.push(CyclePoint {
+                point: i as u32,
+                replicate: r,
+                preheat_s,
+                heating_s,
+                beta_target_deg: *b,
+                beta_cmd_deg: offsets.map(|t| t.command(*b)).unwrap_or(*b),
+            });
         }
-        Ok(out)
     }
+    Ok(out)
 }
 
 /// One night on the chart, as `control.json` keeps it.

@@ -25,99 +25,17 @@
 //! when no specimen bends at all it stops. Every such event is kept in
 //! [`AdaptiveSearch::notes`], which the run records with its choice.
 
-use crate::design::{CyclePoint, DesignState};
+use crate::design::DesignState;
 use crate::fit::Data;
 use crate::fit::choose::{
     decide, ensemble, fit_models, objective_cost, refit, resample, residual_variance,
 };
 use crate::fit::surface::{self, Data2, Region};
-use crate::plan::{Factor, ModelSelect, Objective};
-use crate::record::{CycleRecord, CycleStatus};
+use crate::plan::{AdaptiveSpec, Factor, ModelSelect, Objective, Strategy};
+use crate::record::{CyclePoint, CycleRecord, CycleStatus};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
-
-/// How an adaptive design picks its next specimen.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Strategy {
-    Model,
-    Golden,
-    Bisection,
-}
-
-impl Strategy {
-    pub const KEYS: [&'static str; 3] = ["model", "golden", "bisection"];
-
-    pub fn from_key(k: &str) -> Option<Strategy> {
-        match k {
-            "model" => Some(Strategy::Model),
-            "golden" => Some(Strategy::Golden),
-            "bisection" => Some(Strategy::Bisection),
-            _ => None,
-        }
-    }
-
-    /// Whether the strategy can serve `objective` (with `dims` searched
-    /// parameters); the reason when not.
-    pub fn serves(&self, objective: &Objective, dims: usize) -> Result<(), String> {
-        match (self, objective) {
-            (Strategy::Model, _) => Ok(()),
-            (_, _) if dims > 1 => Err(format!(
-                "strategy `{}` searches one parameter; a search over preheat_s and heating_s needs `strategy: model`",
-                self.key()
-            )),
-            (Strategy::Golden, Objective::FastestWithin { .. }) => Err(
-                "strategy `golden` minimises a cost; the `fastest_within` objective needs `bisection` (or `model`)"
-                    .into(),
-            ),
-            (Strategy::Bisection, Objective::FastestWithin { .. }) => Ok(()),
-            (Strategy::Bisection, _) => Err(
-                "strategy `bisection` finds the shortest time within a tolerance; this objective needs `golden` (or `model`)"
-                    .into(),
-            ),
-            (Strategy::Golden, _) => Ok(()),
-        }
-    }
-
-    pub fn key(&self) -> &'static str {
-        match self {
-            Strategy::Model => "model",
-            Strategy::Golden => "golden",
-            Strategy::Bisection => "bisection",
-        }
-    }
-}
-
-/// A validated adaptive design.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct AdaptiveSpec {
-    /// The searched parameters, canonical order (preheat before heating).
-    pub factors: Vec<Factor>,
-    /// Each searched parameter's [from, to].
-    pub ranges: Vec<[f64; 2]>,
-    /// Target angles, searched one after the other.
-    pub targets: Vec<f64>,
-    pub strategy: Strategy,
-    /// Most specimens per target angle.
-    pub budget: u32,
-    /// Stop when the decision is known to within this many seconds.
-    pub resolution_s: Option<f64>,
-    /// ... with this confidence (model strategy).
-    pub confidence: f64,
-    /// Space-filling specimens before the first model fit.
-    pub pilot: u32,
-    /// Candidate spacing (the lamp timer's useful resolution), s.
-    pub step_s: f64,
-    /// Noise assumed until replicates measure it, degrees (model-free).
-    pub noise_deg: f64,
-}
-
-impl AdaptiveSpec {
-    pub fn max_cycles(&self) -> usize {
-        self.budget as usize * self.targets.len()
-    }
-}
 
 /// Something the search decided or ran into, for the run's record.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -1052,22 +970,5 @@ mod tests {
         let w = [1.0; 4];
         assert!(reduction(&[&d], &y1, &w, 1.0) > 1.0);
         assert_eq!(reduction(&[&d], &y2, &w, 1.0), 0.0);
-    }
-
-    #[test]
-    fn strategies_refuse_objectives_they_cannot_serve() {
-        let within = Objective::FastestWithin {
-            tolerance_deg: 3.0,
-            confidence: 0.9,
-        };
-        let comp = Objective::Compromise {
-            per_deg: 1.0,
-            per_s: 0.5,
-        };
-        assert!(Strategy::Golden.serves(&within, 1).is_err());
-        assert!(Strategy::Bisection.serves(&comp, 1).is_err());
-        assert!(Strategy::Golden.serves(&comp, 2).is_err());
-        assert!(Strategy::Model.serves(&within, 2).is_ok());
-        assert!(Strategy::Bisection.serves(&within, 1).is_ok());
     }
 }

@@ -1,5 +1,4 @@
-//! Offset tables: the correction added to a target β so that the bend lands
-//! on target despite springback, and the adaptive search that builds one.
+//! The adaptive search that builds an offset table ([`crate::offsets`]).
 //!
 //! The search bends each fulcrum angle a few times as commanded, then runs
 //! validation rounds with the corrected command. Every observation at a
@@ -7,209 +6,18 @@
 //! (achieved ≈ s·commanded, the springback being a fraction of the bend), so
 //! all rounds pool into one least-squares estimate and the needed command is
 //! target/s. Updates are damped; a correction that made a fulcrum measurably
-//! worse is rolled back. Between fulcrums the correction is interpolated
-//! linearly, sides (β < 0, β > 0) separately, and kept monotone so that a
-//! larger target never commands a smaller bend.
+//! worse is rolled back. The table is kept monotone so that a larger target
+//! never commands a smaller bend.
 
-use crate::design::{CyclePoint, DesignState};
-use crate::record::CycleRecord;
+use crate::design::DesignState;
+use crate::offsets::{Fulcrum, OffsetTable, correction};
+use crate::params::{ParamFile, heating_for};
+use crate::plan::{OffsetSpec, Rule};
+use crate::record::{CyclePoint, CycleRecord};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
-
-/// One fulcrum of a table.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Fulcrum {
-    pub target_deg: f64,
-    /// Added to the target to give the command.
-    pub correction_deg: f64,
-    /// Specimens bent at this fulcrum.
-    pub specimens: usize,
-    /// Standard error of the correction, degrees.
-    pub se_deg: f64,
-    /// Mean error (measured − target) commanded uncorrected.
-    pub error_before_deg: Option<f64>,
-    /// Mean error in the last validation round.
-    pub error_after_deg: Option<f64>,
-}
-
-/// An offset table, as written to the offset-table file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct OffsetTable {
-    pub version: u32,
-    pub material: String,
-    /// The run that built it.
-    pub run_id: String,
-    pub created_at: String,
-    /// The heating times it was built at (with `params:`, those of its
-    /// first fulcrum; the others follow the parameter-file).
-    pub preheat_s: f64,
-    pub heating_s: f64,
-    /// Why it was built (the plan that built it, a recalibration, ...).
-    #[serde(default)]
-    pub reason: Option<String>,
-    /// Sorted by target.
-    pub fulcrums: Vec<Fulcrum>,
-}
-
-impl OffsetTable {
-    /// The correction for `target_deg`: interpolated between the fulcrums on
-    /// its side, proportional to the angle outside them (and zero at 0°).
-    pub fn correction(&self, target_deg: f64) -> f64 {
-        correction(
-            &self
-                .fulcrums
-                .iter()
-                .map(|f| (f.target_deg, f.correction_deg))
-                .collect::<Vec<_>>(),
-            target_deg,
-        )
-    }
-
-    pub fn command(&self, target_deg: f64) -> f64 {
-        target_deg + self.correction(target_deg)
-    }
-
-    pub fn parse(text: &str) -> Result<Self, crate::yaml::YamlError> {
-        crate::yaml::from_str(text)
-    }
-
-    pub fn to_yaml(&self) -> String {
-        let body = crate::yaml::to_string(self).expect("an offset table always serialises");
-        format!(
-            "# planrun offset table: correction added to each target β; written by planrun, do not edit by hand\n{body}"
-        )
-    }
-}
-
-/// Correction at `t` from (target, correction) pairs.
-pub fn correction(points: &[(f64, f64)], t: f64) -> f64 {
-    if t == 0.0 {
-        return 0.0;
-    }
-    let mut side: Vec<(f64, f64)> = points
-        .iter()
-        .cloned()
-        .filter(|(f, _)| f.signum() == t.signum() && *f != 0.0)
-        .collect();
-    if side.is_empty() {
-        return 0.0;
-    }
-    side.sort_by(|a, b| a.0.abs().total_cmp(&b.0.abs()));
-    let a = t.abs();
-    let first = side[0];
-    let last = side[side.len() - 1];
-    if a <= first.0.abs() {
-        return first.1 * a / first.0.abs();
-    }
-    if a >= last.0.abs() {
-        return last.1 * a / last.0.abs();
-    }
-    for w in side.windows(2) {
-        let (x0, x1) = (w[0].0.abs(), w[1].0.abs());
-        if a <= x1 {
-            let u = (a - x0) / (x1 - x0);
-            return w[0].1 + u * (w[1].1 - w[0].1);
-        }
-    }
-    last.1
-}
-
-/// How corrections are derived.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Rule {
-    /// Pooled gain fit with damped, rolled-back validation rounds.
-    Fit,
-    /// The source paper's rule: after the first round, correct by the mean
-    /// error only where it exceeds the threshold; one validation round.
-    Threshold { threshold_deg: f64 },
-}
-
-/// A validated offset-table design.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct OffsetSpec {
-    pub fulcrums_deg: Vec<f64>,
-    pub replicates: u32,
-    pub rule: Rule,
-    pub validation_replicates: u32,
-    pub rounds: u32,
-    /// Fraction of each proposed change applied (1 = undamped).
-    pub damping: f64,
-    /// Validation stops early when every fulcrum's mean error is within this.
-    pub tolerance_deg: f64,
-    /// Also validate half-way between neighbouring fulcrums.
-    pub midpoints: bool,
-    pub write: Option<String>,
-    /// When the engine places the fulcrums: `fulcrums_deg` is then the pilot
-    /// set, refined after the first round.
-    pub choose: Option<FulcrumChoice>,
-    /// Heating times per angle from this parameter-file (the production
-    /// times), instead of the plan's fixed ones.
-    pub params: Option<String>,
-}
-
-/// The engine places fulcrums within a range and a specimen budget where the
-/// error curve bends most, as long as the interpolation error a fulcrum
-/// removes is worth its specimens at `cost_per_specimen_deg`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct FulcrumChoice {
-    pub range_deg: [f64; 2],
-    pub budget: usize,
-    /// Degrees of interpolation error one specimen is worth.
-    pub cost_per_specimen_deg: f64,
-}
-
-/// Smallest |β| a chosen fulcrum is put at.
-pub const MIN_FULCRUM_DEG: f64 = 10.0;
-
-impl FulcrumChoice {
-    /// The pilot fulcrums: each side's ends and middle.
-    pub fn pilot(&self) -> Vec<f64> {
-        let [lo, hi] = self.range_deg;
-        let mut out = Vec::new();
-        let half = |x: f64| (x * 2.0).round() / 2.0;
-        if lo <= -MIN_FULCRUM_DEG {
-            out.extend([lo, half((lo - MIN_FULCRUM_DEG) / 2.0), -MIN_FULCRUM_DEG]);
-        }
-        if hi >= MIN_FULCRUM_DEG {
-            out.extend([MIN_FULCRUM_DEG, half((hi + MIN_FULCRUM_DEG) / 2.0), hi]);
-        }
-        out.sort_by(f64::total_cmp);
-        out.dedup();
-        out
-    }
-}
-
-impl OffsetSpec {
-    /// Most specimens the search can use.
-    pub fn max_cycles(&self) -> usize {
-        if let Some(c) = &self.choose {
-            return c.budget;
-        }
-        self.cycles_for(self.fulcrums_deg.len())
-    }
-
-    /// Most specimens the first fulcrums take, before any the engine adds.
-    pub fn base_cycles(&self) -> usize {
-        self.cycles_for(self.fulcrums_deg.len())
-    }
-
-    /// Most specimens with `f` fulcrums (with a midpoint between each
-    /// neighbouring pair on a side: at most f − 2 of them).
-    fn cycles_for(&self, f: usize) -> usize {
-        let mids = if self.midpoints {
-            f.saturating_sub(2)
-        } else {
-            0
-        };
-        f * self.replicates as usize
-            + self.rounds as usize * (f + mids) * self.validation_replicates as usize
-    }
-}
+use serde::Serialize;
 
 /// Half-way between neighbouring fulcrums of the same side.
 fn midpoints(fulcrums: &[f64]) -> Vec<f64> {
@@ -259,7 +67,7 @@ pub struct OffsetSearch {
     /// Measurement noise estimate from replicate scatter.
     sigma: f64,
     /// Heating times per angle, when they come from a parameter-file.
-    params: Option<crate::params::ParamFile>,
+    params: Option<ParamFile>,
 }
 
 impl OffsetSearch {
@@ -298,16 +106,16 @@ impl OffsetSearch {
 
     /// Takes each angle's heating times from `params` (the production
     /// times). Angles it does not cover are refused.
-    pub fn use_params(&mut self, params: crate::params::ParamFile) -> Result<(), String> {
+    pub fn use_params(&mut self, params: ParamFile) -> Result<(), String> {
         for (t, _) in &self.fulcrums {
-            if crate::geometry::heating_for(&params, *t).is_none() {
+            if heating_for(&params, *t).is_none() {
                 return Err(format!("no parameter-file entry covers the fulcrum {t}°"));
             }
         }
         if let Some((p, h)) = self
             .fulcrums
             .first()
-            .and_then(|f| crate::geometry::heating_for(&params, f.0))
+            .and_then(|f| heating_for(&params, f.0))
         {
             self.preheat_s = p;
             self.heating_s = h;
@@ -320,7 +128,7 @@ impl OffsetSearch {
     fn times(&self, t: f64) -> (f64, f64) {
         self.params
             .as_ref()
-            .and_then(|p| crate::geometry::heating_for(p, t))
+            .and_then(|p| heating_for(p, t))
             .unwrap_or((self.preheat_s, self.heating_s))
     }
 
@@ -534,7 +342,7 @@ impl OffsetSearch {
             }
             let Some((_, t)) = best else { break };
             if let Some(p) = &self.params
-                && crate::geometry::heating_for(p, t).is_none()
+                && heating_for(p, t).is_none()
             {
                 break;
             }
@@ -700,27 +508,6 @@ impl DesignState for OffsetSearch {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn correction_interpolates_per_side_and_scales_outside() {
-        let pts = [(-60.0, -3.0), (-30.0, -1.2), (30.0, 1.0), (60.0, 2.5)];
-        assert_eq!(correction(&pts, 0.0), 0.0);
-        assert!((correction(&pts, -45.0) + 2.1).abs() < 1e-12);
-        assert!((correction(&pts, 45.0) - 1.75).abs() < 1e-12);
-        assert!(
-            (correction(&pts, -15.0) + 0.6).abs() < 1e-12,
-            "proportional towards 0"
-        );
-        assert!(
-            (correction(&pts, -70.0) + 3.5).abs() < 1e-12,
-            "proportional beyond"
-        );
-        assert_eq!(
-            correction(&[(30.0, 1.0)], -20.0),
-            0.0,
-            "no fulcrum on that side"
-        );
-    }
 
     /// A noise-free cell with 5 % springback: the search converges on the
     /// exact commands, and the table is monotone.
