@@ -5,7 +5,7 @@ use crate::exit::{ABORTED, INTERRUPTED, IO, RunEnded};
 use crate::output;
 use anyhow::Context;
 use drivers::{CellFile, SimCell, load_cell};
-use engine::design::{PlanDesign, Schedule};
+use engine::design::{self, PlanDesign};
 use engine::interpreter::{self, RunHooks, RunStatus, RunSummary};
 use engine::params::ParamEntry;
 use engine::plan::{self, CellRef, Plan};
@@ -44,7 +44,7 @@ pub(crate) fn load(args: &PlanArgs) -> anyhow::Result<Loaded> {
 pub fn validate(args: &PlanArgs) -> anyhow::Result<()> {
     let l = load(args)?;
     let d = &l.plan.design;
-    if let Some(a) = &d.adaptive {
+    if let engine::plan::Design::Adaptive(a) = d {
         println!(
             "{}: ok (adaptive {} search over {}, at most {} specimens for {} target(s) on cell `{}`)",
             args.plan.display(),
@@ -64,7 +64,7 @@ pub fn validate(args: &PlanArgs) -> anyhow::Result<()> {
         "{}: ok ({} design points × {} replicates = {} cycles on cell `{}`)",
         args.plan.display(),
         d.points(),
-        d.replicates,
+        d.replicates(),
         d.cycles(),
         l.cell.name
     );
@@ -73,43 +73,72 @@ pub fn validate(args: &PlanArgs) -> anyhow::Result<()> {
 
 pub fn show(args: &PlanArgs) -> anyhow::Result<()> {
     let l = load(args)?;
-    if let Some(a) = &l.plan.design.adaptive {
-        let t = &l.cell.timing;
-        let s = &l.plan.specimen;
-        let longest = t.cycle_s(
-            s.length_mm,
-            a.ranges[0][1].max(l.plan.fixed_preheat_s.unwrap_or(0.0)),
-            a.ranges.last().map(|r| r[1]).unwrap_or(0.0),
-            a.targets.iter().fold(0.0, |m, b| b.abs().max(m)),
-        );
-        println!(
-            "plan {} on cell `{}`: an adaptive {} search over {} for β {:?}°; it picks each specimen from the ones measured before, so there is no fixed schedule.\nat most {} specimens ({} per target), {:.2} m of tape, cell time at most {:.0} s; `planrun simulate {}` tells what to expect",
-            l.plan.name,
-            l.cell.name,
-            a.strategy.key(),
-            a.factors
-                .iter()
-                .zip(&a.ranges)
-                .map(|(f, r)| format!("{f} {}..{}", r[0], r[1]))
-                .collect::<Vec<_>>()
-                .join(" × "),
-            a.targets,
-            a.max_cycles(),
-            a.budget,
-            a.max_cycles() as f64 * s.length_mm / 1000.0,
-            a.max_cycles() as f64 * longest,
-            args.plan.display()
-        );
-        return Ok(());
-    }
     let seed = args.seed.or(l.plan.seed).unwrap_or(0);
-    let schedule = Schedule::new(&l.plan, seed);
-    let estimate = schedule.estimate(&l.plan, &l.cell.timing);
+    let files = DesignFiles::read(&l.plan)?;
+    let dry = design::describe(&l.plan, &files.inputs(seed), &l.cell.timing);
     print!(
         "{}",
-        output::schedule(&l.plan, &l.cell, &schedule, &estimate)
+        output::dry_run(&l.plan, &l.cell, &dry, &args.plan.display().to_string())
     );
     Ok(())
+}
+
+/// The files a plan's design reads (`design::needs`): a parameter-file that
+/// does not exist yet is left out, for `design::build` to say which plan
+/// makes one; an offset table that does not exist is simply not applied.
+struct DesignFiles {
+    params: Option<engine::params::ParamFile>,
+    offsets: Option<engine::offsets::OffsetTable>,
+}
+
+impl DesignFiles {
+    fn read(plan: &Plan) -> anyhow::Result<DesignFiles> {
+        let needs = design::needs(plan);
+        let read = |p: &str| -> anyhow::Result<Option<String>> {
+            if !Path::new(p).is_file() {
+                return Ok(None);
+            }
+            Ok(Some(std::fs::read_to_string(p).map_err(|e| {
+                results::Error::Io {
+                    path: p.into(),
+                    source: e,
+                }
+            })?))
+        };
+        let params = match needs.params {
+            Some(p) => match read(p)? {
+                Some(text) => Some(engine::params::ParamFile::parse(&text).map_err(|e| {
+                    results::Error::Format {
+                        path: p.into(),
+                        message: format!("not a parameter-file: {}", e.message),
+                    }
+                })?),
+                None => None,
+            },
+            None => None,
+        };
+        let offsets = match needs.offsets {
+            Some(p) => match read(p)? {
+                Some(text) => Some(engine::offsets::OffsetTable::parse(&text).map_err(|e| {
+                    results::Error::Format {
+                        path: p.into(),
+                        message: format!("not an offset table: {}", e.message),
+                    }
+                })?),
+                None => None,
+            },
+            None => None,
+        };
+        Ok(DesignFiles { params, offsets })
+    }
+
+    fn inputs(&self, run_seed: u64) -> design::Inputs<'_> {
+        design::Inputs {
+            run_seed,
+            params: self.params.as_ref(),
+            offsets: self.offsets.as_ref(),
+        }
+    }
 }
 
 /// How often a running run's report is refreshed.
@@ -371,11 +400,8 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         tape_batch: plan.tape_batch.as_deref(),
         planned: Some(plan.design.cycles()),
     };
-    let mut schedule = match &plan.design.control {
-        Some(c) => PlanDesign::Schedule(Schedule::from_cycles(control_points(c)?)),
-        None => PlanDesign::new(&plan, seed),
-    };
-    production_times(&plan, &mut schedule)?;
+    let files = DesignFiles::read(&plan)?;
+    let mut schedule = design::build(&plan, &files.inputs(seed))?;
     // Opened before the run folder: a cell that cannot be reached leaves none.
     let mut sim = crate::remote::open_cell(&cell, seed)?;
     let mut session = Session::start(&args.out, &src, &cell, seed, args.json)?;
@@ -439,7 +465,8 @@ fn finish_plan(
         rundir::write_atomic(&dir.file(rundir::OFFSETS), &text)?;
         if summary.status == RunStatus::Completed
             && search.finished()
-            && let Some(target) = plan.design.offset.as_ref().and_then(|o| o.write.as_ref())
+            && let engine::plan::Design::OffsetTable(o) = &plan.design
+            && let Some(target) = &o.spec.write
         {
             let up = results::params::write_offsets(Path::new(target), &table, &dir.id)?;
             manifest.params_written = Some(up.path.display().to_string());
@@ -473,7 +500,8 @@ fn finish_plan(
             manifest.params_written = Some(up.path.display().to_string());
         }
     }
-    if let Some(c) = &plan.design.control {
+    if let PlanDesign::Control(night) = schedule {
+        let c = &night.spec;
         // The recalibration runs take the cell themselves.
         drop(lock);
         nightly(c, &dir, &manifest, &cycles, &summary, json)?;
@@ -531,8 +559,8 @@ pub fn resume(args: &ResumeArgs) -> anyhow::Result<()> {
     cell.faults.crash_after_cycles = None;
     let seed = manifest.seed;
     let contents = results::journal::read_all(&dir.file(rundir::JOURNAL))?;
-    let mut design = PlanDesign::new(&plan, seed);
-    production_times(&plan, &mut design)?;
+    let files = DesignFiles::read(&plan)?;
+    let mut design = design::build(&plan, &files.inputs(seed))?;
     engine::resume::rebuild(&mut design, &contents.cycles)
         .map_err(|e| anyhow::anyhow!("cannot resume {}: {e}", dir.id))?;
     // The simulated cell replays the ended cycles to be where the
@@ -785,38 +813,6 @@ pub fn params(args: &crate::cli::ParamsArgs) -> anyhow::Result<()> {
     }
 }
 
-/// A control night's specimens, from the parameter-file and offset table it
-/// names.
-fn control_points(
-    c: &engine::plan::ControlSpec,
-) -> anyhow::Result<Vec<engine::design::CyclePoint>> {
-    let read = |p: &str| -> anyhow::Result<String> {
-        Ok(std::fs::read_to_string(p).map_err(|e| results::Error::Io {
-            path: p.into(),
-            source: e,
-        })?)
-    };
-    let params = engine::params::ParamFile::parse(&read(&c.params)?).map_err(|e| {
-        results::Error::Format {
-            path: c.params.clone(),
-            message: format!("not a parameter-file: {}", e.message),
-        }
-    })?;
-    let offsets = match &c.offsets {
-        Some(p) if Path::new(p).is_file() => {
-            Some(engine::offsets::OffsetTable::parse(&read(p)?).map_err(|e| {
-                results::Error::Format {
-                    path: p.clone(),
-                    message: format!("not an offset table: {}", e.message),
-                }
-            })?)
-        }
-        _ => None,
-    };
-    engine::design::control::points(c, &params, offsets.as_ref())
-        .map_err(|m| anyhow::anyhow!(m))
-}
-
 /// After a control night: put it on the chart (history: earlier nights of
 /// the same plan in this runs folder) and, on a signal, run the
 /// recalibration plans in turn.
@@ -1012,27 +1008,4 @@ pub fn schedule(args: &crate::cli::ScheduleArgs) -> anyhow::Result<()> {
             std::thread::sleep(std::time::Duration::from_secs(1));
         }
     }
-}
-
-/// An offset-table search that takes its heating times from the
-/// parameter-file reads it here.
-fn production_times(plan: &Plan, design: &mut PlanDesign) -> anyhow::Result<()> {
-    if let (PlanDesign::Offset(search), Some(path)) = (
-        design,
-        plan.design.offset.as_ref().and_then(|o| o.params.as_ref()),
-    ) {
-        let text = std::fs::read_to_string(path).map_err(|e| results::Error::Io {
-            path: path.clone(),
-            source: e,
-        })?;
-        let params =
-            engine::params::ParamFile::parse(&text).map_err(|e| results::Error::Format {
-                path: path.clone(),
-                message: format!("not a parameter-file: {}", e.message),
-            })?;
-        search
-            .use_params(params)
-            .map_err(|m| anyhow::anyhow!("{path}: {m}"))?;
-    }
-    Ok(())
 }

@@ -184,16 +184,8 @@ fn text_summary(
 
 fn plan_targets(plan: &plan::Plan) -> usize {
     plan.design
-        .adaptive
-        .as_ref()
-        .map(|a| a.targets.len())
-        .or_else(|| {
-            plan.design
-                .factors
-                .iter()
-                .find(|f| f.factor == plan::Factor::BetaDeg)
-                .map(|f| f.levels.len())
-        })
+        .levels(plan::Factor::BetaDeg)
+        .map(|l| l.len())
         .unwrap_or(1)
 }
 

@@ -7,10 +7,10 @@
 
 use crate::cellfile::CellFile;
 use crate::sim::SimCell;
-use engine::design::PlanDesign;
+use engine::design::{Inputs, build};
 use engine::fit::choose::{Chosen, objective_cost};
 use engine::interpreter::{NoHooks, run};
-use engine::plan::{Factor, Objective, Plan};
+use engine::plan::{Design, Factor, Objective, Plan};
 use engine::record::CycleRecord;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -226,7 +226,7 @@ pub fn check(plan: &Plan) -> Result<(), String> {
             plan.name
         ));
     }
-    if plan.design.control.is_some() || plan.design.offset.is_some() {
+    if matches!(plan.design, Design::Control(_) | Design::OffsetTable(_)) {
         return Err(format!(
             "plan `{}`: simulate judges sweeps, factorials and adaptive searches (not control or offset-table designs)",
             plan.name
@@ -252,7 +252,8 @@ pub fn replicate(plan: &Plan, base: &CellFile, opts: &Options, r: u32) -> Outcom
     }
     cell_file.real_time = 0.0;
     let mut cell = SimCell::new(cell_file, seed);
-    let mut design = PlanDesign::new(plan, seed);
+    // `check` admits only designs that read no file and have a choice.
+    let mut design = build(plan, &Inputs::seed(seed)).expect("checked");
     let mut cycles: Vec<CycleRecord> = Vec::new();
     let summary = run(plan, &mut design, &mut cell, &mut cycles, &mut NoHooks);
     let report = if summary.measured > 0 {
@@ -295,29 +296,19 @@ pub fn replicate(plan: &Plan, base: &CellFile, opts: &Options, r: u32) -> Outcom
 }
 
 fn targets(plan: &Plan) -> Vec<f64> {
-    if let Some(a) = &plan.design.adaptive {
-        return a.targets.clone();
-    }
     plan.design
-        .factors
-        .iter()
-        .find(|f| f.factor == Factor::BetaDeg)
-        .map(|f| f.levels.clone())
+        .levels(Factor::BetaDeg)
         .unwrap_or_else(|| vec![plan.specimen.beta_deg])
 }
 
 /// The values a parameter takes in the plan: its range, or its fixed value.
 fn span(plan: &Plan, f: Factor) -> [f64; 2] {
     plan.design
-        .factors
-        .iter()
-        .find(|l| l.factor == f)
+        .levels(f)
         .map(|l| {
-            l.levels
-                .iter()
-                .fold([f64::INFINITY, f64::NEG_INFINITY], |r, x| {
-                    [r[0].min(*x), r[1].max(*x)]
-                })
+            l.iter().fold([f64::INFINITY, f64::NEG_INFINITY], |r, x| {
+                [r[0].min(*x), r[1].max(*x)]
+            })
         })
         .or_else(|| plan.fixed(f).map(|x| [x, x]))
         .unwrap_or([0.0, 0.0])
@@ -326,10 +317,10 @@ fn span(plan: &Plan, f: Factor) -> [f64; 2] {
 /// The levels of the parameter that is not chosen, when the design varies it
 /// in steps (a factorial); otherwise its span's ends.
 fn other_levels(plan: &Plan, f: Factor) -> Vec<f64> {
-    if plan.design.adaptive.is_none()
-        && let Some(l) = plan.design.factors.iter().find(|l| l.factor == f)
+    if let Design::Schedule(_) = plan.design
+        && let Some(l) = plan.design.levels(f)
     {
-        return l.levels.clone();
+        return l;
     }
     let s = span(plan, f);
     if s[0] == s[1] { vec![s[0]] } else { s.to_vec() }

@@ -7,7 +7,7 @@
 use drivers::cellfile::{CellFile, parse as parse_cell};
 use drivers::sim::process::expected_beta;
 use drivers::{SimCell, load_cell};
-use engine::design::{DesignState, PlanDesign};
+use engine::design::{DesignState, Inputs, PlanDesign};
 use engine::interpreter::{NoHooks, RunStatus, run};
 use engine::offsets::OffsetTable;
 use engine::plan::{Plan, parse};
@@ -39,7 +39,7 @@ fn plan(v: Variant) -> Plan {
 /// Runs the plan; the table, the specimens used.
 fn build(plan: &Plan, cell: &CellFile, seed: u64) -> (OffsetTable, usize) {
     let mut sim = SimCell::new(cell.clone(), seed);
-    let mut design = PlanDesign::new(plan, seed);
+    let mut design = engine::design::build(plan, &Inputs::seed(seed)).unwrap();
     let mut cycles: Vec<CycleRecord> = Vec::new();
     let s = run(plan, &mut design, &mut sim, &mut cycles, &mut NoHooks);
     assert_eq!(s.status, RunStatus::Completed);

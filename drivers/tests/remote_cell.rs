@@ -9,7 +9,7 @@ use drivers::real::simulator::CommandAt;
 use drivers::real::{CellSimulator, RemoteCell, SimFaults, SimOptions};
 use drivers::{SimCell, load_cell};
 use engine::cell::Cell;
-use engine::design::PlanDesign;
+use engine::design::{Inputs, build};
 use engine::interpreter::{self, NoHooks, RunStatus};
 use engine::plan::Plan;
 use engine::record::{CycleRecord, CycleStatus};
@@ -31,7 +31,7 @@ fn heat_sweep(on_fault: Option<&str>) -> Plan {
 }
 
 fn run_on(plan: &Plan, cell: &mut dyn Cell) -> (RunStatus, Vec<CycleRecord>) {
-    let mut design = PlanDesign::new(plan, SEED);
+    let mut design = build(plan, &Inputs::seed(SEED)).unwrap();
     let mut cycles = Vec::new();
     let s = interpreter::run(plan, &mut design, cell, &mut cycles, &mut NoHooks);
     (s.status, cycles)

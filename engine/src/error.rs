@@ -57,6 +57,10 @@ pub enum Error {
     /// A fit could not be made from the data.
     #[error("fit failed: {0}")]
     Fit(String),
+    /// A design needs a file it was not given, or the file cannot serve it
+    /// (a parameter-file without an entry for one of its angles).
+    #[error("{file}: {message}")]
+    Input { file: String, message: String },
 }
 
 impl Error {
@@ -64,7 +68,7 @@ impl Error {
     pub fn issues(&self) -> &[Issue] {
         match self {
             Error::Syntax { issues, .. } | Error::Invalid { issues, .. } => issues,
-            Error::Fit(_) => &[],
+            Error::Fit(_) | Error::Input { .. } => &[],
         }
     }
 }

@@ -4,7 +4,7 @@
 //! language's refusals of adaptive designs, each naming its field.
 
 use engine::cell::CellLimits;
-use engine::design::{DesignState, PlanDesign};
+use engine::design::{DesignState, Inputs, PlanDesign, build};
 use engine::plan::Strategy;
 use engine::plan::{check_against_cell, parse};
 use engine::record::{CycleRecord, CycleStatus};
@@ -42,7 +42,7 @@ fn drive(
     seed: u64,
 ) -> (Vec<CycleRecord>, PlanDesign) {
     let plan = parse("plan.yaml", plan_text).unwrap();
-    let mut d = PlanDesign::new(&plan, seed);
+    let mut d = build(&plan, &Inputs::seed(seed)).unwrap();
     let noise = [0.4, -0.7, 0.1, 0.9, -0.3, -0.5, 0.6, -0.1, 0.2, -0.8];
     let mut cycles = Vec::new();
     let mut seq = 0u32;
@@ -141,7 +141,7 @@ fn a_search_rebuilt_from_its_cycles_asks_for_the_same_next_point() {
     let (cycles, _) = drive(&BASE.replace("budget: 9", "budget: 12"), response, 7);
     // Interrupted after 6 cycles: a fresh design fed those asks what the
     // uninterrupted one asked for next.
-    let mut fresh = PlanDesign::new(&plan, 7);
+    let mut fresh = build(&plan, &Inputs::seed(7)).unwrap();
     engine::resume::rebuild(&mut fresh, &cycles[..6]).unwrap();
     let next = fresh.next_point().unwrap();
     assert_eq!(next.heating_s, cycles[6].heating_s);
@@ -203,7 +203,7 @@ fn golden_section_brackets_the_compromise_optimum() {
         .replace("strategy: model", "strategy: golden")
         .replace("budget: 9", "budget: 30\n    stop: {resolution_s: 0.1}");
     let plan = parse("plan.yaml", &text).unwrap();
-    let mut d = PlanDesign::new(&plan, 1);
+    let mut d = build(&plan, &Inputs::seed(1)).unwrap();
     let mut seq = 0;
     while let Some(p) = d.next_point() {
         let mut c = CycleRecord::commanded(seq, &p, 120.0, 60.0, 0.0, 0.0);
@@ -352,7 +352,9 @@ fn the_base_plan_is_accepted() {
     let plan = parse("plan.yaml", BASE).unwrap();
     check_against_cell(&plan, &CellLimits::default()).unwrap();
     assert_eq!(plan.design.cycles(), 9);
-    let a = plan.design.adaptive.as_ref().unwrap();
+    let engine::plan::Design::Adaptive(a) = &plan.design else {
+        panic!("an adaptive design: {:?}", plan.design)
+    };
     assert_eq!(a.strategy, Strategy::Model);
     assert_eq!(a.targets, vec![-45.0]);
 }

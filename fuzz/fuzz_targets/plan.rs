@@ -10,7 +10,12 @@ fuzz_target!(|data: &[u8]| {
         let _ = engine::plan::check_against_cell(&plan, &engine::cell::CellLimits::default());
         // Expanding is bounded by the validator's cycle limit; keep it cheap.
         if plan.design.cycles() <= 10_000 {
-            let _ = engine::design::PlanDesign::new(&plan, 1);
+            let _ = engine::design::build(&plan, &engine::design::Inputs::seed(1));
+            let _ = engine::design::describe(
+                &plan,
+                &engine::design::Inputs::seed(1),
+                &engine::limits::Timing::default(),
+            );
         }
     }
 });

@@ -9,6 +9,14 @@ use crate::plan::ControlSpec;
 use crate::record::{CyclePoint, CycleRecord};
 use serde::{Deserialize, Serialize};
 
+/// A control night: its specimens, run as a schedule, and the chart's
+/// parameters they are judged by.
+#[derive(Debug, Clone)]
+pub struct ControlNight {
+    pub schedule: super::Schedule,
+    pub spec: ControlSpec,
+}
+
 /// The control specimens: each angle `replicates` times, with the
 /// parameter-file's heating times and the offset table's command.
 pub fn points(
@@ -19,9 +27,8 @@ pub fn points(
     let mut out = Vec::new();
     for r in 0..spec.replicates {
         for (i, b) in spec.beta_deg.iter().enumerate() {
-            let (preheat_s, heating_s) = heating_for(params, *b).ok_or_else(|| {
-                format!("no entry of {} covers the control angle {b}°", spec.params)
-            })?;
+            let (preheat_s, heating_s) = heating_for(params, *b)
+                .ok_or_else(|| format!("no entry covers the control angle {b}°"))?;
             out.push(CyclePoint {
                 point: i as u32,
                 replicate: r,

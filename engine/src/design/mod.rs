@@ -2,16 +2,21 @@
 //! and feeds it each observed cycle. A static design (sweep, factorial) ignores
 //! the observations; adaptive designs use them. Because the state is built
 //! only from observations, a run can be replayed or resumed from its journal.
+//! [`build()`] is the one place a plan's running design is made.
 
 pub mod adaptive;
+mod build;
 pub mod control;
 pub mod offset;
 mod schedule;
 
 pub use crate::record::CyclePoint;
+pub use build::{
+    AdaptiveDryRun, ControlDryRun, ControlSpecimen, DryRun, FirstFulcrum, Inputs, Needs,
+    OffsetDryRun, SearchRange, Stop, build, describe, needs,
+};
 pub use schedule::{Estimate, Schedule, expand, points};
 
-use crate::plan::{Order, Plan};
 use crate::record::CycleRecord;
 
 /// A design the interpreter can drive.
@@ -26,48 +31,22 @@ pub trait DesignState {
     fn planned(&self) -> Option<usize>;
 }
 
-/// The design a plan runs: its static schedule or its adaptive search.
+/// The design a plan runs, built by [`build()`]: its static schedule, its
+/// adaptive search, its offset-table search or its control night.
 pub enum PlanDesign {
     Schedule(Schedule),
     Offset(Box<offset::OffsetSearch>),
     Adaptive(Box<adaptive::AdaptiveSearch>),
+    Control(control::ControlNight),
 }
 
 impl PlanDesign {
-    pub fn new(plan: &Plan, run_seed: u64) -> Self {
-        if let (Some(spec), Some(c)) = (&plan.design.adaptive, &plan.choose) {
-            return PlanDesign::Adaptive(Box::new(adaptive::AdaptiveSearch::new(
-                spec.clone(),
-                c.objective,
-                c.model,
-                plan.fixed_preheat_s.unwrap_or(0.0),
-                plan.fixed_heating_s.unwrap_or(0.0),
-                run_seed,
-            )));
-        }
-        match &plan.design.offset {
-            Some(spec) => {
-                let (randomise, seed) = match plan.design.order {
-                    Order::Randomised { seed } => (true, seed.unwrap_or(run_seed)),
-                    Order::AsWritten => (false, run_seed),
-                };
-                PlanDesign::Offset(Box::new(offset::OffsetSearch::new(
-                    spec.clone(),
-                    plan.fixed_preheat_s.unwrap_or(0.0),
-                    plan.fixed_heating_s.unwrap_or(0.0),
-                    randomise,
-                    seed,
-                )))
-            }
-            None => PlanDesign::Schedule(Schedule::new(plan, run_seed)),
-        }
-    }
-
     fn inner(&mut self) -> &mut dyn DesignState {
         match self {
             PlanDesign::Schedule(s) => s,
             PlanDesign::Offset(o) => o.as_mut(),
             PlanDesign::Adaptive(a) => a.as_mut(),
+            PlanDesign::Control(c) => &mut c.schedule,
         }
     }
 }
@@ -96,6 +75,7 @@ impl DesignState for PlanDesign {
             PlanDesign::Schedule(s) => s.planned(),
             PlanDesign::Offset(o) => o.planned(),
             PlanDesign::Adaptive(a) => a.planned(),
+            PlanDesign::Control(c) => c.schedule.planned(),
         }
     }
 }

@@ -4,7 +4,7 @@
 
 use super::DesignState;
 use crate::limits::Timing;
-use crate::plan::{Factor, Order, Plan};
+use crate::plan::{Design, Factor, Order, Plan};
 use crate::record::{CyclePoint, CycleRecord};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -12,9 +12,12 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 /// The design points of a plan's static design, in canonical order: the
-/// product of the factors' levels, the last factor varying fastest.
+/// product of the factors' levels, the last factor varying fastest. Other
+/// designs have no static points (their designs make their own).
 pub fn points(plan: &Plan) -> Vec<CyclePoint> {
-    let d = &plan.design;
+    let Design::Schedule(d) = &plan.design else {
+        return Vec::new();
+    };
     let mut out = Vec::with_capacity(d.points());
     let mut idx = vec![0usize; d.factors.len()];
     for point in 0..d.points() {
@@ -49,11 +52,14 @@ pub fn points(plan: &Plan) -> Vec<CyclePoint> {
 /// Expands a static design into its cycles: replicate blocks in the order
 /// written (all points once, then again), or completely randomised.
 pub fn expand(plan: &Plan, run_seed: u64) -> Vec<CyclePoint> {
+    let Design::Schedule(d) = &plan.design else {
+        return Vec::new();
+    };
     let pts = points(plan);
-    let mut cycles: Vec<CyclePoint> = (0..plan.design.replicates)
+    let mut cycles: Vec<CyclePoint> = (0..d.replicates)
         .flat_map(|r| pts.iter().map(move |p| CyclePoint { replicate: r, ..*p }))
         .collect();
-    if let Order::Randomised { seed } = plan.design.order {
+    if let Order::Randomised { seed } = d.order {
         let mut rng = ChaCha8Rng::seed_from_u64(seed.unwrap_or(run_seed));
         cycles.shuffle(&mut rng);
     }

@@ -89,11 +89,12 @@ pub fn choose(plan: &Plan, cycles: &[CycleRecord], seed: u64) -> Result<ChoiceRe
         .as_ref()
         .ok_or_else(|| Error::Fit("the plan has no `choose:` section".into()))?;
     if c.surface {
-        let bounds = plan
-            .design
-            .adaptive
-            .as_ref()
-            .and_then(|a| (a.ranges.len() == 2).then(|| [a.ranges[0], a.ranges[1]]));
+        let bounds = match &plan.design {
+            crate::plan::Design::Adaptive(a) if a.ranges.len() == 2 => {
+                Some([a.ranges[0], a.ranges[1]])
+            }
+            _ => None,
+        };
         let surfaces = super::surface::choose_surface(
             &c.objective,
             c.model,

@@ -110,50 +110,137 @@ pub enum Order {
     },
 }
 
+/// Sweep (one factor) or factorial (several).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StaticKind {
+    Sweep,
+    Factorial,
+}
+
 /// A static design: every point of the factor levels' product, each repeated
 /// `replicates` times.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Design {
-    pub kind: DesignKind,
+pub struct StaticDesign {
+    pub kind: StaticKind,
     /// Varied factors in canonical order (preheat, heating, β).
     pub factors: Vec<FactorLevels>,
     pub replicates: u32,
     pub order: Order,
-    /// The offset-table search, for `DesignKind::OffsetTable`.
-    pub offset: Option<OffsetSpec>,
-    /// The nightly control, for `DesignKind::Control`.
-    pub control: Option<ControlSpec>,
-    /// The adaptive search, for `DesignKind::Adaptive`; `factors` then hold
-    /// each searched parameter's [from, to] (and the target angles).
-    pub adaptive: Option<AdaptiveSpec>,
+}
+
+impl StaticDesign {
+    pub fn points(&self) -> usize {
+        self.factors.iter().map(|f| f.levels.len()).product()
+    }
+}
+
+/// The offset-table search and the order of each round's specimens.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct OffsetDesign {
+    pub spec: OffsetSpec,
+    pub order: Order,
+}
+
+/// A validated plan's design: each kind holds exactly its own spec.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Design {
+    /// A sweep or a factorial, run in a fixed order.
+    Schedule(StaticDesign),
+    /// A search for the plan's choice over one or two heating times.
+    Adaptive(AdaptiveSpec),
+    /// The search that builds an offset table.
+    OffsetTable(OffsetDesign),
+    /// The nightly control: a few specimens at the parameter-file's times.
+    Control(ControlSpec),
 }
 
 impl Design {
-    pub fn points(&self) -> usize {
-        if let Some(a) = &self.adaptive {
-            return a.targets.len();
+    pub fn kind(&self) -> DesignKind {
+        match self {
+            Design::Schedule(s) => match s.kind {
+                StaticKind::Sweep => DesignKind::Sweep,
+                StaticKind::Factorial => DesignKind::Factorial,
+            },
+            Design::Adaptive(_) => DesignKind::Adaptive,
+            Design::OffsetTable(_) => DesignKind::OffsetTable,
+            Design::Control(_) => DesignKind::Control,
         }
-        match (&self.offset, &self.control) {
-            (Some(o), _) => o.fulcrums_deg.len(),
-            (_, Some(c)) => c.beta_deg.len(),
-            _ => self.factors.iter().map(|f| f.levels.len()).product(),
+    }
+
+    /// Distinct design points: the static design's, the search's target
+    /// angles, the offset table's first fulcrums, the control's angles.
+    pub fn points(&self) -> usize {
+        match self {
+            Design::Schedule(s) => s.points(),
+            Design::Adaptive(a) => a.targets.len(),
+            Design::OffsetTable(o) => o.spec.fulcrums_deg.len(),
+            Design::Control(c) => c.beta_deg.len(),
+        }
+    }
+
+    /// How often each point is bent (the first round's, for an offset
+    /// table; an adaptive search decides its own).
+    pub fn replicates(&self) -> u32 {
+        match self {
+            Design::Schedule(s) => s.replicates,
+            Design::Adaptive(_) => 1,
+            Design::OffsetTable(o) => o.spec.replicates,
+            Design::Control(c) => c.replicates,
         }
     }
 
     /// Cycles of a static design; the most an adaptive one may use.
     pub fn cycles(&self) -> usize {
-        if let Some(a) = &self.adaptive {
-            return a.max_cycles();
-        }
-        match (&self.offset, &self.control) {
-            (Some(o), _) => o.max_cycles(),
-            (_, Some(c)) => c.cycles(),
-            _ => self.points() * self.replicates as usize,
+        match self {
+            Design::Schedule(s) => s.points() * s.replicates as usize,
+            Design::Adaptive(a) => a.max_cycles(),
+            Design::OffsetTable(o) => o.spec.max_cycles(),
+            Design::Control(c) => c.cycles(),
         }
     }
 
+    /// Whether the design sets `f` itself: a static design's levels, an
+    /// adaptive search's ranges and target angles, the angles of an offset
+    /// table or a control.
     pub fn varies(&self, f: Factor) -> bool {
-        self.factors.iter().any(|l| l.factor == f)
+        self.levels(f).is_some()
+    }
+
+    /// The values the design gives `f`: a static design's levels, the ends
+    /// of an adaptive search's range or its target angles, the angles of an
+    /// offset table (its first fulcrums) or a control; `None` where the plan
+    /// fixes `f` (or, for the designs that read a parameter-file, where the
+    /// times come from it).
+    pub fn levels(&self, f: Factor) -> Option<Vec<f64>> {
+        match self {
+            Design::Schedule(s) => s
+                .factors
+                .iter()
+                .find(|l| l.factor == f)
+                .map(|l| l.levels.clone()),
+            Design::Adaptive(a) => match f {
+                Factor::BetaDeg => (!a.targets.is_empty()).then(|| a.targets.clone()),
+                _ => a
+                    .factors
+                    .iter()
+                    .zip(&a.ranges)
+                    .find(|(g, _)| **g == f)
+                    .map(|(_, r)| r.to_vec()),
+            },
+            Design::OffsetTable(o) => (f == Factor::BetaDeg).then(|| o.spec.fulcrums_deg.clone()),
+            Design::Control(c) => (f == Factor::BetaDeg).then(|| c.beta_deg.clone()),
+        }
+    }
+
+    /// The parameter-file the design takes its heating times from.
+    pub fn params_file(&self) -> Option<&str> {
+        match self {
+            Design::OffsetTable(o) => o.spec.params.as_deref(),
+            Design::Control(c) => Some(&c.params),
+            _ => None,
+        }
     }
 }
 

@@ -43,34 +43,27 @@ pub fn parse_objective(what: &str, text: &str) -> Result<Objective, Error> {
 pub fn check_against_cell(plan: &Plan, limits: &CellLimits) -> Result<(), Error> {
     let mut v = Validator::new(&plan.source.file, &plan.source.text);
     let d = &plan.design;
-    let level_path = |f: Factor| format!("design.{}.{}", d.kind.key(), f.key());
     let levels = |f: Factor| -> Vec<f64> {
-        d.factors
-            .iter()
-            .find(|l| l.factor == f)
-            .map(|l| l.levels.clone())
+        d.levels(f)
             .or_else(|| plan.fixed(f).map(|x| vec![x]))
             .unwrap_or_default()
     };
-    let path_of = |f: Factor| {
-        if f == Factor::BetaDeg && d.offset.is_some() {
+    // Where the plan gives `f`: the design's key, else the fixed value's.
+    let path_of = |f: Factor| match d {
+        Design::OffsetTable(_) if f == Factor::BetaDeg => {
             "design.offset_table.fulcrums_deg".to_string()
-        } else if f == Factor::BetaDeg && d.control.is_some() {
-            "design.control.beta_deg".to_string()
-        } else if d.varies(f) {
-            level_path(f)
-        } else if f == Factor::BetaDeg {
-            "specimen.beta_deg".to_string()
-        } else {
-            format!("fixed.{}", f.key())
         }
+        Design::Control(_) if f == Factor::BetaDeg => "design.control.beta_deg".to_string(),
+        // Targets the search took from the specimen are the specimen's.
+        Design::Adaptive(a) if f == Factor::BetaDeg && a.targets == [plan.specimen.beta_deg] => {
+            "specimen.beta_deg".to_string()
+        }
+        _ if d.varies(f) => format!("design.{}.{}", d.kind().key(), f.key()),
+        _ if f == Factor::BetaDeg => "specimen.beta_deg".to_string(),
+        _ => format!("fixed.{}", f.key()),
     };
 
-    let betas = match (&d.offset, &d.control) {
-        (Some(o), _) => o.fulcrums_deg.clone(),
-        (_, Some(c)) => c.beta_deg.clone(),
-        _ => levels(Factor::BetaDeg),
-    };
+    let betas = levels(Factor::BetaDeg);
     for b in &betas {
         if !limits.beta_deg.contains(*b) {
             v.issue(
@@ -256,9 +249,9 @@ impl<'a> Validator<'a> {
         }
 
         let design = self.design(&raw.design)?;
+        // An offset table and a control set their own target angles.
         if raw.specimen.beta_deg.is_none()
-            && design.offset.is_none()
-            && design.control.is_none()
+            && matches!(design, Design::Schedule(_) | Design::Adaptive(_))
             && !design.varies(Factor::BetaDeg)
         {
             self.issue(
@@ -266,12 +259,8 @@ impl<'a> Validator<'a> {
                 "give the target `beta_deg` (or vary `beta_deg` in the design)",
             );
         }
-        if design.offset.is_some() && design.varies(Factor::BetaDeg) {
-            self.issue("design", "an offset table sets its own target angles");
-        }
         // A control takes its times from the parameter-file.
-        let from_params =
-            design.control.is_some() || design.offset.as_ref().is_some_and(|o| o.params.is_some());
+        let from_params = design.params_file().is_some();
         let times = if from_params {
             vec![]
         } else {
@@ -310,7 +299,7 @@ impl<'a> Validator<'a> {
         };
         let choose = raw.choose.as_ref().and_then(|c| self.choose(c, &design));
         let mut design = design;
-        if let Some(a) = design.adaptive.as_mut() {
+        if let Design::Adaptive(a) = &mut design {
             if a.targets.is_empty() {
                 a.targets = vec![specimen.beta_deg];
             }
@@ -421,24 +410,16 @@ impl<'a> Validator<'a> {
             if !ok {
                 return None;
             }
-            return Some(Design {
-                kind: DesignKind::Control,
-                factors: Vec::new(),
+            return Some(Design::Control(ControlSpec {
+                beta_deg: c.beta_deg.clone(),
                 replicates,
-                order: Order::AsWritten,
-                offset: None,
-                adaptive: None,
-                control: Some(ControlSpec {
-                    beta_deg: c.beta_deg.clone(),
-                    replicates,
-                    params: c.params.clone(),
-                    offsets: c.offsets.clone(),
-                    lambda,
-                    limit_sigma: limit,
-                    tolerance_deg: tolerance,
-                    recalibrate: c.recalibrate.clone(),
-                }),
-            });
+                params: c.params.clone(),
+                offsets: c.offsets.clone(),
+                lambda,
+                limit_sigma: limit,
+                tolerance_deg: tolerance,
+                recalibrate: c.recalibrate.clone(),
+            }));
         }
         if let Some(o) = &raw.offset_table {
             if raw.sweep.is_some() || raw.factorial.is_some() {
@@ -459,15 +440,7 @@ impl<'a> Validator<'a> {
                 Some(o) if o.randomise => Order::Randomised { seed: o.seed },
                 _ => Order::AsWritten,
             };
-            return Some(Design {
-                kind: DesignKind::OffsetTable,
-                factors: Vec::new(),
-                replicates: spec.replicates,
-                order,
-                offset: Some(spec),
-                control: None,
-                adaptive: None,
-            });
+            return Some(Design::OffsetTable(OffsetDesign { spec, order }));
         }
         if let Some(a) = &raw.adaptive {
             if raw.sweep.is_some() || raw.factorial.is_some() {
@@ -492,8 +465,8 @@ impl<'a> Validator<'a> {
             return self.adaptive(a);
         }
         let (kind, factors, key) = match (&raw.sweep, &raw.factorial) {
-            (Some(s), None) => (DesignKind::Sweep, s, "design.sweep"),
-            (None, Some(f)) => (DesignKind::Factorial, f, "design.factorial"),
+            (Some(s), None) => (StaticKind::Sweep, s, "design.sweep"),
+            (None, Some(f)) => (StaticKind::Factorial, f, "design.factorial"),
             (Some(_), Some(_)) => {
                 self.issue("design", "give either `sweep` or `factorial`, not both");
                 return None;
@@ -532,7 +505,7 @@ impl<'a> Validator<'a> {
                 "varies no parameter: name one of preheat_s, heating_s, beta_deg",
             );
         }
-        if kind == DesignKind::Sweep && given > 1 {
+        if kind == StaticKind::Sweep && given > 1 {
             self.issue(
                 key,
                 "a sweep varies one parameter; use `factorial` to vary several",
@@ -558,15 +531,12 @@ impl<'a> Validator<'a> {
         if levels.len() != given {
             return None;
         }
-        let design = Design {
+        let design = Design::Schedule(StaticDesign {
             kind,
             factors: levels,
             replicates,
             order,
-            offset: None,
-            control: None,
-            adaptive: None,
-        };
+        });
         if design.cycles() > MAX_CYCLES {
             self.issue(
                 "design",
@@ -730,31 +700,23 @@ impl<'a> Validator<'a> {
         if !ok {
             return None;
         }
-        Some(Design {
-            kind: DesignKind::Adaptive,
-            factors: factors.clone(),
-            replicates: 1,
-            order: Order::AsWritten,
-            offset: None,
-            control: None,
-            adaptive: Some(AdaptiveSpec {
-                factors: factors
-                    .iter()
-                    .map(|f| f.factor)
-                    .filter(|f| *f != Factor::BetaDeg)
-                    .collect(),
-                ranges,
-                // Filled in from the specimen when the design gives none.
-                targets,
-                strategy,
-                budget,
-                resolution_s,
-                confidence,
-                pilot,
-                step_s,
-                noise_deg,
-            }),
-        })
+        Some(Design::Adaptive(AdaptiveSpec {
+            factors: factors
+                .iter()
+                .map(|f| f.factor)
+                .filter(|f| *f != Factor::BetaDeg)
+                .collect(),
+            ranges,
+            // Filled in from the specimen when the design gives none.
+            targets,
+            strategy,
+            budget,
+            resolution_s,
+            confidence,
+            pilot,
+            step_s,
+            noise_deg,
+        }))
     }
 
     fn offset(&mut self, o: &RawOffsetTable) -> Option<OffsetSpec> {
@@ -1045,7 +1007,7 @@ impl<'a> Validator<'a> {
             }
         };
         let parameter = if surface { Factor::HeatingS } else { params[0] };
-        if let Some(a) = &design.adaptive
+        if let Design::Adaptive(a) = design
             && a.factors.len() != params.len()
         {
             self.issue(

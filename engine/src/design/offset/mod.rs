@@ -354,6 +354,16 @@ impl OffsetSearch {
         }
     }
 
+    pub fn spec(&self) -> &OffsetSpec {
+        &self.spec
+    }
+
+    /// The specimens of the round in progress still to bend, in run order
+    /// (before the first cycle: the whole first round).
+    pub fn queued(&self) -> Vec<CyclePoint> {
+        self.queue.iter().rev().copied().collect()
+    }
+
     pub fn rounds(&self) -> &[Round] {
         &self.rounds
     }
