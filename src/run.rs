@@ -7,7 +7,6 @@ use anyhow::Context;
 use drivers::{CellFile, SimCell, load_cell};
 use engine::design::{self, PlanDesign};
 use engine::interpreter::{self, RunHooks, RunStatus, RunSummary};
-use engine::params::ParamEntry;
 use engine::plan::{self, CellRef, Plan};
 use engine::record::CycleRecord;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -450,51 +449,24 @@ fn finish_plan(
 
     // Only a completed run may touch the parameter-file or the offset table.
     let ended = time::OffsetDateTime::now_utc();
+    let completed = summary.status == RunStatus::Completed;
     if let PlanDesign::Offset(search) = schedule {
-        let mut table = search.table(&plan.material, &dir.id, &results::rfc3339(ended));
-        table.reason = Some(format!(
-            "{}: {} fulcrums, {} rounds",
-            plan.name,
-            table.fulcrums.len(),
-            search.rounds().len()
-        ));
+        let table = design::rules::offset_table(plan, search, &dir.id, &results::rfc3339(ended));
         let record = serde_json::json!({"table": table, "rounds": search.rounds()});
         let mut text =
             serde_json::to_vec_pretty(&record).context("serialising the offset table")?;
         text.push(b'\n');
         rundir::write_atomic(&dir.file(rundir::OFFSETS), &text)?;
-        if summary.status == RunStatus::Completed
-            && search.finished()
-            && let engine::plan::Design::OffsetTable(o) = &plan.design
-            && let Some(target) = &o.spec.write
-        {
+        if let Some(target) = design::rules::offset_table_to_write(plan, search, completed) {
             let up = results::params::write_offsets(Path::new(target), &table, &dir.id)?;
             manifest.params_written = Some(up.path.display().to_string());
         }
     }
-    if summary.status == RunStatus::Completed
+    if completed
         && let (Some(c), Some(r)) = (&plan.choose, &report)
         && let Some(target) = &c.write
     {
-        let entries: Vec<ParamEntry> = r
-            .choices
-            .iter()
-            .filter(|ch| ch.feasible)
-            .map(|ch| ParamEntry {
-                beta_deg: ch.beta_target_deg,
-                preheat_s: round_ms(ch.preheat_s),
-                heating_s: round_ms(ch.heating_s),
-                run_id: dir.id.clone(),
-                updated_at: results::rfc3339(ended),
-                expected_beta_deg: Some((ch.expected_beta_deg * 100.0).round() / 100.0),
-                reason: Some(format!(
-                    "{}: {} choice of {}",
-                    plan.name,
-                    objective_name(&c.objective),
-                    ch.parameter
-                )),
-            })
-            .collect();
+        let entries = design::rules::param_entries(plan, r, &dir.id, &results::rfc3339(ended));
         if !entries.is_empty() {
             let up = results::params::update(Path::new(target), &plan.material, entries, &dir.id)?;
             manifest.params_written = Some(up.path.display().to_string());
@@ -707,10 +679,6 @@ pub fn bend(args: &BendArgs) -> anyhow::Result<()> {
     outcome(&dir, &summary)
 }
 
-fn round_ms(x: f64) -> f64 {
-    (x * 1000.0).round() / 1000.0
-}
-
 /// A seed for runs that name none; it is recorded in the manifest, so the run
 /// can still be repeated with `--seed`.
 pub(crate) fn clock_seed() -> u64 {
@@ -768,18 +736,6 @@ pub fn report(args: &ReportArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn objective_name(o: &engine::plan::Objective) -> String {
-    match o {
-        engine::plan::Objective::LeastDeviation => "least-deviation".into(),
-        engine::plan::Objective::Compromise { per_deg, per_s } => {
-            format!("compromise ({per_deg}/°, {per_s}/s)")
-        }
-        engine::plan::Objective::FastestWithin { tolerance_deg, .. } => {
-            format!("fastest within {tolerance_deg}°")
-        }
-    }
-}
-
 pub fn params(args: &crate::cli::ParamsArgs) -> anyhow::Result<()> {
     use crate::cli::ParamsCommand;
     match &args.command {
@@ -834,8 +790,10 @@ fn nightly(
     let Some(mut point) = engine::design::control::chart(&history, &dir.id, cycles, c) else {
         return Ok(());
     };
-    if point.signal && summary.status == RunStatus::Completed && !c.recalibrate.is_empty() {
-        for p in &c.recalibrate {
+    let recalibrate =
+        design::rules::recalibration(c, &point, summary.status == RunStatus::Completed);
+    if !recalibrate.is_empty() {
+        for p in &recalibrate {
             if !json {
                 eprintln!(
                     "drift: EWMA {:+.2}° beyond ±{:.2}°: recalibrating with {p}",

@@ -8,6 +8,7 @@ pub mod adaptive;
 mod build;
 pub mod control;
 pub mod offset;
+pub mod rules;
 mod schedule;
 
 pub use crate::record::CyclePoint;
