@@ -166,32 +166,8 @@ pub fn program(
     for (i, b) in g.bends.iter().enumerate() {
         let path = format!("bends[{i}]");
         let cmd = offsets.map(|t| t.command(b.beta_deg)).unwrap_or(b.beta_deg);
-        if !limits.beta_deg.contains(b.beta_deg) || !limits.beta_deg.contains(cmd) {
-            bad(
-                &path,
-                format!(
-                    "bend {i}: beta_deg {}° (commanded {cmd:.2}°) is outside the cell's limits [{}°, {}°]",
-                    b.beta_deg, limits.beta_deg.min, limits.beta_deg.max
-                ),
-            );
-        }
-        if !limits.alpha_deg.contains(b.alpha_deg) {
-            bad(
-                &path,
-                format!(
-                    "bend {i}: alpha_deg {}° is outside the cell's limits [{}°, {}°]",
-                    b.alpha_deg, limits.alpha_deg.min, limits.alpha_deg.max
-                ),
-            );
-        }
-        if b.l_mm > limits.l_mm.max {
-            bad(
-                &path,
-                format!(
-                    "bend {i}: l_mm {} mm is beyond the feed's reach ({} mm)",
-                    b.l_mm, limits.l_mm.max
-                ),
-            );
+        for message in limit_issues(i, b, cmd, limits) {
+            bad(&path, message);
         }
         let Some((preheat_s, heating_s)) = heating_for(params, b.beta_deg) else {
             bad(
@@ -235,6 +211,30 @@ pub fn program(
         tail_mm: g.tail_mm,
         length_mm,
     })
+}
+
+/// What of bend `i` (commanded at `cmd`) is outside the cell's limits.
+fn limit_issues(i: usize, b: &RawBend, cmd: f64, limits: &CellLimits) -> Vec<String> {
+    let mut out = Vec::new();
+    if !limits.beta_deg.contains(b.beta_deg) || !limits.beta_deg.contains(cmd) {
+        out.push(format!(
+            "bend {i}: beta_deg {}° (commanded {cmd:.2}°) is outside the cell's limits [{}°, {}°]",
+            b.beta_deg, limits.beta_deg.min, limits.beta_deg.max
+        ));
+    }
+    if !limits.alpha_deg.contains(b.alpha_deg) {
+        out.push(format!(
+            "bend {i}: alpha_deg {}° is outside the cell's limits [{}°, {}°]",
+            b.alpha_deg, limits.alpha_deg.min, limits.alpha_deg.max
+        ));
+    }
+    if b.l_mm > limits.l_mm.max {
+        out.push(format!(
+            "bend {i}: l_mm {} mm is beyond the feed's reach ({} mm)",
+            b.l_mm, limits.l_mm.max
+        ));
+    }
+    out
 }
 
 /// The geometry-files' JSON Schema.

@@ -168,14 +168,23 @@ fn same(a: f64, b: f64) -> bool {
     (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1.0)
 }
 
-fn fit_group(
+/// A group's measurements and the models fitted to them, or the group with
+/// the note that says why nothing can be chosen from it.
+struct Fitted {
+    g: GroupFit,
+    data: Data,
+    u_max: f64,
+    sign: f64,
+    ensemble: Vec<(ModelFit, f64)>,
+}
+
+fn group_models(
     parameter: Factor,
     other: (Factor, f64),
     target: f64,
     members: &[&CycleRecord],
-    c: &crate::plan::Choose,
-    rng: &mut ChaCha8Rng,
-) -> GroupFit {
+    model: ModelSelect,
+) -> Result<Fitted, Box<GroupFit>> {
     let sign = if target < 0.0 { -1.0 } else { 1.0 };
     let measured: Vec<(f64, f64)> = members
         .iter()
@@ -197,7 +206,7 @@ fn fit_group(
             "{} distinct measured values of {parameter}; at least 3 are needed to fit",
             data.x.len()
         ));
-        return g;
+        return Err(Box::new(g));
     }
     let u_max = members
         .iter()
@@ -208,18 +217,18 @@ fn fit_group(
         g.note = Some(format!(
             "no specimen bent (largest |β| {top:.1}° for a {target}° target): nothing to choose from; the doses are below the threshold"
         ));
-        return g;
+        return Err(Box::new(g));
     }
     let mut fits = fit_models(&data, u_max);
     let (lo, hi) = (data.x[0], data.x[data.x.len() - 1]);
     for f in fits.iter_mut() {
         f.sample(lo, hi, sign, 101);
     }
-    let ensemble = ensemble(&fits, c.model);
+    let ensemble = ensemble(&fits, model);
     g.models = fits;
     if ensemble.is_empty() {
         g.note = Some("the selected model did not converge".into());
-        return g;
+        return Err(Box::new(g));
     }
     g.selected = ensemble
         .iter()
@@ -228,40 +237,46 @@ fn fit_group(
             weight: *w,
         })
         .collect();
+    Ok(Fitted {
+        g,
+        data,
+        u_max,
+        sign,
+        ensemble,
+    })
+}
 
-    // Never choose at or beyond a value that overheated a specimen.
-    let overheated = members
-        .iter()
-        .filter(|r| r.status == CycleStatus::Overheated)
-        .map(|r| r.factor(parameter))
-        .fold(f64::INFINITY, f64::min);
-    let lo = data.x[0];
-    let hi = data
-        .x
-        .iter()
-        .cloned()
-        .filter(|x| *x < overheated)
-        .fold(f64::NEG_INFINITY, f64::max);
-    if !hi.is_finite() {
-        g.note = Some(format!(
-            "every measured value of {parameter} overheated a specimen"
-        ));
-        return g;
-    }
-    if overheated.is_finite() {
-        g.note = Some(format!(
-            "limited to {parameter} ≤ {hi}: specimens overheated at {overheated}"
-        ));
-    }
-    let grid: Vec<f64> = (0..GRID)
-        .map(|i| {
-            if GRID == 1 {
-                lo
-            } else {
-                lo + (hi - lo) * i as f64 / (GRID - 1) as f64
+fn fit_group(
+    parameter: Factor,
+    other: (Factor, f64),
+    target: f64,
+    members: &[&CycleRecord],
+    c: &crate::plan::Choose,
+    rng: &mut ChaCha8Rng,
+) -> GroupFit {
+    let Fitted {
+        mut g,
+        data,
+        u_max,
+        sign,
+        ensemble,
+    } = match group_models(parameter, other, target, members, c.model) {
+        Ok(f) => f,
+        Err(g) => return *g,
+    };
+    let (lo, hi) = match allowed_range(parameter, members, &data.x) {
+        Ok((lo, hi, note)) => {
+            if note.is_some() {
+                g.note = note;
             }
-        })
-        .collect();
+            (lo, hi)
+        }
+        Err(note) => {
+            g.note = Some(note);
+            return g;
+        }
+    };
+    let grid = grid(lo, hi);
     let time = |x: f64| match parameter {
         Factor::PreheatS => x + other.1,
         _ => other.1 + x,
@@ -274,67 +289,18 @@ fn fit_group(
             .collect()
     };
 
-    // Expected |deviation| over each model's bootstrap, then over the models.
-    // Every objective is a function of it (the compromise is linear in it).
-    let mut expected = vec![0.0; grid.len()];
-    let mut decisions: Vec<(f64, f64)> = Vec::new();
-    // For `fastest_within`: the weighted share of the bootstrap whose
-    // deviation is within the tolerance, per grid point.
-    let mut within = vec![0.0; grid.len()];
-    for (fit, weight) in &ensemble {
-        let (devs, replicates) =
-            bootstrap_deviation(fit, &data, u_max, c.bootstrap, &dev_curve, rng);
-        for (e, v) in expected.iter_mut().zip(devs) {
-            *e += weight * v;
-        }
-        if let Objective::FastestWithin { tolerance_deg, .. } = c.objective {
-            let own = dev_curve(&fit.curve);
-            let all: Vec<&Vec<f64>> = replicates.iter().chain(std::iter::once(&own)).collect();
-            let each = weight / all.len() as f64;
-            for d in all {
-                for (w, v) in within.iter_mut().zip(d) {
-                    if *v <= tolerance_deg {
-                        *w += each;
-                    }
-                }
-            }
-        }
-        let each = weight / replicates.len().max(1) as f64;
-        decisions.extend(
-            replicates
-                .iter()
-                .map(|d| (grid[decide(&c.objective, d, &times).0], each)),
-        );
-    }
-    let (i, feasible) = match c.objective {
-        Objective::FastestWithin { confidence, .. } => {
-            confident_fastest(&within, &times, confidence)
-                .map(|i| (i, true))
-                .unwrap_or_else(|| decide(&c.objective, &expected, &times))
-        }
-        _ => decide(&c.objective, &expected, &times),
-    };
+    let Expected {
+        expected,
+        within,
+        decisions,
+    } = expected_deviation(&ensemble, &data, u_max, c, &times, &dev_curve, rng);
+    let decisions: Vec<(f64, f64)> = decisions.into_iter().map(|(i, w)| (grid[i], w)).collect();
+    let (i, feasible) = decide_expected(&c.objective, &expected, &within, &times);
     let within_probability =
         matches!(c.objective, Objective::FastestWithin { .. }).then(|| within[i]);
     let x = grid[i];
     let u: f64 = ensemble.iter().map(|(f, w)| w * f.curve.eval(x)).sum();
-    let interval = if decisions.len() >= 10 {
-        decisions.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let total: f64 = decisions.iter().map(|a| a.1).sum();
-        let q = |p: f64| {
-            let mut acc = 0.0;
-            for (v, w) in &decisions {
-                acc += w;
-                if acc >= p * total {
-                    return *v;
-                }
-            }
-            decisions.last().map(|a| a.0).unwrap_or(x)
-        };
-        [q(0.025).min(x), q(0.975).max(x)]
-    } else {
-        [x, x]
-    };
+    let interval = interval(decisions, x);
     let (preheat_s, heating_s) = match parameter {
         Factor::PreheatS => (x, other.1),
         _ => (other.1, x),
@@ -356,6 +322,144 @@ fn fit_group(
         within_probability,
     });
     g
+}
+
+/// The grid the objective is minimised on, over [lo, hi].
+fn grid(lo: f64, hi: f64) -> Vec<f64> {
+    (0..GRID)
+        .map(|i| {
+            if GRID == 1 {
+                lo
+            } else {
+                lo + (hi - lo) * i as f64 / (GRID - 1) as f64
+            }
+        })
+        .collect()
+}
+
+/// The grid index chosen and whether it meets the objective: for
+/// `fastest_within`, the fastest point confidently within the tolerance,
+/// else the decision on the expected deviation.
+fn decide_expected(
+    o: &Objective,
+    expected: &[f64],
+    within: &[f64],
+    times: &[f64],
+) -> (usize, bool) {
+    match o {
+        Objective::FastestWithin { confidence, .. } => {
+            confident_fastest(within, times, *confidence)
+                .map(|i| (i, true))
+                .unwrap_or_else(|| decide(o, expected, times))
+        }
+        _ => decide(o, expected, times),
+    }
+}
+
+/// The values the choice may take: the measured range, below the least value
+/// that overheated a specimen (with a note saying so); why none, if none.
+fn allowed_range(
+    parameter: Factor,
+    members: &[&CycleRecord],
+    xs: &[f64],
+) -> Result<(f64, f64, Option<String>), String> {
+    let overheated = members
+        .iter()
+        .filter(|r| r.status == CycleStatus::Overheated)
+        .map(|r| r.factor(parameter))
+        .fold(f64::INFINITY, f64::min);
+    let lo = xs[0];
+    let hi = xs
+        .iter()
+        .cloned()
+        .filter(|x| *x < overheated)
+        .fold(f64::NEG_INFINITY, f64::max);
+    if !hi.is_finite() {
+        return Err(format!(
+            "every measured value of {parameter} overheated a specimen"
+        ));
+    }
+    let note = overheated
+        .is_finite()
+        .then(|| format!("limited to {parameter} ≤ {hi}: specimens overheated at {overheated}"));
+    Ok((lo, hi, note))
+}
+
+/// Per grid point: the expected |deviation| over each model's bootstrap, then
+/// over the models (every objective is a function of it; the compromise is
+/// linear in it), the share within the tolerance, and each bootstrap
+/// replicate's decision (grid index, weight).
+struct Expected {
+    expected: Vec<f64>,
+    within: Vec<f64>,
+    decisions: Vec<(usize, f64)>,
+}
+
+fn expected_deviation(
+    ensemble: &[(ModelFit, f64)],
+    data: &Data,
+    u_max: f64,
+    c: &crate::plan::Choose,
+    times: &[f64],
+    dev_curve: &dyn Fn(&Curve) -> Vec<f64>,
+    rng: &mut ChaCha8Rng,
+) -> Expected {
+    let mut expected = vec![0.0; times.len()];
+    let mut decisions: Vec<(usize, f64)> = Vec::new();
+    // For `fastest_within`: the weighted share of the bootstrap whose
+    // deviation is within the tolerance, per grid point.
+    let mut within = vec![0.0; times.len()];
+    for (fit, weight) in ensemble {
+        let (devs, replicates) = bootstrap_deviation(fit, data, u_max, c.bootstrap, dev_curve, rng);
+        for (e, v) in expected.iter_mut().zip(devs) {
+            *e += weight * v;
+        }
+        if let Objective::FastestWithin { tolerance_deg, .. } = c.objective {
+            let own = dev_curve(&fit.curve);
+            let all: Vec<&Vec<f64>> = replicates.iter().chain(std::iter::once(&own)).collect();
+            let each = weight / all.len() as f64;
+            for d in all {
+                for (w, v) in within.iter_mut().zip(d) {
+                    if *v <= tolerance_deg {
+                        *w += each;
+                    }
+                }
+            }
+        }
+        let each = weight / replicates.len().max(1) as f64;
+        decisions.extend(
+            replicates
+                .iter()
+                .map(|d| (decide(&c.objective, d, times).0, each)),
+        );
+    }
+    Expected {
+        expected,
+        within,
+        decisions,
+    }
+}
+
+/// The 95 % interval of the bootstrap's decisions (weighted), around `x`;
+/// just `x` with too few of them.
+fn interval(mut decisions: Vec<(f64, f64)>, x: f64) -> [f64; 2] {
+    if decisions.len() >= 10 {
+        decisions.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let total: f64 = decisions.iter().map(|a| a.1).sum();
+        let q = |p: f64| {
+            let mut acc = 0.0;
+            for (v, w) in &decisions {
+                acc += w;
+                if acc >= p * total {
+                    return *v;
+                }
+            }
+            decisions.last().map(|a| a.0).unwrap_or(x)
+        };
+        [q(0.025).min(x), q(0.975).max(x)]
+    } else {
+        [x, x]
+    }
 }
 
 /// Every model fitted to `data`: the parametric curves that converge, and

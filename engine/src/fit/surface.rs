@@ -453,14 +453,7 @@ fn group(
     rng: &mut ChaCha8Rng,
 ) -> SurfaceGroup {
     let sign = if target < 0.0 { -1.0 } else { 1.0 };
-    let obs: Vec<(f64, f64, f64)> = members
-        .iter()
-        .filter(|r| r.status.measured())
-        .filter_map(|r| {
-            r.measured_beta_deg
-                .map(|b| (r.preheat_s, r.heating_s, sign * b))
-        })
-        .collect();
+    let obs = measured(members, sign);
     let d = Data2::new(&obs);
     let mut g = SurfaceGroup {
         beta_target_deg: target,
@@ -493,6 +486,64 @@ fn group(
         return g;
     }
     g.selected = ens.iter().map(|(f, w)| (f.model, *w)).collect();
+    dose_curve(&mut g, &ens, &d, sign);
+    let region = region_of(members, bounds);
+    let grid = region.grid();
+    if grid.is_empty() {
+        g.note = Some("every measured point overheated a specimen".into());
+        return g;
+    }
+    let (all, boots) = with_bootstrap(&ens, &d, bootstrap_n, rng);
+    let (i, feasible, dev) = decide_on(objective, &all, &grid, target.abs());
+    let (i, feasible, within_probability) =
+        confident_choice(objective, &all, &grid, target.abs(), (i, feasible));
+    let pt = grid[i];
+    let [preheat_interval, heating_interval] =
+        intervals(objective, &boots, &grid, target.abs(), pt);
+    let u = expected_magnitude(&ens, pt);
+    g.choice = Some(Chosen {
+        parameter: Factor::HeatingS,
+        value: pt[1],
+        preheat_s: pt[0],
+        heating_s: pt[1],
+        beta_target_deg: target,
+        expected_beta_deg: sign * u,
+        expected_deviation_deg: sign * u - target,
+        process_time_s: pt[0] + pt[1],
+        cost: objective_cost(objective, dev[i], pt[0] + pt[1]),
+        interval: heating_interval,
+        preheat_interval: Some(preheat_interval),
+        models: Vec::<ModelWeight>::new(),
+        feasible,
+        within_probability,
+    });
+    g
+}
+
+/// (preheat, heating, sign-normalised β) of the measured members.
+fn measured(members: &[&CycleRecord], sign: f64) -> Vec<(f64, f64, f64)> {
+    members
+        .iter()
+        .filter(|r| r.status.measured())
+        .filter_map(|r| {
+            r.measured_beta_deg
+                .map(|b| (r.preheat_s, r.heating_s, sign * b))
+        })
+        .collect()
+}
+
+/// The ensemble's expected |β| at `pt`, weighted over its surfaces.
+fn expected_magnitude(ens: &[(SurfaceFit, f64)], pt: [f64; 2]) -> f64 {
+    let w_total: f64 = ens.iter().map(|e| e.1).sum();
+    ens.iter()
+        .filter_map(|(f, w)| f.surface.map(|s| w * s.eval(pt[0], pt[1])))
+        .sum::<f64>()
+        / w_total
+}
+
+/// The dose curve of the heaviest surface: its weight w and (dose, β)
+/// samples over the measured doses.
+fn dose_curve(g: &mut SurfaceGroup, ens: &[(SurfaceFit, f64)], d: &Data2, sign: f64) {
     if let Some(s) = ens
         .iter()
         .max_by(|a, b| a.1.total_cmp(&b.1))
@@ -510,12 +561,17 @@ fn group(
             })
             .collect();
     }
+}
+
+/// Where the choice may lie: the plan's search box (or the measured one), the
+/// lamp limit it implies, and the overheated points.
+fn region_of(members: &[&CycleRecord], bounds: Option<[[f64; 2]; 2]>) -> Region {
     let measured_box = [
         range(members.iter().map(|r| r.preheat_s)),
         range(members.iter().map(|r| r.heating_s)),
     ];
     let [preheat, heating] = bounds.unwrap_or(measured_box);
-    let region = Region {
+    Region {
         preheat,
         heating,
         max_lamp_on_s: match bounds {
@@ -530,26 +586,44 @@ fn group(
             .filter(|r| r.status == CycleStatus::Overheated)
             .map(|r| [r.preheat_s, r.heating_s])
             .collect(),
-    };
-    let grid = region.grid();
-    if grid.is_empty() {
-        g.note = Some("every measured point overheated a specimen".into());
-        return g;
     }
+}
+
+/// Surfaces with their weights.
+type Weighted = Vec<(Surface, f64)>;
+
+/// The fitted surfaces and their bootstrap replicates (all, weighted), and
+/// the replicates alone.
+fn with_bootstrap(
+    ens: &[(SurfaceFit, f64)],
+    d: &Data2,
+    bootstrap_n: u32,
+    rng: &mut ChaCha8Rng,
+) -> (Weighted, Weighted) {
     let mut all: Vec<(Surface, f64)> = ens
         .iter()
         .filter_map(|(f, w)| f.surface.map(|s| (s, *w)))
         .collect();
-    let boots = bootstrap(&ens, &d, bootstrap_n as usize, None, rng);
+    let boots = bootstrap(ens, d, bootstrap_n as usize, None, rng);
     // The fits count as much as their bootstrap replicates together.
     let boot_total: f64 = boots.iter().map(|b| b.1).sum();
     if boot_total > 0.0 {
         all.extend(boots.iter().cloned());
     }
-    let (i, feasible, dev) = decide_on(objective, &all, &grid, target.abs());
-    // As over one parameter: the fastest point that meets the tolerance
-    // with the asked confidence over the fits and their bootstrap.
-    let (i, feasible, within_probability) = match objective {
+    (all, boots)
+}
+
+/// As over one parameter: for `fastest_within`, the fastest point that meets
+/// the tolerance with the asked confidence over the fits and their
+/// bootstrap (and that share); otherwise the decision as made.
+fn confident_choice(
+    objective: &Objective,
+    all: &[(Surface, f64)],
+    grid: &[[f64; 2]],
+    target_abs: f64,
+    (i, feasible): (usize, bool),
+) -> (usize, bool, Option<f64>) {
+    match objective {
         Objective::FastestWithin {
             tolerance_deg,
             confidence,
@@ -560,7 +634,7 @@ fn group(
                 .map(|pt| {
                     all.iter()
                         .filter(|(s, _)| {
-                            (s.eval(pt[0], pt[1]) - target.abs()).abs() <= *tolerance_deg
+                            (s.eval(pt[0], pt[1]) - target_abs).abs() <= *tolerance_deg
                         })
                         .map(|(_, w)| w)
                         .sum::<f64>()
@@ -574,12 +648,22 @@ fn group(
             }
         }
         _ => (i, feasible, None),
-    };
-    let pt = grid[i];
+    }
+}
+
+/// The 95 % intervals of preheat_s and heating_s over the bootstrap's
+/// decisions, around the chosen point.
+fn intervals(
+    objective: &Objective,
+    boots: &[(Surface, f64)],
+    grid: &[[f64; 2]],
+    target_abs: f64,
+    pt: [f64; 2],
+) -> [[f64; 2]; 2] {
     let mut decisions: Vec<([f64; 2], f64)> = boots
         .iter()
         .map(|(s, w)| {
-            let (j, _, _) = decide_on(objective, &[(*s, 1.0)], &grid, target.abs());
+            let (j, _, _) = decide_on(objective, &[(*s, 1.0)], grid, target_abs);
             (grid[j], *w)
         })
         .collect();
@@ -603,29 +687,7 @@ fn group(
     };
     let heating_interval = interval(1, &mut decisions);
     let preheat_interval = interval(0, &mut decisions);
-    let w_total: f64 = ens.iter().map(|e| e.1).sum();
-    let u: f64 = ens
-        .iter()
-        .filter_map(|(f, w)| f.surface.map(|s| w * s.eval(pt[0], pt[1])))
-        .sum::<f64>()
-        / w_total;
-    g.choice = Some(Chosen {
-        parameter: Factor::HeatingS,
-        value: pt[1],
-        preheat_s: pt[0],
-        heating_s: pt[1],
-        beta_target_deg: target,
-        expected_beta_deg: sign * u,
-        expected_deviation_deg: sign * u - target,
-        process_time_s: pt[0] + pt[1],
-        cost: objective_cost(objective, dev[i], pt[0] + pt[1]),
-        interval: heating_interval,
-        preheat_interval: Some(preheat_interval),
-        models: Vec::<ModelWeight>::new(),
-        feasible,
-        within_probability,
-    });
-    g
+    [preheat_interval, heating_interval]
 }
 
 fn range(it: impl Iterator<Item = f64>) -> [f64; 2] {

@@ -9,25 +9,17 @@
 //! worse is rolled back. The table is kept monotone so that a larger target
 //! never commands a smaller bend.
 
+mod gains;
+mod rounds;
+
 use crate::design::DesignState;
-use crate::offsets::{Fulcrum, OffsetTable, correction};
+use crate::offsets::{Fulcrum, OffsetTable};
 use crate::params::{ParamFile, heating_for};
-use crate::plan::{OffsetSpec, Rule};
+use crate::plan::OffsetSpec;
 use crate::record::{CyclePoint, CycleRecord};
 use rand::SeedableRng;
-use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
-
-/// Half-way between neighbouring fulcrums of the same side.
-fn midpoints(fulcrums: &[f64]) -> Vec<f64> {
-    let mut f = fulcrums.to_vec();
-    f.sort_by(f64::total_cmp);
-    f.windows(2)
-        .filter(|w| w[0].signum() == w[1].signum())
-        .map(|w| (w[0] + w[1]) / 2.0)
-        .collect()
-}
 
 /// What one round measured.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -139,221 +131,6 @@ impl OffsetSearch {
             .collect()
     }
 
-    fn plan_round(&mut self) {
-        let reps = if self.round == 0 {
-            self.spec.replicates
-        } else {
-            self.spec.validation_replicates
-        };
-        let mut angles: Vec<f64> = self.fulcrums.iter().map(|f| f.0).collect();
-        if self.round > 0 && self.spec.midpoints {
-            angles.extend(midpoints(&angles));
-        }
-        let table = self.table_points();
-        let mut q = Vec::new();
-        for (i, t) in angles.iter().enumerate() {
-            // A fulcrum not bent yet (all of them in the first round, the
-            // ones the engine added later) is first bent as commanded.
-            let fresh = self
-                .fulcrums
-                .iter()
-                .any(|(f, st)| f == t && st.obs.is_empty() && st.before.is_none());
-            let cmd = if self.round == 0 || fresh {
-                *t
-            } else {
-                t + correction(&table, *t)
-            };
-            let reps = if fresh { self.spec.replicates } else { reps };
-            let (preheat_s, heating_s) = self.times(*t);
-            for r in 0..reps {
-                q.push(CyclePoint {
-                    point: i as u32,
-                    replicate: r,
-                    preheat_s,
-                    heating_s,
-                    beta_target_deg: *t,
-                    beta_cmd_deg: (cmd * 1e6).round() / 1e6,
-                });
-            }
-        }
-        if self.randomise {
-            q.shuffle(&mut self.rng);
-        }
-        q.reverse(); // popped from the end
-        self.pending = q.len();
-        self.queue = q;
-        self.this_round.clear();
-    }
-
-    /// Ends a round: records it, updates the corrections, plans the next.
-    fn finish_round(&mut self) {
-        let mut angles: Vec<(f64, f64, f64, usize)> = Vec::new();
-        for (t, cmd, ach) in &self.this_round {
-            match angles.iter_mut().find(|a| a.0 == *t) {
-                Some(a) => {
-                    a.2 += ach - t;
-                    a.3 += 1;
-                }
-                None => angles.push((*t, *cmd, ach - t, 1)),
-            }
-        }
-        for a in angles.iter_mut() {
-            a.2 /= a.3 as f64;
-        }
-        angles.sort_by(|a, b| a.0.total_cmp(&b.0));
-        // Pooled replicate scatter: the noise a difference is judged against.
-        let (mut ss, mut dof) = (0.0, 0usize);
-        for a in &angles {
-            let errs: Vec<f64> = self
-                .this_round
-                .iter()
-                .filter(|o| o.0 == a.0)
-                .map(|o| o.2 - o.0)
-                .collect();
-            ss += errs.iter().map(|e| (e - a.2).powi(2)).sum::<f64>();
-            dof += errs.len().saturating_sub(1);
-        }
-        if dof > 0 {
-            self.sigma = (ss / dof as f64).sqrt().max(0.05);
-        }
-        let mut rolled_back = Vec::new();
-        let validating = self.round > 0;
-        let gains = pooled_gains(&self.fulcrums, self.sigma);
-        for ((t, st), gain) in self.fulcrums.iter_mut().zip(gains) {
-            let Some(a) = angles.iter().find(|a| a.0 == *t) else {
-                continue;
-            };
-            let se = self.sigma / (a.3 as f64).sqrt();
-            if st.before.is_none() && a.1 == *t {
-                // Its first, uncorrected round: nothing to roll back to.
-                st.before = Some(a.2);
-                st.last_error = None;
-                st.previous = None;
-            }
-            // Worse than with the previous correction, beyond the noise: back.
-            if validating
-                && let (Some((prev_err, prev_se)), Some(prev)) = (st.last_error, st.previous)
-                && a.2.abs() > prev_err.abs() + 2.0 * (se * se + prev_se * prev_se).sqrt()
-            {
-                st.correction = prev;
-                rolled_back.push(*t);
-                st.last_error = Some((prev_err, prev_se));
-                continue;
-            }
-            st.last_error = Some((a.2, se));
-            st.previous = Some(st.correction);
-            let proposal = match self.spec.rule {
-                Rule::Fit => match gain {
-                    Some(g) if g > 0.2 => *t / g - *t,
-                    _ => st.correction,
-                },
-                Rule::Threshold { threshold_deg } => {
-                    if validating {
-                        st.correction
-                    } else if a.2.abs() > threshold_deg {
-                        -a.2
-                    } else {
-                        0.0
-                    }
-                }
-            };
-            st.correction += self.spec.damping * (proposal - st.correction);
-        }
-        enforce_monotone(&mut self.fulcrums);
-        self.rounds.push(Round {
-            index: self.round,
-            angles,
-            rolled_back,
-        });
-        // Within tolerance, or indistinguishable from no error at this noise:
-        // more rounds would spend specimens to chase the noise.
-        let within = self.fulcrums.iter().all(|(_, s)| {
-            s.last_error
-                .is_some_and(|(e, se)| e.abs() <= self.spec.tolerance_deg.max(2.0 * se))
-        });
-        let last = match self.spec.rule {
-            Rule::Threshold { .. } => 1,
-            Rule::Fit => self.spec.rounds,
-        };
-        if !validating && self.spec.choose.is_some() {
-            self.refine_fulcrums();
-        }
-        self.round += 1;
-        if self.round > last || (validating && within) {
-            self.done = true;
-        } else {
-            self.plan_round();
-        }
-    }
-
-    /// Adds fulcrums where the first round's errors bend most, while the
-    /// interpolation error removed is worth the specimens and the budget
-    /// allows. Per side, the errors are fitted by e = c1·t + c2·t|t| (the
-    /// springback fraction growing with the angle), whose curvature 2|c2|
-    /// bounds linear interpolation's error over an interval h by 2|c2|h²/8.
-    fn refine_fulcrums(&mut self) {
-        let Some(choice) = self.spec.choose.clone() else {
-            return;
-        };
-        let per_fulcrum =
-            (self.spec.replicates + 2 * self.spec.rounds * self.spec.validation_replicates) as f64;
-        loop {
-            let mut best: Option<(f64, f64)> = None; // (gain, new angle)
-            for sign in [-1.0, 1.0] {
-                let side: Vec<(f64, f64)> = self
-                    .fulcrums
-                    .iter()
-                    .filter(|(t, s)| t.signum() == sign && s.before.is_some())
-                    .map(|(t, s)| (*t, s.before.unwrap_or(0.0)))
-                    .collect();
-                if side.len() < 2 {
-                    continue;
-                }
-                // Least squares for (c1, c2) on x1 = t, x2 = t|t|.
-                let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
-                for (t, e) in &side {
-                    let (x1, x2) = (*t, t * t.abs());
-                    a11 += x1 * x1;
-                    a12 += x1 * x2;
-                    a22 += x2 * x2;
-                    b1 += x1 * e;
-                    b2 += x2 * e;
-                }
-                let det = a11 * a22 - a12 * a12;
-                if det.abs() < 1e-12 {
-                    continue;
-                }
-                let c2 = (a11 * b2 - a12 * b1) / det;
-                let mut all: Vec<f64> = self
-                    .fulcrums
-                    .iter()
-                    .map(|f| f.0)
-                    .filter(|t| t.signum() == sign)
-                    .collect();
-                all.sort_by(f64::total_cmp);
-                for w in all.windows(2) {
-                    let h = w[1] - w[0];
-                    let removed = 2.0 * c2.abs() * h * h / 8.0 * 0.75;
-                    let gain = removed - choice.cost_per_specimen_deg * per_fulcrum;
-                    if h >= 5.0 && gain > 0.0 && best.is_none_or(|b| gain > b.0) {
-                        best = Some((gain, (w[0] + w[1]).round() / 2.0));
-                    }
-                }
-            }
-            let Some((_, t)) = best else { break };
-            if let Some(p) = &self.params
-                && heating_for(p, t).is_none()
-            {
-                break;
-            }
-            if self.spec.cycles_for(self.fulcrums.len() + 1) > choice.budget {
-                break;
-            }
-            self.fulcrums.push((t, FulcrumState::default()));
-            self.fulcrums.sort_by(|a, b| a.0.total_cmp(&b.0));
-        }
-    }
-
     pub fn spec(&self) -> &OffsetSpec {
         &self.spec
     }
@@ -410,79 +187,6 @@ impl OffsetSearch {
     }
 }
 
-/// Each fulcrum's gain (achieved / commanded): its own least-squares estimate
-/// from every specimen bent at it, shrunk towards the linear trend of the
-/// gains over |angle| on its side by how uncertain it is against how much the
-/// fulcrums really differ from the trend (an empirical-Bayes estimate). Where
-/// the trend explains the fulcrums, noise is averaged over the side; where it
-/// does not, each fulcrum keeps its own value.
-fn pooled_gains(f: &[(f64, FulcrumState)], sigma: f64) -> Vec<Option<f64>> {
-    let own: Vec<Option<(f64, f64)>> = f
-        .iter()
-        .map(|(_, s)| {
-            let sxx: f64 = s.obs.iter().map(|o| o.0 * o.0).sum();
-            let sxy: f64 = s.obs.iter().map(|o| o.0 * o.1).sum();
-            (sxx > 0.0).then(|| (sxy / sxx, sigma * sigma / sxx))
-        })
-        .collect();
-    let mut out: Vec<Option<f64>> = own.iter().map(|o| o.map(|g| g.0)).collect();
-    for sign in [-1.0, 1.0] {
-        let idx: Vec<usize> = (0..f.len())
-            .filter(|i| f[*i].0.signum() == sign && own[*i].is_some())
-            .collect();
-        if idx.len() < 3 {
-            continue;
-        }
-        // Weighted linear trend g = a + b·|t|.
-        let w: Vec<f64> = idx.iter().map(|i| 1.0 / own[*i].unwrap().1).collect();
-        let x: Vec<f64> = idx.iter().map(|i| f[*i].0.abs()).collect();
-        let y: Vec<f64> = idx.iter().map(|i| own[*i].unwrap().0).collect();
-        let sw: f64 = w.iter().sum();
-        let mx = w.iter().zip(&x).map(|(w, x)| w * x).sum::<f64>() / sw;
-        let my = w.iter().zip(&y).map(|(w, y)| w * y).sum::<f64>() / sw;
-        let sxx: f64 = w.iter().zip(&x).map(|(w, x)| w * (x - mx).powi(2)).sum();
-        let sxy: f64 = w
-            .iter()
-            .zip(&x)
-            .zip(&y)
-            .map(|((w, x), y)| w * (x - mx) * (y - my))
-            .sum();
-        let b = if sxx > 0.0 { sxy / sxx } else { 0.0 };
-        let trend = |x: f64| my + b * (x - mx);
-        // Between-fulcrum variance beyond the noise (method of moments).
-        let q: f64 = idx
-            .iter()
-            .zip(&w)
-            .map(|(i, w)| w * (own[*i].unwrap().0 - trend(f[*i].0.abs())).powi(2))
-            .sum();
-        let tau2 = ((q - (idx.len() - 2) as f64)
-            / (sw - w.iter().map(|w| w * w).sum::<f64>() / sw))
-            .max(0.0);
-        for i in idx {
-            let (g, v) = own[i].unwrap();
-            let t = trend(f[i].0.abs());
-            out[i] = Some(t + tau2 / (tau2 + v) * (g - t));
-        }
-    }
-    out
-}
-
-/// Keeps target + correction increasing in |target| on each side.
-fn enforce_monotone(f: &mut [(f64, FulcrumState)]) {
-    for sign in [-1.0, 1.0] {
-        let mut idx: Vec<usize> = (0..f.len()).filter(|i| f[*i].0.signum() == sign).collect();
-        idx.sort_by(|a, b| f[*a].0.abs().total_cmp(&f[*b].0.abs()));
-        let mut floor = 0.0;
-        for i in idx {
-            let mag = (f[i].0 + f[i].1.correction).abs();
-            if mag <= floor {
-                f[i].1.correction = sign * (floor + 1e-3) - f[i].0;
-            }
-            floor = (f[i].0 + f[i].1.correction).abs();
-        }
-    }
-}
-
 impl DesignState for OffsetSearch {
     fn next_point(&mut self) -> Option<CyclePoint> {
         if self.done {
@@ -518,6 +222,7 @@ impl DesignState for OffsetSearch {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::plan::Rule;
 
     /// A noise-free cell with 5 % springback: the search converges on the
     /// exact commands, and the table is monotone.
