@@ -172,7 +172,7 @@ fn a_control_with_its_files_runs_the_parameter_files_times_through_the_table() {
     let first = night.schedule.next_point().expect("a first specimen");
     assert_eq!((first.beta_target_deg, first.heating_s), (-45.0, 1.7));
     assert_eq!(first.beta_cmd_deg, -47.0);
-    assert_eq!(night.planned(), Some(p.design.cycles()));
+    assert_eq!(night.schedule.planned(), Some(p.design.cycles()));
     assert_eq!(night.spec.recalibrate.len(), 2);
 }
 
@@ -203,14 +203,4 @@ fn an_offset_search_on_the_parameter_file_needs_it_and_its_angles() {
     let q = search.queued();
     let at45 = q.iter().find(|c| c.beta_target_deg == -45.0).unwrap();
     assert_eq!((at45.preheat_s, at45.heating_s), (3.0, 1.7));
-}
-
-trait Planned {
-    fn planned(&self) -> Option<usize>;
-}
-
-impl Planned for engine::design::control::ControlNight {
-    fn planned(&self) -> Option<usize> {
-        self.schedule.planned()
-    }
 }
