@@ -3,7 +3,8 @@
 //! Every error names the file concerned once.
 
 use engine::cell::Cell;
-use engine::offset::OffsetTable;
+use engine::design;
+use engine::offsets::OffsetTable;
 use engine::params::ParamFile;
 use engine::plan::{self, CellRef, Plan};
 use real::RemoteCell;
@@ -93,4 +94,34 @@ pub fn clock_seed() -> u64 {
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_nanos() as u64 % 1_000_000)
         .unwrap_or(0)
+}
+
+/// The files a plan's design reads (`design::needs`), read for
+/// `design::build` and `design::describe`. A parameter-file that does not
+/// exist yet is left out, for `build` to say which plan makes one; an offset
+/// table that does not exist is simply not applied.
+pub struct DesignFiles {
+    params: Option<ParamFile>,
+    offsets: Option<OffsetTable>,
+}
+
+impl DesignFiles {
+    pub fn read(plan: &Plan) -> Result<DesignFiles, results::Error> {
+        let needs = design::needs(plan);
+        fn existing(p: Option<&str>) -> Option<&Path> {
+            p.map(Path::new).filter(|p| p.is_file())
+        }
+        Ok(DesignFiles {
+            params: existing(needs.params).map(params_file).transpose()?,
+            offsets: existing(needs.offsets).map(offset_table).transpose()?,
+        })
+    }
+
+    pub fn inputs(&self, run_seed: u64) -> design::Inputs<'_> {
+        design::Inputs {
+            run_seed,
+            params: self.params.as_ref(),
+            offsets: self.offsets.as_ref(),
+        }
+    }
 }

@@ -6,16 +6,13 @@
 //! first bend: a bend outside the cell's limits, an angle no parameter-file
 //! entry covers, or an offset table of another material refuses the program.
 
-use crate::cell::CellLimits;
 use crate::error::{Error, Issue};
-use crate::offset::OffsetTable;
-use crate::params::ParamFile;
-use crate::plan::locate::issue_at;
+use crate::limits::CellLimits;
+use crate::locate::issue_at;
+use crate::offsets::OffsetTable;
+use crate::params::{ENTRY_REACH_DEG, ParamFile, heating_for};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
-
-/// How far (degrees) a parameter-file entry reaches on its side of 0°.
-pub const ENTRY_REACH_DEG: f64 = 20.0;
 
 #[derive(Debug, Clone, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
@@ -136,32 +133,6 @@ pub fn parse(file: &str, text: &str) -> Result<Geometry, Error> {
     })
 }
 
-/// The heating times for `beta` from the parameter-file: the entries on its
-/// side within reach, interpolated between the two nearest.
-pub fn heating_for(params: &ParamFile, beta: f64) -> Option<(f64, f64)> {
-    let mut near: Vec<&crate::params::ParamEntry> = params
-        .entries
-        .iter()
-        .filter(|e| {
-            e.beta_deg.signum() == beta.signum() && (e.beta_deg - beta).abs() <= ENTRY_REACH_DEG
-        })
-        .collect();
-    near.sort_by(|a, b| a.beta_deg.total_cmp(&b.beta_deg));
-    let below = near.iter().rev().find(|e| e.beta_deg <= beta);
-    let above = near.iter().find(|e| e.beta_deg >= beta);
-    match (below, above) {
-        (Some(a), Some(b)) if b.beta_deg > a.beta_deg => {
-            let u = (beta - a.beta_deg) / (b.beta_deg - a.beta_deg);
-            Some((
-                a.preheat_s + u * (b.preheat_s - a.preheat_s),
-                a.heating_s + u * (b.heating_s - a.heating_s),
-            ))
-        }
-        (Some(e), _) | (_, Some(e)) => Some((e.preheat_s, e.heating_s)),
-        _ => None,
-    }
-}
-
 /// The commanded program, or every reason it cannot run.
 pub fn program(
     g: &Geometry,
@@ -195,32 +166,8 @@ pub fn program(
     for (i, b) in g.bends.iter().enumerate() {
         let path = format!("bends[{i}]");
         let cmd = offsets.map(|t| t.command(b.beta_deg)).unwrap_or(b.beta_deg);
-        if !limits.beta_deg.contains(b.beta_deg) || !limits.beta_deg.contains(cmd) {
-            bad(
-                &path,
-                format!(
-                    "bend {i}: beta_deg {}° (commanded {cmd:.2}°) is outside the cell's limits [{}°, {}°]",
-                    b.beta_deg, limits.beta_deg.min, limits.beta_deg.max
-                ),
-            );
-        }
-        if !limits.alpha_deg.contains(b.alpha_deg) {
-            bad(
-                &path,
-                format!(
-                    "bend {i}: alpha_deg {}° is outside the cell's limits [{}°, {}°]",
-                    b.alpha_deg, limits.alpha_deg.min, limits.alpha_deg.max
-                ),
-            );
-        }
-        if b.l_mm > limits.l_mm.max {
-            bad(
-                &path,
-                format!(
-                    "bend {i}: l_mm {} mm is beyond the feed's reach ({} mm)",
-                    b.l_mm, limits.l_mm.max
-                ),
-            );
+        for message in limit_issues(i, b, cmd, limits) {
+            bad(&path, message);
         }
         let Some((preheat_s, heating_s)) = heating_for(params, b.beta_deg) else {
             bad(
@@ -264,6 +211,30 @@ pub fn program(
         tail_mm: g.tail_mm,
         length_mm,
     })
+}
+
+/// What of bend `i` (commanded at `cmd`) is outside the cell's limits.
+fn limit_issues(i: usize, b: &RawBend, cmd: f64, limits: &CellLimits) -> Vec<String> {
+    let mut out = Vec::new();
+    if !limits.beta_deg.contains(b.beta_deg) || !limits.beta_deg.contains(cmd) {
+        out.push(format!(
+            "bend {i}: beta_deg {}° (commanded {cmd:.2}°) is outside the cell's limits [{}°, {}°]",
+            b.beta_deg, limits.beta_deg.min, limits.beta_deg.max
+        ));
+    }
+    if !limits.alpha_deg.contains(b.alpha_deg) {
+        out.push(format!(
+            "bend {i}: alpha_deg {}° is outside the cell's limits [{}°, {}°]",
+            b.alpha_deg, limits.alpha_deg.min, limits.alpha_deg.max
+        ));
+    }
+    if b.l_mm > limits.l_mm.max {
+        out.push(format!(
+            "bend {i}: l_mm {} mm is beyond the feed's reach ({} mm)",
+            b.l_mm, limits.l_mm.max
+        ));
+    }
+    out
 }
 
 /// The geometry-files' JSON Schema.

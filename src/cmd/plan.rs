@@ -4,12 +4,12 @@
 use crate::cli::PlanArgs;
 use crate::open;
 use crate::output;
-use engine::design::Schedule;
+use engine::design;
 
 pub fn validate(args: &PlanArgs) -> anyhow::Result<()> {
     let l = open::plan_and_cell(&args.plan, args.cell.as_deref())?;
     let d = &l.plan.design;
-    if let Some(a) = &d.adaptive {
+    if let engine::plan::Design::Adaptive(a) = d {
         println!(
             "{}: ok (adaptive {} search over {}, at most {} specimens for {} target(s) on cell `{}`)",
             args.plan.display(),
@@ -29,7 +29,7 @@ pub fn validate(args: &PlanArgs) -> anyhow::Result<()> {
         "{}: ok ({} design points × {} replicates = {} cycles on cell `{}`)",
         args.plan.display(),
         d.points(),
-        d.replicates,
+        d.replicates(),
         d.cycles(),
         l.cell.name
     );
@@ -38,41 +38,12 @@ pub fn validate(args: &PlanArgs) -> anyhow::Result<()> {
 
 pub fn show(args: &PlanArgs) -> anyhow::Result<()> {
     let l = open::plan_and_cell(&args.plan, args.cell.as_deref())?;
-    if let Some(a) = &l.plan.design.adaptive {
-        let t = &l.cell.timing;
-        let s = &l.plan.specimen;
-        let longest = t.cycle_s(
-            s.length_mm,
-            a.ranges[0][1].max(l.plan.fixed_preheat_s.unwrap_or(0.0)),
-            a.ranges.last().map(|r| r[1]).unwrap_or(0.0),
-            a.targets.iter().fold(0.0, |m, b| b.abs().max(m)),
-        );
-        println!(
-            "plan {} on cell `{}`: an adaptive {} search over {} for β {:?}°; it picks each specimen from the ones measured before, so there is no fixed schedule.\nat most {} specimens ({} per target), {:.2} m of tape, cell time at most {:.0} s; `planrun simulate {}` tells what to expect",
-            l.plan.name,
-            l.cell.name,
-            a.strategy.key(),
-            a.factors
-                .iter()
-                .zip(&a.ranges)
-                .map(|(f, r)| format!("{f} {}..{}", r[0], r[1]))
-                .collect::<Vec<_>>()
-                .join(" × "),
-            a.targets,
-            a.max_cycles(),
-            a.budget,
-            a.max_cycles() as f64 * s.length_mm / 1000.0,
-            a.max_cycles() as f64 * longest,
-            args.plan.display()
-        );
-        return Ok(());
-    }
     let seed = args.seed.or(l.plan.seed).unwrap_or(0);
-    let schedule = Schedule::new(&l.plan, seed);
-    let estimate = schedule.estimate(&l.plan, &l.cell.timing);
+    let files = open::DesignFiles::read(&l.plan)?;
+    let dry = design::describe(&l.plan, &files.inputs(seed), &l.cell.timing);
     print!(
         "{}",
-        output::schedule(&l.plan, &l.cell, &schedule, &estimate)
+        output::dry_run(&l.plan, &l.cell, &dry, &args.plan.display().to_string())
     );
     Ok(())
 }

@@ -4,13 +4,13 @@
 //! stands where the uninterrupted run would.
 
 use crate::cli::ResumeArgs;
-use crate::cmd::run::{finish_plan, production_times};
+use crate::cmd::run::End;
 use crate::exit::RunEnded;
 use crate::open;
 use crate::session::Session;
 use crate::stop::Stop;
 use anyhow::Context;
-use engine::design::PlanDesign;
+use engine::design;
 use engine::interpreter;
 use engine::plan;
 use engine::record::CycleRecord;
@@ -33,8 +33,8 @@ pub fn resume(args: &ResumeArgs, stop: &Stop) -> anyhow::Result<()> {
     cell.faults.crash_after_cycles = None;
     let seed = manifest.seed;
     let contents = results::journal::read_all(&dir.file(rundir::JOURNAL))?;
-    let mut design = PlanDesign::new(&plan, seed);
-    production_times(&plan, &mut design)?;
+    let files = open::DesignFiles::read(&plan)?;
+    let mut design = design::build(&plan, &files.inputs(seed))?;
     engine::resume::rebuild(&mut design, &contents.cycles)
         .map_err(|e| anyhow::anyhow!("cannot resume {}: {e}", dir.id))?;
     // The simulated cell replays the ended cycles to be where the
@@ -90,7 +90,12 @@ pub fn resume(args: &ResumeArgs, stop: &Stop) -> anyhow::Result<()> {
         &mut session.hooks,
         next_seq,
     );
-    finish_plan(
-        &plan, seed, session, &design, summary, args.json, false, stop,
-    )
+    let end = End {
+        plan: &plan,
+        seed,
+        json: args.json,
+        quiet: false,
+        stop,
+    };
+    end.finish(session, &design, summary)
 }

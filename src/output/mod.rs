@@ -9,7 +9,7 @@ mod run;
 mod runs;
 
 pub use bend::{bends, program};
-pub use plan::schedule;
+pub use plan::dry_run;
 pub use run::{choice_json, choice_line, json_summary, search_notes, summary};
 pub use runs::{param_versions, runs};
 

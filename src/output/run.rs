@@ -113,7 +113,7 @@ pub fn summary(
     }
     match &manifest.params_written {
         Some(p) => {
-            let what = if plan.design.offset.is_some() {
+            let what = if matches!(plan.design, engine::plan::Design::OffsetTable(_)) {
                 "offset table written"
             } else {
                 "parameter-file updated"
@@ -154,7 +154,7 @@ fn fits_text(fits: impl Iterator<Item = (String, f64, f64)>, note: Option<&str>)
     )
 }
 
-pub fn search_notes(notes: &[engine::adaptive::SearchNote]) -> String {
+pub fn search_notes(notes: &[engine::design::adaptive::SearchNote]) -> String {
     let mut o = String::new();
     for n in notes {
         let _ = writeln!(

@@ -88,7 +88,7 @@ pub fn param_versions(all: &[results::params::Version]) -> String {
                         .unwrap_or_default()
                 );
             }
-        } else if let Ok(t) = engine::offset::OffsetTable::parse(&v.text) {
+        } else if let Ok(t) = engine::offsets::OffsetTable::parse(&v.text) {
             let _ = writeln!(
                 o,
                 "  offset table of {} by run {} ({}), {} fulcrums",

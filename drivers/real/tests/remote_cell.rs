@@ -6,7 +6,7 @@
 //! policy says, keeps the completed cycles and ends within its timeouts.
 
 use engine::cell::Cell;
-use engine::design::PlanDesign;
+use engine::design::{Inputs, build};
 use engine::interpreter::{self, NoHooks, RunStatus};
 use engine::plan::Plan;
 use engine::record::{CycleRecord, CycleStatus};
@@ -31,7 +31,7 @@ fn heat_sweep(on_fault: Option<&str>) -> Plan {
 }
 
 fn run_on(plan: &Plan, cell: &mut dyn Cell) -> (RunStatus, Vec<CycleRecord>) {
-    let mut design = PlanDesign::new(plan, SEED);
+    let mut design = build(plan, &Inputs::seed(SEED)).unwrap();
     let mut cycles = Vec::new();
     let s = interpreter::run(plan, &mut design, cell, &mut cycles, &mut NoHooks);
     (s.status, cycles)
