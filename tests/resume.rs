@@ -260,6 +260,10 @@ fn a_killed_run_of_this_kind_resumes(kind: &str) {
         .map(outcome_of)
         .collect();
     assert!(expected.len() >= 4, "{kind}: {} cycles", expected.len());
+    // A night that signals drift recalibrates, which rewrites the files it
+    // bends with: the killed run starts from the same files as the reference.
+    std::fs::remove_dir_all(dir.join("params")).unwrap();
+    write_params(&dir);
 
     let args = run("killed");
     let mut child = Background::start(&dir, &args.iter().map(String::as_str).collect::<Vec<_>>());
