@@ -120,7 +120,7 @@ impl AdaptiveSpec {
 }
 
 /// Something the search decided or ran into, for the run's record.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize, schemars::JsonSchema)]
 pub struct SearchNote {
     pub beta_target_deg: f64,
     /// Specimens of this target measured or failed before the note.

@@ -63,12 +63,15 @@ impl ControlSpec {
 }
 
 /// One night on the chart, as `control.json` keeps it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct ChartPoint {
     pub run_id: String,
     /// Mean error of the night's control specimens, degrees.
     pub mean_error_deg: f64,
-    /// Their standard deviation and number.
+    /// Their standard deviation (NaN, written as null, for one specimen)
+    /// and number.
+    #[serde(deserialize_with = "crate::serde_nan::number")]
+    #[schemars(with = "crate::serde_nan::NumberOrNull")]
     pub sd_deg: f64,
     pub n: usize,
     pub ewma_deg: f64,

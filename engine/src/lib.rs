@@ -20,6 +20,7 @@ pub mod params;
 pub mod plan;
 pub mod record;
 pub mod resume;
+pub mod serde_nan;
 pub mod yaml;
 
 pub use error::{Error, Issue};

@@ -19,7 +19,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 /// One fulcrum of a table.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Fulcrum {
     pub target_deg: f64,
@@ -27,7 +27,10 @@ pub struct Fulcrum {
     pub correction_deg: f64,
     /// Specimens bent at this fulcrum.
     pub specimens: usize,
-    /// Standard error of the correction, degrees.
+    /// Standard error of the correction, degrees (NaN, written as null in
+    /// JSON, when no observation fixes the gain).
+    #[serde(deserialize_with = "crate::serde_nan::number")]
+    #[schemars(with = "crate::serde_nan::NumberOrNull")]
     pub se_deg: f64,
     /// Mean error (measured − target) commanded uncorrected.
     pub error_before_deg: Option<f64>,
@@ -36,7 +39,7 @@ pub struct Fulcrum {
 }
 
 /// An offset table, as written to the offset-table file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct OffsetTable {
     pub version: u32,
@@ -222,7 +225,7 @@ fn midpoints(fulcrums: &[f64]) -> Vec<f64> {
 }
 
 /// What one round measured.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize, schemars::JsonSchema)]
 pub struct Round {
     pub index: u32,
     /// (target, commanded, mean error, specimens) per angle bent.

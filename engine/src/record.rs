@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 /// How a cycle ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum CycleStatus {
     /// Bent, measured and cut.
@@ -38,7 +38,9 @@ impl CycleStatus {
 }
 
 /// The last phase of the cycle that completed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, PartialOrd, Ord)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, PartialOrd, Ord, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Phase {
     Started,
@@ -72,7 +74,7 @@ impl Phase {
 }
 
 /// One cycle, one specimen.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct CycleRecord {
     /// 0-based position in the run.
     pub seq: u32,

@@ -6,7 +6,9 @@ use super::{Data, aicc};
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum ModelKind {
     /// u = A / (1 + exp(−(x − x0)/w)): the molten fraction's sigmoid.

@@ -82,7 +82,9 @@ impl Data2 {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum SurfaceKind {
     /// u = A / (1 + exp(−(E − E50)/s)), E = p + w·h.
