@@ -52,7 +52,7 @@ pub enum Command {
     Render(crate::stereo::RenderArgs),
     /// The stereo camera: calibrate it from checkerboard pairs, grab pairs from two webcams.
     Camera(crate::stereo::CameraArgs),
-    /// Print the JSON Schema of plan files, cell files or geometry-files (as shipped in schema/).
+    /// Print the JSON Schema of plan files, cell files, geometry-files or a run folder's files (as shipped in schema/).
     Schema {
         #[arg(value_enum)]
         kind: SchemaKind,
@@ -124,6 +124,18 @@ pub enum SchemaKind {
     Plan,
     Cell,
     Geometry,
+    /// A run's manifest.json.
+    Manifest,
+    /// One line of a run's journal.jsonl.
+    Journal,
+    /// A run's choice.json.
+    Choice,
+    /// An offset-table run's offsets.json.
+    Offsets,
+    /// A control night's control.json.
+    Control,
+    /// A simulation's summary.json.
+    Summary,
 }
 
 #[derive(Debug, Args)]

@@ -282,27 +282,23 @@ pub fn json_summary(
 }
 
 /// The choices of a run's choice.json, as `heating_s=1.540 (β -45°)`.
-fn choices_text(report: &serde_json::Value) -> Vec<String> {
-    report["choices"]
-        .as_array()
-        .map(|cs| {
-            cs.iter()
-                .filter_map(|c| {
-                    Some(format!(
-                        "{}={:.3} (β {}°)",
-                        c["parameter"].as_str()?,
-                        c["value"].as_f64()?,
-                        c["beta_target_deg"].as_f64()?
-                    ))
-                })
-                .collect()
+fn choices_text(file: &results::ChoiceFile) -> Vec<String> {
+    file.choices
+        .iter()
+        .map(|c| {
+            format!(
+                "{}={:.3} (β {}°)",
+                c.parameter.key(),
+                c.value,
+                c.beta_target_deg
+            )
         })
-        .unwrap_or_default()
+        .collect()
 }
 
 pub fn runs(
     runs: &[(RunDir, Manifest)],
-    choices: &[Option<serde_json::Value>],
+    choices: &[Option<results::ChoiceFile>],
     as_json: bool,
 ) -> String {
     let mut o = String::new();
@@ -315,7 +311,7 @@ pub fn runs(
                 "started_at": m.started_at,
                 "specimens": m.cycles,
                 "status": m.status,
-                "choices": c.as_ref().map(|c| c["choices"].clone()),
+                "choices": c.as_ref().map(|c| &c.choices),
             });
             let _ = writeln!(o, "{line}");
         }

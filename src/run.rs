@@ -181,6 +181,7 @@ impl Session {
         let mut lock = rundir::CellLock::acquire(out, &cell.name)?;
         let started = time::OffsetDateTime::now_utc();
         let manifest_of = |id: &str| Manifest {
+            format_version: results::formats::FORMAT_VERSION,
             run_id: id.to_string(),
             program_version: VERSION.into(),
             plan_name: src.name.into(),
@@ -409,14 +410,11 @@ fn finish_plan(
     let report = match &plan.choose {
         Some(_) if summary.measured > 0 => {
             let r = engine::fit::choose(plan, &cycles, seed)?;
-            let mut value = serde_json::to_value(&r).context("serialising the fits")?;
-            if let PlanDesign::Adaptive(a) = schedule {
-                value["search"] =
-                    serde_json::to_value(a.notes()).context("serialising the search")?;
-            }
-            let mut text = serde_json::to_vec_pretty(&value).context("serialising the fits")?;
-            text.push(b'\n');
-            rundir::write_atomic(&dir.file(rundir::CHOICE), &text)?;
+            let search = match schedule {
+                PlanDesign::Adaptive(a) => Some(a.notes()),
+                _ => None,
+            };
+            results::ChoiceFile::write(&dir.path, &r, search)?;
             Some(r)
         }
         _ => None,
@@ -432,11 +430,7 @@ fn finish_plan(
             table.fulcrums.len(),
             search.rounds().len()
         ));
-        let record = serde_json::json!({"table": table, "rounds": search.rounds()});
-        let mut text =
-            serde_json::to_vec_pretty(&record).context("serialising the offset table")?;
-        text.push(b'\n');
-        rundir::write_atomic(&dir.file(rundir::OFFSETS), &text)?;
+        results::OffsetsFile::write(&dir.path, &table, search.rounds())?;
         if summary.status == RunStatus::Completed
             && search.finished()
             && let Some(target) = plan.design.offset.as_ref().and_then(|o| o.write.as_ref())
@@ -695,22 +689,26 @@ pub(crate) fn clock_seed() -> u64 {
 pub fn runs(args: &RunsArgs) -> anyhow::Result<()> {
     let runs = rundir::list(&args.out)?;
     // A run without a readable choice.json simply shows no choice.
-    let choices: Vec<Option<serde_json::Value>> = runs
+    let choices: Vec<Option<results::ChoiceFile>> = runs
         .iter()
-        .map(|(dir, _)| {
-            let text = std::fs::read_to_string(dir.file(rundir::CHOICE)).ok()?;
-            serde_json::from_str(&text).ok()
-        })
+        .map(|(dir, _)| results::ChoiceFile::read(&dir.path).ok().flatten())
         .collect();
     print!("{}", output::runs(&runs, &choices, args.json));
     Ok(())
 }
 
 pub fn schema(kind: crate::cli::SchemaKind) -> anyhow::Result<()> {
+    use results::formats::Format;
     let schema = match kind {
         crate::cli::SchemaKind::Plan => engine::plan::raw::schema(),
         crate::cli::SchemaKind::Cell => drivers::cellfile::schema(),
         crate::cli::SchemaKind::Geometry => engine::geometry::schema(),
+        crate::cli::SchemaKind::Manifest => results::formats::schema(Format::Manifest),
+        crate::cli::SchemaKind::Journal => results::formats::schema(Format::Journal),
+        crate::cli::SchemaKind::Choice => results::formats::schema(Format::Choice),
+        crate::cli::SchemaKind::Offsets => results::formats::schema(Format::Offsets),
+        crate::cli::SchemaKind::Control => results::formats::schema(Format::Control),
+        crate::cli::SchemaKind::Summary => results::formats::schema(Format::Summary),
     };
     println!("{}", serde_json::to_string_pretty(&schema)?);
     Ok(())
@@ -832,8 +830,8 @@ fn nightly(
     let history: Vec<engine::control::ChartPoint> = rundir::list(&out)?
         .into_iter()
         .filter(|(d, m)| m.plan_name == manifest.plan_name && d.id != dir.id)
-        .filter_map(|(d, _)| std::fs::read_to_string(d.file(rundir::CONTROL)).ok())
-        .filter_map(|t| serde_json::from_str(&t).ok())
+        .filter_map(|(d, _)| results::ControlFile::read(&d.path).ok().flatten())
+        .map(|f| f.point)
         .collect();
     let Some(mut point) = engine::control::chart(&history, &dir.id, cycles, c) else {
         return Ok(());
@@ -868,9 +866,7 @@ fn nightly(
         }
         point.recalibrated = true;
     }
-    let mut text = serde_json::to_vec_pretty(&point).context("serialising the control chart")?;
-    text.push(b'\n');
-    rundir::write_atomic(&dir.file(rundir::CONTROL), &text)?;
+    results::ControlFile::write(&dir.path, &point)?;
     if !json {
         eprintln!(
             "control: mean error {:+.2}° (n {}), EWMA {:+.2}° against ±{:.2}°: {}",

@@ -15,8 +15,6 @@ use std::fmt::Write;
 
 /// The simulation's table.
 pub const TABLE: &str = "simulation.parquet";
-/// Its summary.
-pub const SUMMARY: &str = "summary.json";
 
 pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
     let l = crate::run::load(&args.plan)?;
@@ -73,27 +71,34 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
         seed,
     )?;
     results::simtable::write(&dir.file(TABLE), &table(&l.plan.name, &outcomes))?;
-    let record = json!({
-        "plan": l.plan.name,
-        "plan_file": l.plan.source.file,
-        "plan_hash": l.plan.source.hash,
-        "cell": l.cell.name,
-        "seed": seed,
-        "replicates": args.replicates,
-        "vary": opts.vary,
-        "threads": threads,
-        "wall_time_s": wall_s,
-        "started_at": results::rfc3339(started),
-        "summary": summary,
-    });
-    let mut text = serde_json::to_vec_pretty(&record).context("serialising the summary")?;
-    text.push(b'\n');
-    rundir::write_atomic(&dir.file(SUMMARY), &text)?;
+    let record = results::SummaryFile {
+        format_version: results::SummaryFile::VERSION,
+        plan: l.plan.name.clone(),
+        plan_file: l.plan.source.file.clone(),
+        plan_hash: l.plan.source.hash.clone(),
+        cell: l.cell.name.clone(),
+        seed,
+        replicates: args.replicates,
+        vary: results::formats::summary::record(&opts.vary)?,
+        threads,
+        wall_time_s: wall_s,
+        started_at: results::rfc3339(started),
+        summary: results::formats::summary::record(&summary)?,
+    };
+    record.write(&dir.path)?;
 
     if args.json {
-        let mut r = record;
-        r["simulation_dir"] = json!(dir.path.display().to_string());
-        println!("{r}");
+        #[derive(serde::Serialize)]
+        struct Printed<'a> {
+            #[serde(flatten)]
+            record: &'a results::SummaryFile,
+            simulation_dir: String,
+        }
+        let printed = Printed {
+            record: &record,
+            simulation_dir: dir.path.display().to_string(),
+        };
+        println!("{}", serde_json::to_string(&printed)?);
     } else {
         print!(
             "{}",

@@ -1,14 +1,16 @@
 //! The run journal: JSON lines appended as the run goes: `{"progress": ...}`
 //! when a cycle starts and when its lamp is about to go on, `{"cycle": ...}`
-//! when it ends. On a real cell every line is synced before the cell moves on,
+//! when it ends, each line with its `format_version` ([`Line`]). On a real cell every line is synced before the cell moves on,
 //! so a completed specimen is never lost and after a crash the journal says
 //! how far each specimen got; the simulated cell groups syncs to stay fast.
 //! The journal is the record of truth; the parquet table is derived from it.
 
+use crate::formats::{FORMAT_VERSION, version_1};
 use crate::{Error, io};
 use engine::cell::{RecordError, Recorder};
 use engine::design::CyclePoint;
 use engine::record::{CycleRecord, Phase};
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use std::fs::File;
 use std::io::{BufRead, BufReader, BufWriter, Write};
@@ -23,16 +25,32 @@ pub enum SyncPolicy {
     Grouped(u32),
 }
 
-/// One line of the journal.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Entry {
-    Progress {
-        seq: u32,
-        point: CyclePoint,
-        phase: Phase,
-    },
-    Cycle(CycleRecord),
+/// One line of the journal: its format version and either how far a cycle
+/// got or a cycle that ended. A line without `format_version` is of
+/// version 1, whose shape is the same.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[schemars(
+    title = "planrun journal.jsonl line",
+    description = "One line of a run's journal: a cycle's progress, or the record of a cycle that ended.",
+    extend("oneOf" = [{"required": ["progress"]}, {"required": ["cycle"]}])
+)]
+pub struct Line {
+    /// 1; a line without it is of version 1.
+    #[serde(default = "version_1")]
+    #[schemars(range(min = 1, max = 1))]
+    pub format_version: u32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub progress: Option<Progress>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cycle: Option<CycleRecord>,
+}
+
+/// How far a cycle got: written when it starts and before its lamp goes on.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct Progress {
+    pub seq: u32,
+    pub point: CyclePoint,
+    pub phase: Phase,
 }
 
 pub struct Journal {
@@ -119,7 +137,7 @@ impl Journal {
         Ok(self.cycles)
     }
 
-    fn append(&mut self, entry: &Entry) -> std::io::Result<()> {
+    fn append(&mut self, entry: &Line) -> std::io::Result<()> {
         self.line.clear();
         serde_json::to_writer(&mut self.line, entry)?;
         self.line.push(b'\n');
@@ -144,21 +162,26 @@ impl Journal {
 
 impl Recorder for Journal {
     fn record(&mut self, cycle: &CycleRecord) -> Result<(), RecordError> {
-        let entry = Entry::Cycle(cycle.clone());
-        self.append(&entry)
-            .map_err(|e| RecordError(format!("{}: {e}", self.path.display())))?;
-        let Entry::Cycle(c) = entry else {
-            unreachable!()
+        let mut line = Line {
+            format_version: FORMAT_VERSION,
+            progress: None,
+            cycle: Some(cycle.clone()),
         };
-        self.cycles.push(c);
+        self.append(&line)
+            .map_err(|e| RecordError(format!("{}: {e}", self.path.display())))?;
+        self.cycles.extend(line.cycle.take());
         Ok(())
     }
 
     fn progress(&mut self, seq: u32, point: &CyclePoint, phase: Phase) -> Result<(), RecordError> {
-        self.append(&Entry::Progress {
-            seq,
-            point: *point,
-            phase,
+        self.append(&Line {
+            format_version: FORMAT_VERSION,
+            progress: Some(Progress {
+                seq,
+                point: *point,
+                phase,
+            }),
+            cycle: None,
         })
         .map_err(|e| RecordError(format!("{}: {e}", self.path.display())))
     }
@@ -193,22 +216,30 @@ pub fn read_all(path: &Path) -> Result<Contents, Error> {
         if line.is_empty() {
             continue;
         }
-        match serde_json::from_str::<Entry>(line) {
-            Ok(Entry::Cycle(c)) => {
+        let bad = |message: String| Error::Format {
+            path: path.display().to_string(),
+            message: format!("line {}: {message}", i + 1),
+        };
+        match serde_json::from_str::<Line>(line) {
+            Ok(l) if l.format_version > FORMAT_VERSION => {
+                return Err(bad(format!(
+                    "format_version {} is newer than this planrun reads (up to {FORMAT_VERSION}): read it with a newer planrun",
+                    l.format_version
+                )));
+            }
+            Ok(Line { cycle: Some(c), .. }) => {
                 progress.retain(|p| p.0 != c.seq);
                 out.cycles.push(c);
             }
-            Ok(Entry::Progress { seq, point, phase }) => {
-                progress.retain(|p| p.0 != seq);
-                progress.push((seq, point, phase));
+            Ok(Line {
+                progress: Some(p), ..
+            }) => {
+                progress.retain(|q| q.0 != p.seq);
+                progress.push((p.seq, p.point, p.phase));
             }
+            Ok(_) => return Err(bad("neither `progress` nor `cycle`".into())),
             Err(_) if i + 1 == lines.len() => break,
-            Err(e) => {
-                return Err(Error::Format {
-                    path: path.display().to_string(),
-                    message: format!("line {}: {e}", i + 1),
-                });
-            }
+            Err(e) => return Err(bad(e.to_string())),
         }
     }
     out.unfinished = progress;

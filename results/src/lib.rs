@@ -1,9 +1,11 @@
 //! planrun's recording layer: the run folder and its manifest, the journal the
 //! interpreter writes each cycle to as it ends, the cycle table's schema and
-//! its parquet file, the fits, the atomic update of the parameter-file, and
-//! the HTML reports.
+//! its parquet file, the typed and versioned formats of the folder's other
+//! files (the fits, the offset table, the control chart, a simulation's
+//! summary), the atomic update of the parameter-file, and the HTML reports.
 //! It knows files and formats; it makes no decisions about the run.
 
+pub mod formats;
 pub mod journal;
 pub mod manifest;
 pub mod params;
@@ -13,6 +15,7 @@ pub mod simtable;
 pub mod svg;
 pub mod table;
 
+pub use formats::{ChoiceFile, ControlFile, OffsetsFile, SummaryFile};
 pub use journal::{Journal, SyncPolicy};
 pub use manifest::Manifest;
 pub use rundir::RunDir;

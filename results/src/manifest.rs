@@ -2,10 +2,19 @@
 //! version, the start and end times and how the run ended. Written when the
 //! run starts (status `running`) and again when it ends.
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[schemars(
+    title = "planrun manifest.json",
+    description = "A run: the plan and cell file as run, the seed, the program version, when it ran and how it ended."
+)]
 pub struct Manifest {
+    /// 1; a manifest without it is of version 1.
+    #[serde(default = "crate::formats::version_1")]
+    #[schemars(range(min = 1, max = 1))]
+    pub format_version: u32,
     pub run_id: String,
     pub program_version: String,
     pub plan_name: String,
@@ -36,16 +45,12 @@ pub struct Manifest {
 
 impl Manifest {
     pub fn write(&self, path: &std::path::Path) -> Result<(), crate::Error> {
-        let mut text = serde_json::to_vec_pretty(self).expect("a manifest always serialises");
-        text.push(b'\n');
-        crate::rundir::write_atomic(path, &text)
+        crate::formats::write_json(path, self)
     }
 
     pub fn read(path: &std::path::Path) -> Result<Manifest, crate::Error> {
-        let text = std::fs::read_to_string(path).map_err(crate::io(path))?;
-        serde_json::from_str(&text).map_err(|e| crate::Error::Format {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })
+        let m: Manifest = crate::formats::read_json(path)?;
+        crate::formats::check_version(path, m.format_version)?;
+        Ok(m)
     }
 }

@@ -16,6 +16,8 @@ pub const CYCLES: &str = "cycles.parquet";
 pub const CHOICE: &str = "choice.json";
 pub const OFFSETS: &str = "offsets.json";
 pub const CONTROL: &str = "control.json";
+/// A simulation's folder holds its summary (and no manifest).
+pub const SUMMARY: &str = "summary.json";
 
 impl RunDir {
     /// Creates a new, empty run folder under `out`. The id is

@@ -1,0 +1,115 @@
+//! summary.json: what `planrun simulate` ran (the plan, the cell, the seed,
+//! the parameters it drew) and the distributions of its outcomes over the
+//! replicates. A statistic over no replicate is NaN, written as null.
+
+use super::{FORMAT_VERSION, check_version, read_json, version_1, write_json};
+use crate::{Error, rundir};
+use schemars::JsonSchema;
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// summary.json.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[schemars(
+    title = "planrun summary.json",
+    description = "A simulation of a plan: what was simulated and the distributions of its outcomes over the replicates."
+)]
+pub struct SummaryFile {
+    /// 1; a file without it is of version 1.
+    #[serde(default = "version_1")]
+    #[schemars(range(min = 1, max = 1))]
+    pub format_version: u32,
+    pub plan: String,
+    pub plan_file: String,
+    /// SHA-256 of the plan's text, hex.
+    pub plan_hash: String,
+    pub cell: String,
+    pub seed: u64,
+    pub replicates: u32,
+    /// The cell parameters drawn for each replicate.
+    pub vary: Vec<Vary>,
+    pub threads: usize,
+    pub wall_time_s: f64,
+    pub started_at: String,
+    pub summary: Summary,
+}
+
+/// A cell-file parameter drawn uniformly from [lo, hi] for each replicate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct Vary {
+    pub key: String,
+    pub lo: f64,
+    pub hi: f64,
+}
+
+/// The distributions over the replicates.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct Summary {
+    pub replicates: usize,
+    /// Replicates (× targets) that made a choice.
+    pub chosen: usize,
+    pub specimens: Stat,
+    pub cell_time_s: Stat,
+    pub regret: Stat,
+    /// regret / cost at the optimum.
+    pub relative_regret: Stat,
+    pub abs_error_s: Stat,
+    /// Share of choices that truly meet the tolerance (`fastest_within`).
+    pub meets_tolerance: Option<f64>,
+    /// Share of judged targets where some value in range truly meets it.
+    pub attainable: Option<f64>,
+    /// Share of choices meeting it where it is attainable.
+    pub meets_when_attainable: Option<f64>,
+    /// Share of choices that claimed the tolerance at the asked confidence,
+    /// and how often those claims truly held.
+    pub confident: Option<f64>,
+    pub meets_when_confident: Option<f64>,
+}
+
+/// Median, 90th percentile, mean, max.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct Stat {
+    #[serde(deserialize_with = "engine::serde_nan::number")]
+    #[schemars(with = "engine::serde_nan::NumberOrNull")]
+    pub median: f64,
+    #[serde(deserialize_with = "engine::serde_nan::number")]
+    #[schemars(with = "engine::serde_nan::NumberOrNull")]
+    pub p90: f64,
+    #[serde(deserialize_with = "engine::serde_nan::number")]
+    #[schemars(with = "engine::serde_nan::NumberOrNull")]
+    pub mean: f64,
+    #[serde(deserialize_with = "engine::serde_nan::number")]
+    #[schemars(with = "engine::serde_nan::NumberOrNull")]
+    pub max: f64,
+}
+
+impl SummaryFile {
+    /// The version this program writes, for building a new file.
+    pub const VERSION: u32 = FORMAT_VERSION;
+
+    /// Writes `<dir>/summary.json`.
+    pub fn write(&self, dir: &Path) -> Result<(), Error> {
+        write_json(&dir.join(rundir::SUMMARY), self)
+    }
+
+    /// Reads `<dir>/summary.json`.
+    pub fn read(dir: &Path) -> Result<SummaryFile, Error> {
+        let path = dir.join(rundir::SUMMARY);
+        let file: SummaryFile = read_json(&path)?;
+        check_version(&path, file.format_version)?;
+        Ok(file)
+    }
+}
+
+/// The simulator's own value (its summary, its drawn parameters) as this
+/// file records it: the two share their serialised shape, which the
+/// simulation's tests check by reading every summary they write.
+pub fn record<T: DeserializeOwned>(value: &impl Serialize) -> Result<T, Error> {
+    serde_json::to_value(value)
+        .and_then(serde_json::from_value)
+        .map_err(|e| Error::Format {
+            path: rundir::SUMMARY.into(),
+            message: format!("the simulator's summary does not fit the file's format: {e}"),
+        })
+}
