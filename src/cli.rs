@@ -121,8 +121,11 @@ pub struct ReportArgs {
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
 pub enum SchemaKind {
+    /// A plan file.
     Plan,
+    /// A cell file.
     Cell,
+    /// A geometry-file.
     Geometry,
     /// A run's manifest.json.
     Manifest,

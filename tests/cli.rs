@@ -360,7 +360,11 @@ fn a_run_aborted_by_a_fault_records_it_and_leaves_the_parameter_file_alone() {
 
 #[test]
 fn the_shipped_json_schemas_are_the_generated_ones() {
-    for kind in ["plan", "cell", "geometry"] {
+    let kinds = [
+        "plan", "cell", "geometry", "manifest", "journal", "choice", "offsets", "control",
+        "summary",
+    ];
+    for kind in kinds {
         let out = planrun(&repo(), &["schema", kind]);
         assert!(out.status.success());
         let shipped =
