@@ -5,7 +5,7 @@
 //! how far each specimen got; the simulated cell groups syncs to stay fast.
 //! The journal is the record of truth; the parquet table is derived from it.
 
-use crate::formats::{FORMAT_VERSION, version_1};
+use crate::formats::{FORMAT_VERSION, newer, version_1};
 use crate::{Error, io};
 use engine::cell::{RecordError, Recorder};
 use engine::design::CyclePoint;
@@ -220,13 +220,11 @@ pub fn read_all(path: &Path) -> Result<Contents, Error> {
             path: path.display().to_string(),
             message: format!("line {}: {message}", i + 1),
         };
-        match serde_json::from_str::<Line>(line) {
-            Ok(l) if l.format_version > FORMAT_VERSION => {
-                return Err(bad(format!(
-                    "format_version {} is newer than this planrun reads (up to {FORMAT_VERSION}): read it with a newer planrun",
-                    l.format_version
-                )));
-            }
+        let parsed = serde_json::from_str::<Line>(line);
+        if let Some(m) = parsed.as_ref().ok().and_then(|l| newer(l.format_version)) {
+            return Err(bad(m));
+        }
+        match parsed {
             Ok(Line { cycle: Some(c), .. }) => {
                 progress.retain(|p| p.0 != c.seq);
                 out.cycles.push(c);

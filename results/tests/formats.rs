@@ -262,6 +262,13 @@ fn a_file_of_a_newer_format_version_is_refused_with_what_to_do() {
         e.contains("control.json") && e.contains("format_version 2") && e.contains("newer planrun"),
         "{e}"
     );
+    let journal = std::fs::read_to_string(fixture("fx_nightly").join(rundir::JOURNAL)).unwrap();
+    let newer = journal.replacen("{\"progress\"", "{\"format_version\":2,\"progress\"", 1);
+    std::fs::write(out.join(rundir::JOURNAL), newer).unwrap();
+    let e = results::journal::read_all(&out.join(rundir::JOURNAL))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("journal.jsonl: line 1: format_version 2"), "{e}");
     let _ = std::fs::remove_dir_all(&out);
 }
 

@@ -83,15 +83,22 @@ pub fn schema(format: Format) -> schemars::Schema {
 
 /// Refuses a file newer than this program.
 pub(crate) fn check_version(path: &Path, version: u32) -> Result<(), Error> {
-    if version > FORMAT_VERSION {
-        return Err(Error::Format {
+    match newer(version) {
+        Some(message) => Err(Error::Format {
             path: path.display().to_string(),
-            message: format!(
-                "format_version {version} is newer than this planrun reads (up to {FORMAT_VERSION}): read it with a newer planrun"
-            ),
-        });
+            message,
+        }),
+        None => Ok(()),
     }
-    Ok(())
+}
+
+/// What to say of a format version newer than this program reads.
+pub(crate) fn newer(version: u32) -> Option<String> {
+    (version > FORMAT_VERSION).then(|| {
+        format!(
+            "format_version {version} is newer than this planrun reads (up to {FORMAT_VERSION}): read it with a newer planrun"
+        )
+    })
 }
 
 /// Reads a JSON file into its type.
