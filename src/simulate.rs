@@ -72,7 +72,7 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
     )?;
     results::simtable::write(&dir.file(TABLE), &table(&l.plan.name, &outcomes))?;
     let record = results::SummaryFile {
-        format_version: results::SummaryFile::VERSION,
+        format_version: results::formats::FORMAT_VERSION,
         plan: l.plan.name.clone(),
         plan_file: l.plan.source.file.clone(),
         plan_hash: l.plan.source.hash.clone(),

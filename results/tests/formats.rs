@@ -188,7 +188,7 @@ fn write_fresh(out: &Path) -> CycleRecord {
     ControlFile::write(out, &night.point).unwrap();
     let s = SummaryFile::read(&fixture("fx_adaptive-simulate")).unwrap();
     SummaryFile {
-        format_version: SummaryFile::VERSION,
+        format_version: formats::FORMAT_VERSION,
         ..s
     }
     .write(out)

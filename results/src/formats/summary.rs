@@ -2,7 +2,7 @@
 //! the parameters it drew) and the distributions of its outcomes over the
 //! replicates. A statistic over no replicate is NaN, written as null.
 
-use super::{FORMAT_VERSION, check_version, read_json, version_1, write_json};
+use super::{check_version, read_json, version_1, write_json};
 use crate::{Error, rundir};
 use schemars::JsonSchema;
 use serde::de::DeserializeOwned;
@@ -85,9 +85,6 @@ pub struct Stat {
 }
 
 impl SummaryFile {
-    /// The version this program writes, for building a new file.
-    pub const VERSION: u32 = FORMAT_VERSION;
-
     /// Writes `<dir>/summary.json`.
     pub fn write(&self, dir: &Path) -> Result<(), Error> {
         write_json(&dir.join(rundir::SUMMARY), self)
