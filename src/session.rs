@@ -85,6 +85,7 @@ impl Session {
         let mut lock = rundir::CellLock::acquire(out, &cell.name)?;
         let started = time::OffsetDateTime::now_utc();
         let manifest_of = |id: &str| Manifest {
+            format_version: results::formats::FORMAT_VERSION,
             run_id: id.to_string(),
             program_version: VERSION.into(),
             plan_name: src.name.into(),

@@ -9,7 +9,11 @@ use common::{planrun, python_or_skip, repo};
 
 #[test]
 fn the_shipped_json_schemas_are_the_generated_ones() {
-    for kind in ["plan", "cell", "geometry"] {
+    let kinds = [
+        "plan", "cell", "geometry", "manifest", "journal", "choice", "offsets", "control",
+        "summary",
+    ];
+    for kind in kinds {
         let out = planrun(&repo(), &["schema", kind]);
         assert!(out.status.success());
         let shipped =

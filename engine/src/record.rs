@@ -6,7 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 /// The parameters of one cycle as the design asks for them.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct CyclePoint {
     pub point: u32,
     pub replicate: u32,
@@ -18,7 +18,7 @@ pub struct CyclePoint {
 }
 
 /// How a cycle ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum CycleStatus {
     /// Bent, measured and cut.
@@ -52,7 +52,9 @@ impl CycleStatus {
 }
 
 /// The last phase of the cycle that completed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, PartialOrd, Ord)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, PartialOrd, Ord, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Phase {
     Started,
@@ -86,7 +88,7 @@ impl Phase {
 }
 
 /// One cycle, one specimen.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct CycleRecord {
     /// 0-based position in the run.
     pub seq: u32,

@@ -27,8 +27,8 @@ pub fn after_control_night(
     let history: Vec<engine::design::control::ChartPoint> = rundir::list(&out)?
         .into_iter()
         .filter(|(d, m)| m.plan_name == manifest.plan_name && d.id != dir.id)
-        .filter_map(|(d, _)| std::fs::read_to_string(d.file(rundir::CONTROL)).ok())
-        .filter_map(|t| serde_json::from_str(&t).ok())
+        .filter_map(|(d, _)| results::ControlFile::read(&d.path).ok().flatten())
+        .map(|f| f.point)
         .collect();
     let Some(mut point) = engine::design::control::chart(&history, &dir.id, cycles, c) else {
         return Ok(());
@@ -71,9 +71,7 @@ pub fn after_control_night(
         }
         point.recalibrated = failed.is_none();
     }
-    let mut text = serde_json::to_vec_pretty(&point).context("serialising the control chart")?;
-    text.push(b'\n');
-    rundir::write_atomic(&dir.file(rundir::CONTROL), &text)?;
+    results::ControlFile::write(&dir.path, &point)?;
     if !json {
         eprintln!(
             "control: mean error {:+.2}° (n {}), EWMA {:+.2}° against ±{:.2}°: {}",

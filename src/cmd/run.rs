@@ -9,13 +9,12 @@ use crate::open::{self, DesignFiles, Loaded};
 use crate::output;
 use crate::session::{self, Session, Source};
 use crate::stop::Stop;
-use anyhow::Context;
 use engine::design::{self, PlanDesign, rules};
 use engine::fit::ChoiceReport;
 use engine::interpreter::{self, RunStatus, RunSummary};
 use engine::plan::Plan;
 use engine::record::CycleRecord;
-use results::{Manifest, RunDir, rundir};
+use results::{Manifest, RunDir};
 use std::path::Path;
 
 pub fn run(args: &RunArgs, stop: &Stop) -> anyhow::Result<()> {
@@ -87,11 +86,7 @@ impl End<'_> {
         let completed = summary.status == RunStatus::Completed;
         if let PlanDesign::Offset(search) = design {
             let table = rules::offset_table(plan, search, &dir.id, &at);
-            write_json(
-                &dir,
-                rundir::OFFSETS,
-                &serde_json::json!({"table": table, "rounds": search.rounds()}),
-            )?;
+            results::OffsetsFile::write(&dir.path, &table, search.rounds())?;
             if let Some(target) = rules::offset_table_to_write(plan, search, completed) {
                 let up = results::params::write_offsets(Path::new(target), &table, &dir.id)?;
                 manifest.params_written = Some(up.path.display().to_string());
@@ -134,11 +129,11 @@ impl End<'_> {
             return Ok(None);
         }
         let r = engine::fit::choose(self.plan, cycles, self.seed)?;
-        let mut value = serde_json::to_value(&r).context("serialising the fits")?;
-        if let PlanDesign::Adaptive(a) = design {
-            value["search"] = serde_json::to_value(a.notes()).context("serialising the search")?;
-        }
-        write_json(dir, rundir::CHOICE, &value)?;
+        let search = match design {
+            PlanDesign::Adaptive(a) => Some(a.notes()),
+            _ => None,
+        };
+        results::ChoiceFile::write(&dir.path, &r, search)?;
         Ok(Some(r))
     }
 
@@ -183,13 +178,5 @@ fn write_params(
         let up = results::params::update(Path::new(target), &plan.material, entries, &dir.id)?;
         manifest.params_written = Some(up.path.display().to_string());
     }
-    Ok(())
-}
-
-fn write_json(dir: &RunDir, name: &str, value: &serde_json::Value) -> anyhow::Result<()> {
-    let mut text =
-        serde_json::to_vec_pretty(value).with_context(|| format!("serialising {name}"))?;
-    text.push(b'\n');
-    rundir::write_atomic(&dir.file(name), &text)?;
     Ok(())
 }

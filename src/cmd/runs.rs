@@ -10,22 +10,26 @@ use results::rundir;
 pub fn runs(args: &RunsArgs) -> anyhow::Result<()> {
     let runs = rundir::list(&args.out)?;
     // A run without a readable choice.json simply shows no choice.
-    let choices: Vec<Option<serde_json::Value>> = runs
+    let choices: Vec<Option<results::ChoiceFile>> = runs
         .iter()
-        .map(|(dir, _)| {
-            let text = std::fs::read_to_string(dir.file(rundir::CHOICE)).ok()?;
-            serde_json::from_str(&text).ok()
-        })
+        .map(|(dir, _)| results::ChoiceFile::read(&dir.path).ok().flatten())
         .collect();
     print!("{}", output::runs(&runs, &choices, args.json));
     Ok(())
 }
 
 pub fn schema(kind: crate::cli::SchemaKind) -> anyhow::Result<()> {
+    use results::formats::Format;
     let schema = match kind {
         crate::cli::SchemaKind::Plan => engine::plan::raw::schema(),
         crate::cli::SchemaKind::Cell => sim::cellfile::schema(),
         crate::cli::SchemaKind::Geometry => engine::geometry::schema(),
+        crate::cli::SchemaKind::Manifest => results::formats::schema(Format::Manifest),
+        crate::cli::SchemaKind::Journal => results::formats::schema(Format::Journal),
+        crate::cli::SchemaKind::Choice => results::formats::schema(Format::Choice),
+        crate::cli::SchemaKind::Offsets => results::formats::schema(Format::Offsets),
+        crate::cli::SchemaKind::Control => results::formats::schema(Format::Control),
+        crate::cli::SchemaKind::Summary => results::formats::schema(Format::Summary),
     };
     println!("{}", serde_json::to_string_pretty(&schema)?);
     Ok(())
