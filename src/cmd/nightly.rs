@@ -5,7 +5,6 @@
 use crate::cli::{PlanArgs, RunArgs};
 use crate::cmd::run::run;
 use crate::stop::Stop;
-use anyhow::Context;
 use engine::interpreter::{RunStatus, RunSummary};
 use engine::record::CycleRecord;
 use results::{Manifest, RunDir, rundir};
