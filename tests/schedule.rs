@@ -230,6 +230,15 @@ fn due_on_a_paced_cell(name: &str, kind: &str) -> PathBuf {
             .replace("rounds: 3", "rounds: 1")
             .replace("midpoints: true", "midpoints: false");
     }
+    if kind == "nightly.yaml" {
+        // The test is about stopping the night: a drift it may signal after
+        // its resume would start the recalibration plans on the paced cell.
+        text = text.replace(
+            "recalibrate: [plans/adaptive_heating.yaml, plans/offset_table_nightly.yaml]",
+            "recalibrate: []",
+        );
+        assert!(text.contains("recalibrate: []"), "nightly.yaml changed");
+    }
     std::fs::write(dir.join("sched").join(kind), text).unwrap();
     dir
 }
