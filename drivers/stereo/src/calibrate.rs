@@ -6,9 +6,10 @@
 //! cv::findChessboardCorners orders them). The result is a GEOMETRY.md
 //! calibration file's content with its RMS reprojection error.
 
-use super::calib::{Calibration, cv, values};
+use super::calib::Calibration;
 use super::pipeline::read_image;
 use crate::Error;
+use crate::cvmat::{cv, values};
 use nalgebra::{Matrix3, Matrix4, Vector3};
 use opencv::calib3d;
 use opencv::core::{self, Mat, MatTraitConst, Point2f, Point3f, Size, TermCriteria, Vector};

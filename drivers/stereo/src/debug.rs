@@ -3,10 +3,10 @@
 //! two fitted planes with their points (Fig. 9, seen along the bending line
 //! and from below), drawn with OpenCV.
 
-use super::calib::cv;
 use super::fit::{P3, Plane};
 use super::pipeline::{DebugData, StereoMeasurement, write_image};
 use crate::Error;
+use crate::cvmat::cv;
 use opencv::core::{self, Mat, Point, Scalar};
 use opencv::imgproc;
 use std::path::Path;

@@ -1,20 +1,34 @@
-//! The stereo measurement system (on the system OpenCV): the calibration
-//! file (`calib`), the pipeline from a stereo pair to (l, α, β) with its
-//! quality (`pipeline`, with the geometry in `fit`), its `--debug` images
-//! (`debug`), the simulated camera (`render`, `simcam`) and rendered test
-//! sets (`testset`), camera sources (`source`) and the checkerboard
+//! The stereo measurement system: the calibration file (`calib`), the
+//! pipeline from a stereo pair to (l, α, β) with its quality (`pipeline`,
+//! with the geometry in `fit` and the B-splines in `bspline`), its `--debug`
+//! images (`debug`), the simulated camera (`render`, `simcam`) and rendered
+//! test sets (`testset`), camera sources (`source`) and the checkerboard
 //! calibration (`calibrate`), and the information bound of a measurement on
 //! the simulated camera (`bound`).
+//!
+//! The feature `opencv` (on by default) builds everything that calls the
+//! system OpenCV: the pipeline, reading and writing images and calibration
+//! files, the cameras and the calibration. Without it the geometry (plane
+//! fits, the split search), the B-splines, the renderer, the information
+//! bound and the test sets' truth build and test on their own.
 
 pub mod bound;
+pub mod bspline;
 pub mod calib;
+#[cfg(feature = "opencv")]
 pub mod calibrate;
+#[cfg(feature = "opencv")]
+mod cvmat;
+#[cfg(feature = "opencv")]
 pub mod debug;
 pub mod fit;
 pub mod par;
+#[cfg(feature = "opencv")]
 pub mod pipeline;
 pub mod render;
+#[cfg(feature = "opencv")]
 pub mod simcam;
+#[cfg(feature = "opencv")]
 pub mod source;
 pub mod testset;
 

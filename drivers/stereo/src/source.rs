@@ -3,8 +3,8 @@
 //! that replays pairs from a folder, and two USB webcams through OpenCV's
 //! VideoCapture (the paper's first setup).
 
-use super::calib::cv;
 use crate::Error;
+use crate::cvmat::cv;
 use opencv::core::{Mat, MatTraitConst};
 use opencv::prelude::{VideoCaptureTrait, VideoCaptureTraitConst};
 use opencv::videoio::{self, VideoCapture};

@@ -1,13 +1,17 @@
 //! Rendered test sets: specimens over a grid of (α, β) at the standard rig,
 //! their stereo pairs and truth, measured by the real pipeline. The accuracy
 //! benchmark, the fast accuracy test and `planrun render` share this; the
-//! sets are generated on demand, never stored in the repository.
+//! sets are generated on demand, never stored in the repository. The cases
+//! and their truth are plain Rust; measuring and writing them (`files`)
+//! needs OpenCV.
 
-use super::pipeline::{Options, Pipeline, StereoMeasurement, image_to_mat};
-use super::render::{Conditions, Image, Rig, Specimen, render_mean, render_pair};
-use crate::Error;
+use crate::render::Specimen;
 use engine::kinematics::Bend;
-use std::path::Path;
+
+#[cfg(feature = "opencv")]
+mod files;
+#[cfg(feature = "opencv")]
+pub use files::{measure_case, standard_pipeline, write_boards, write_png, write_set};
 
 /// The β of the paper's Table 3, degrees.
 pub const TABLE3_BETA: [f64; 13] = [
@@ -60,72 +64,4 @@ pub fn grid(step: usize) -> Vec<Case> {
         }
     }
     out
-}
-
-/// Renders and measures one case.
-pub fn measure_case(
-    rig: &Rig,
-    pipeline: &mut Pipeline,
-    case: &Case,
-    cond: &Conditions,
-    grabs: u32,
-) -> Result<StereoMeasurement, Error> {
-    let (l, r) = render_mean(rig, &case.specimen, cond, case.seed, grabs);
-    let (m, _) = pipeline.measure(&image_to_mat(&l)?, &image_to_mat(&r)?, false)?;
-    Ok(m)
-}
-
-/// The standard rig's pipeline.
-pub fn standard_pipeline(rig: &Rig) -> Result<Pipeline, Error> {
-    Pipeline::new(rig.calibration(), Options::default())
-}
-
-/// Writes a test set: `calib.yaml`, `NNNN_left.png`, `NNNN_right.png` and
-/// `truth.csv` (index, l_mm, alpha_deg, beta_deg, seed).
-pub fn write_set(dir: &Path, rig: &Rig, cases: &[Case], cond: &Conditions) -> Result<(), Error> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::Images {
-        message: format!("cannot create {}: {e}", dir.display()),
-    })?;
-    rig.calibration().write(&dir.join("calib.yaml"))?;
-    let mut truth = String::from("index,l_mm,alpha_deg,beta_deg,seed\n");
-    for (i, c) in cases.iter().enumerate() {
-        let (l, r) = render_pair(rig, &c.specimen, cond, c.seed);
-        write_png(&dir.join(format!("{i:04}_left.png")), &l)?;
-        write_png(&dir.join(format!("{i:04}_right.png")), &r)?;
-        let b = &c.specimen.bend;
-        truth.push_str(&format!(
-            "{i},{},{},{},{}\n",
-            b.l_mm, b.alpha_deg, b.beta_deg, c.seed
-        ));
-    }
-    std::fs::write(dir.join("truth.csv"), truth).map_err(|e| Error::Images {
-        message: format!("cannot write {}: {e}", dir.join("truth.csv").display()),
-    })
-}
-
-/// Writes the standard rig's checkerboard pairs (10x7 squares of 20 mm, so
-/// 9x6 inner corners; pair 0 lies in the supply frame) and the rig's true
-/// calibration as `true_calib.yaml`, for `planrun camera calibrate`.
-pub fn write_boards(dir: &Path, rig: &Rig, noise_sd: f64) -> Result<usize, Error> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::Images {
-        message: format!("cannot create {}: {e}", dir.display()),
-    })?;
-    rig.calibration().write(&dir.join("true_calib.yaml"))?;
-    let boards = super::render::calibration_boards();
-    for (i, b) in boards.iter().enumerate() {
-        let seed = 7000 + 2 * i as u64;
-        write_png(
-            &dir.join(format!("{i:04}_left.png")),
-            &super::render::render_board(&rig.left, b, noise_sd, seed),
-        )?;
-        write_png(
-            &dir.join(format!("{i:04}_right.png")),
-            &super::render::render_board(&rig.right, b, noise_sd, seed + 1),
-        )?;
-    }
-    Ok(boards.len())
-}
-
-pub fn write_png(path: &Path, img: &Image) -> Result<(), Error> {
-    super::pipeline::write_image(path, &image_to_mat(img)?)
 }

@@ -1,0 +1,306 @@
+//! From the cloud to the bend: the split into the two sides (fit.rs's
+//! search), the sides' planes, refitted with each point on the plane it lies
+//! on, and (l, α, β) with their quality, or a status and its reason where a
+//! check fails.
+
+use super::segment::{Seg, Weighted};
+use super::{FitMethod, Options, Pipeline, Quality, Sides, Status, StereoMeasurement, Timings};
+use crate::fit::{self, P3, Plane, Split};
+use crate::par;
+
+/// The matcher's block and the refinement's window reach this many pixels
+/// from their centre.
+const SEAM_RADIUS: usize = 4;
+
+/// The measurement with the split and the sides `--debug` shows.
+type Fitted = (StereoMeasurement, Option<Split>, Option<Sides>);
+
+/// A measurement withheld: its status and reason, and the quality so far.
+fn refuse(status: Status, reason: String, q: Quality) -> StereoMeasurement {
+    StereoMeasurement {
+        l_mm: None,
+        alpha_deg: None,
+        beta_deg: None,
+        status,
+        reason,
+        quality: q,
+        timings: Timings::default(),
+    }
+}
+
+/// The sides' points after the refitting rounds, each side's count of them
+/// on the coarse grid, and their planes (none where a side has too few
+/// points).
+struct SideFit {
+    fixed: Vec<Weighted>,
+    free: Vec<Weighted>,
+    coarse_n: [usize; 2],
+    planes: Option<(Plane, Plane)>,
+}
+
+impl Pipeline {
+    /// The split, the planes and (l, α, β) with their status.
+    pub(super) fn fit(&self, seg: &Seg) -> Fitted {
+        let o = &self.opts;
+        let cloud = &seg.cloud[..];
+        let mut q = Quality {
+            points: cloud.len(),
+            ..Quality::default()
+        };
+        if cloud.len() < o.min_points {
+            let r = format!(
+                "only {} tape points (at least {} needed): is there a tape in view?",
+                cloud.len(),
+                o.min_points
+            );
+            return (refuse(Status::TooFewPoints, r, q), None, None);
+        }
+        let Some(split) = fit::find_split(cloud, 45f64.to_radians(), 1.0, o.min_side_points) else {
+            let r = "no split leaves enough points on both sides".into();
+            return (refuse(Status::NoSplit, r, q), None, None);
+        };
+        q.split_error_ratio = Some(split.error / split.single_error.max(1e-12));
+        let sf = self.fit_sides(seg, &split);
+        q.fixed_points = sf.fixed.len();
+        q.free_points = sf.free.len();
+        let Some((p1, p2)) = sf.planes else {
+            let r = format!(
+                "a side has too few points (fixed {}, free {}; at least {} each)",
+                sf.fixed.len(),
+                sf.free.len(),
+                o.min_side_points
+            );
+            return (refuse(Status::TooFewPoints, r, q), Some(split), None);
+        };
+        let ratio = split.error / split.single_error.max(1e-12);
+        if ratio > o.max_split_ratio {
+            let r = format!(
+                "no bend: two planes fit only {:.0}% better than one (|β| too small to resolve)",
+                (1.0 - ratio) * 100.0
+            );
+            return (refuse(Status::BetaTooSmall, r, q), Some(split), None);
+        }
+        let p1 = p1.oriented(&P3::z());
+        let p2 = p2.oriented(&p1.normal);
+        q.fixed_rms_mm = Some(p1.rms_mm);
+        q.free_rms_mm = Some(p2.rms_mm);
+        let sd = standard_errors(&p1, &p2, sf.coarse_n);
+        q.beta_sd_deg = Some(sd.1);
+        let points = |pw: Vec<Weighted>| pw.into_iter().map(|(p, _)| p).collect();
+        let sides = Some((points(sf.fixed), points(sf.free), p1, p2));
+        match self.checked_bend(cloud, &split, &mut q, &p1, &p2, sd) {
+            Ok((l, alpha_deg, beta)) => {
+                let m = StereoMeasurement {
+                    l_mm: Some(l),
+                    alpha_deg: Some(alpha_deg),
+                    beta_deg: Some(beta),
+                    status: Status::Ok,
+                    reason: String::new(),
+                    quality: q,
+                    timings: Timings::default(),
+                };
+                (m, Some(split), sides)
+            }
+            Err((status, r)) => (refuse(status, r, q), Some(split), sides),
+        }
+    }
+
+    /// The sides of the split (points within the band of its line belong
+    /// to neither) and their planes, refitted up to twice with each point
+    /// on the plane it lies on.
+    fn fit_sides(&self, seg: &Seg, split: &Split) -> SideFit {
+        let o = &self.opts;
+        let cloud = &seg.cloud[..];
+        let mdir = P3::new(split.angle.cos(), split.angle.sin(), 0.0);
+        let (mut fixed, mut free): (Vec<Weighted>, Vec<Weighted>) = cloud
+            .iter()
+            .copied()
+            .zip(seg.weight.iter().copied())
+            .filter(|(p, _)| (p.dot(&mdir) - split.offset_mm).abs() > o.band_mm)
+            .partition(|(p, _)| p.dot(&mdir) < split.offset_mm);
+        // A steep side's points are denser than the coarse grid, and their
+        // windows overlap the more: its standard errors count only the
+        // points on the coarse grid.
+        let step = o.cloud_step.max(1);
+        let mut coarse_n = [0usize; 2];
+        for (p, &i) in cloud.iter().zip(&seg.pix) {
+            let u = p.dot(&mdir) - split.offset_mm;
+            if u.abs() > o.band_mm && seg.coarse(i, step) {
+                coarse_n[usize::from(u >= 0.0)] += 1;
+            }
+        }
+        let mut planes = None;
+        for round in 0..3 {
+            if fixed.len() < o.min_side_points || free.len() < o.min_side_points {
+                planes = None;
+                break;
+            }
+            let (Some(p1), Some(p2)) = par::join(
+                || fit_plane(o, &fixed, 11 + round),
+                || fit_plane(o, &free, 23 + round),
+            ) else {
+                break;
+            };
+            planes = Some((p1, p2));
+            let angle = p1.normal.angle(&p2.normal);
+            let angle = angle.min(std::f64::consts::PI - angle);
+            if round == 2 || angle < o.normals_min_beta_deg.to_radians() {
+                break;
+            }
+            (fixed, free, coarse_n) = reassign(seg, &p1, &p2, step);
+        }
+        SideFit {
+            fixed,
+            free,
+            coarse_n,
+            planes,
+        }
+    }
+
+    /// (l, α in degrees, β) from the oriented planes, after the checks
+    /// that they are flat, explain the tape and resolve the bend; the
+    /// failed check's status and reason otherwise.
+    fn checked_bend(
+        &self,
+        cloud: &[P3],
+        split: &Split,
+        q: &mut Quality,
+        p1: &Plane,
+        p2: &Plane,
+        (tilt_sd, beta_sd): (f64, f64),
+    ) -> Result<(f64, f64, f64), (Status, String)> {
+        let o = &self.opts;
+        let cross = p1.normal.cross(&p2.normal).norm();
+        let beta_mag = cross.atan2(p1.normal.dot(&p2.normal)).to_degrees();
+        if p1.rms_mm > o.max_rms_mm || p2.rms_mm > o.max_rms_mm {
+            let r = format!(
+                "the sides are not flat: plane residuals {:.2} and {:.2} mm (at most {} mm)",
+                p1.rms_mm, p2.rms_mm, o.max_rms_mm
+            );
+            return Err((Status::PoorFit, r));
+        }
+        let noise = p1.rms_mm.max(p2.rms_mm);
+        let explained = cloud
+            .iter()
+            .filter(|p| p1.distance(p).abs().min(p2.distance(p).abs()) < 4.0 * noise)
+            .count() as f64
+            / cloud.len() as f64;
+        if explained < o.min_explained {
+            let r = format!(
+                "only {:.0}% of the tape's points lie on either plane (at least {:.0}% expected)",
+                explained * 100.0,
+                o.min_explained * 100.0
+            );
+            return Err((Status::PoorFit, r));
+        }
+        let bend = fit::bend_from_planes(p1, p2);
+        let beta = match bend {
+            Some((_, _, b)) => b.to_degrees(),
+            None => 0.0,
+        };
+        q.beta_estimate_deg = Some(beta);
+        q.alpha_sd_deg = Some((tilt_sd / beta_mag.to_radians().sin().max(1e-6)).to_degrees());
+        let resolvable = o.min_beta_deg.max(4.0 * beta_sd);
+        if beta_mag < resolvable {
+            let r =
+                format!("|β| ≈ {beta_mag:.1}° is too small to resolve (below {resolvable:.1}°)");
+            return Err((Status::BetaTooSmall, r));
+        }
+        let (l, alpha) = if beta_mag >= o.normals_min_beta_deg {
+            q.direction_from = Some("normals");
+            let Some((l, a, _)) = bend else {
+                let r = "the planes' crossing does not meet the tape's middle axis".to_string();
+                return Err((Status::NoSplit, r));
+            };
+            (l, a)
+        } else {
+            q.direction_from = Some("split_line");
+            fit::bend_line_from_split(p1, split).ok_or_else(|| {
+                let r = "the split line does not cross the middle axis".to_string();
+                (Status::NoSplit, r)
+            })?
+        };
+        Ok((l, alpha.to_degrees(), beta))
+    }
+}
+
+/// One side's plane, by the pipeline's fit method.
+fn fit_plane(o: &Options, pw: &[Weighted], seed: u64) -> Option<Plane> {
+    let (pts, ws): (Vec<P3>, Vec<f64>) = pw.iter().copied().unzip();
+    match o.fit {
+        FitMethod::LeastSquares => fit::fit_wls(&pts, &ws),
+        FitMethod::Robust => fit::fit_robust_weighted(&pts, &ws, o.ransac_threshold_mm, seed),
+    }
+}
+
+/// The standard errors of the planes' tilt between them (rad) and of β
+/// (degrees), from each side's count of points on the coarse grid.
+fn standard_errors(p1: &Plane, p2: &Plane, coarse_n: [usize; 2]) -> (f64, f64) {
+    // Points whose matching windows overlap share their errors: about
+    // one in CORRELATED is an independent measurement.
+    const CORRELATED: f64 = 9.0;
+    let se = |p: &Plane, n: usize| {
+        p.rms_mm / (p.spread_mm.max(1e-6) * (n as f64 / CORRELATED).max(1.0).sqrt())
+    };
+    let tilt_sd = (se(p1, coarse_n[0]).powi(2) + se(p2, coarse_n[1]).powi(2)).sqrt();
+    (tilt_sd, tilt_sd.to_degrees())
+}
+
+/// With a clear angle between the sides, each point goes to the plane it
+/// lies on; the bend's seam (near both) to neither. The sides' points, and
+/// their counts on the coarse grid.
+fn reassign(
+    seg: &Seg,
+    p1: &Plane,
+    p2: &Plane,
+    step: usize,
+) -> (Vec<Weighted>, Vec<Weighted>, [usize; 2]) {
+    let cloud = &seg.cloud[..];
+    let noise = p1.rms_mm.max(p2.rms_mm).max(0.05);
+    let (mut f1, mut f2) = (Vec::new(), Vec::new());
+    let mut coarse_n = [0, 0];
+    // Which plane each tape pixel's rough point is nearer.
+    let nearer = par::map(&seg.rough, |(_, p)| {
+        if p1.distance(p).abs() <= p2.distance(p).abs() {
+            1u8
+        } else {
+            2
+        }
+    });
+    let mut labels = vec![0u8; seg.w * seg.h];
+    for (&(i, _), l) in seg.rough.iter().zip(nearer) {
+        labels[i] = l;
+    }
+    let classify = |k: usize| {
+        let (p, i) = (&cloud[k], seg.pix[k]);
+        // A point whose matching windows reach over the bend's seam
+        // mixes both sides' depths: on a steep side that is several
+        // mm of it, so such points belong to neither.
+        if !seg.uniform(&labels, i, SEAM_RADIUS) {
+            return 0u8;
+        }
+        let (a, b) = (p1.distance(p).abs(), p2.distance(p).abs());
+        if a < 4.0 * noise && b > a + 3.0 * noise {
+            1
+        } else if b < 4.0 * noise && a > b + 3.0 * noise {
+            2
+        } else {
+            0
+        }
+    };
+    let side = par::ranges(cloud.len(), |r| r.map(classify).collect::<Vec<u8>>()).concat();
+    for (((p, &i), &wt), s) in cloud.iter().zip(&seg.pix).zip(&seg.weight).zip(side) {
+        match s {
+            1 => {
+                f1.push((*p, wt));
+                coarse_n[0] += usize::from(seg.coarse(i, step));
+            }
+            2 => {
+                f2.push((*p, wt));
+                coarse_n[1] += usize::from(seg.coarse(i, step));
+            }
+            _ => {}
+        }
+    }
+    (f1, f2, coarse_n)
+}
