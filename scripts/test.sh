@@ -15,3 +15,8 @@ export INSTA_WORKSPACE_ROOT="$PWD"
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --quiet -- -D warnings
 cargo test --workspace
+# Without the stereo measurement (no OpenCV): planrun refuses it, and the
+# stereo crate's OpenCV-free parts build and pass their tests.
+cargo clippy --workspace --all-targets --quiet --no-default-features -- -D warnings
+cargo test --workspace --no-default-features --bin planrun measurement
+cargo test -p planrun-stereo --no-default-features --lib

@@ -11,6 +11,7 @@ pub const BUSY: u8 = 6;
 /// The cell, or a part of it, cannot be reached or is in fault.
 pub const CELL: u8 = 7;
 /// A stereo pair was read but could not be measured reliably.
+#[cfg(feature = "stereo")]
 pub const UNMEASURED: u8 = 8;
 pub const INTERRUPTED: u8 = 130;
 
@@ -42,12 +43,13 @@ fn code_of(e: &anyhow::Error) -> u8 {
         if let Some(d) = cause.downcast_ref::<sim::Error>() {
             return match d {
                 sim::Error::Read { .. } => IO,
-                sim::Error::CellFile(_) => INVALID,
+                sim::Error::CellFile(_) | sim::Error::Unavailable { .. } => INVALID,
             };
         }
         if let Some(real::Error::Open { .. }) = cause.downcast_ref::<real::Error>() {
             return CELL;
         }
+        #[cfg(feature = "stereo")]
         if let Some(d) = cause.downcast_ref::<stereo::Error>() {
             return match d {
                 stereo::Error::Calibration { .. } | stereo::Error::Images { .. } => INVALID,

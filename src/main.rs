@@ -4,6 +4,7 @@
 
 mod cli;
 mod exit;
+mod measurement;
 mod output;
 mod remote;
 mod run;

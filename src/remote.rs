@@ -4,12 +4,13 @@
 //! simulated cell over the real cell's protocols on loopback).
 
 use crate::exit::{CELL, RunEnded};
+use crate::measurement::{cameras, load_cell, models};
 use clap::{Args, Subcommand};
 use engine::cell::Cell;
 use real::simulator::CommandAt;
 use real::{CellSimulator, RemoteCell, SimFaults, SimOptions};
+use sim::SimCell;
 use sim::cellfile::{CellFile, CellKind};
-use sim::{SimCell, load_cell};
 use std::io::Write;
 use std::time::Duration;
 
@@ -78,8 +79,10 @@ fn open_error(cfg: &CellFile, fault: engine::cell::CellFault) -> real::Error {
 /// The cell a cell file names, ready to run cycles on.
 pub fn open_cell(cfg: &CellFile, seed: u64) -> anyhow::Result<Box<dyn Cell>> {
     Ok(match cfg.kind {
-        CellKind::Sim => Box::new(SimCell::new(cfg.clone(), seed)),
-        CellKind::Remote => Box::new(RemoteCell::open(cfg).map_err(|f| open_error(cfg, f))?),
+        CellKind::Sim => Box::new(SimCell::with_models(cfg.clone(), seed, &models())),
+        CellKind::Remote => {
+            Box::new(RemoteCell::open(cfg, &cameras()).map_err(|f| open_error(cfg, f))?)
+        }
     })
 }
 
@@ -92,7 +95,7 @@ pub fn cell(args: &CellArgs) -> anyhow::Result<()> {
             ok: true,
             state: "the in-process simulated cell: nothing to connect to".into(),
         }],
-        CellKind::Remote => real::cell::check(&cfg),
+        CellKind::Remote => real::cell::check(&cfg, &cameras()),
     };
     for p in &parts {
         if *json {
@@ -153,6 +156,7 @@ pub fn cell_sim(args: &CellSimArgs) -> anyhow::Result<()> {
                 can_no_ack_at: args.can_no_ack_at.clone(),
             },
             print_events: true,
+            models: models(),
         },
     )?;
     {

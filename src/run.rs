@@ -2,6 +2,7 @@
 
 use crate::cli::{BendArgs, PlanArgs, ReportArgs, ResumeArgs, RunArgs, RunsArgs};
 use crate::exit::{ABORTED, INTERRUPTED, IO, RunEnded};
+use crate::measurement::load_cell;
 use crate::output;
 use anyhow::Context;
 use engine::design::{PlanDesign, Schedule};
@@ -11,7 +12,7 @@ use engine::plan::{self, CellRef, Plan};
 use engine::record::CycleRecord;
 use indicatif::{ProgressBar, ProgressStyle};
 use results::{Journal, Manifest, RunColumns, RunDir, SyncPolicy, rundir};
-use sim::{CellFile, SimCell, load_cell};
+use sim::{CellFile, SimCell};
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -526,7 +527,7 @@ pub fn resume(args: &ResumeArgs) -> anyhow::Result<()> {
     }
     let plan = plan::parse(&manifest.plan_file, &manifest.plan_text)
         .context("only plan runs can be resumed (the run's plan does not parse)")?;
-    let mut cell = sim::cellfile::parse(&manifest.cell_file, &manifest.cell_text)?;
+    let mut cell = crate::measurement::parse(&manifest.cell_file, &manifest.cell_text)?;
     // An injected crash happens once: the resumed run is past it.
     cell.faults.crash_after_cycles = None;
     let seed = manifest.seed;
@@ -539,7 +540,7 @@ pub fn resume(args: &ResumeArgs) -> anyhow::Result<()> {
     // uninterrupted run would be; a remote cell simply goes on.
     let mut sim: Box<dyn engine::cell::Cell> = match cell.kind {
         sim::cellfile::CellKind::Sim => {
-            let mut sim = SimCell::new(cell.clone(), seed);
+            let mut sim = SimCell::with_models(cell.clone(), seed, &crate::measurement::models());
             engine::resume::replay(&plan, &contents.cycles, &mut sim)
                 .map_err(|e| anyhow::anyhow!("cannot resume {}: {e}", dir.id))?;
             Box::new(sim)

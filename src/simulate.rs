@@ -48,6 +48,7 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
         seed,
         vary,
         threads,
+        models: crate::measurement::models(),
     };
     let bar = if args.json {
         ProgressBar::hidden()

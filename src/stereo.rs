@@ -3,13 +3,20 @@
 //! their truth and calibration, as a test set) and `camera` (calibrate from
 //! checkerboard pairs, grab pairs from two webcams).
 
+#[cfg(feature = "stereo")]
 use crate::exit::RunEnded;
-use anyhow::{Context, Result};
+#[cfg(feature = "stereo")]
+use anyhow::Context;
+use anyhow::Result;
 use clap::{Args, Subcommand};
 use std::path::PathBuf;
+#[cfg(feature = "stereo")]
 use stereo::calib::Calibration;
+#[cfg(feature = "stereo")]
 use stereo::pipeline::{Options, Pipeline, Status, read_image};
+#[cfg(feature = "stereo")]
 use stereo::render::{Conditions, Rig};
+#[cfg(feature = "stereo")]
 use stereo::{calibrate, debug, source, testset};
 
 #[derive(Debug, Args)]
@@ -112,6 +119,7 @@ pub struct GrabArgs {
     pub out: PathBuf,
 }
 
+#[cfg(feature = "stereo")]
 pub fn measure(a: &MeasureArgs) -> Result<()> {
     let calib = Calibration::read(&a.calib)?;
     let left = read_image(&a.left)?;
@@ -175,10 +183,12 @@ pub fn measure(a: &MeasureArgs) -> Result<()> {
     Ok(())
 }
 
+#[cfg(feature = "stereo")]
 fn opt(v: Option<f64>, digits: usize) -> String {
     v.map_or("-".into(), |v| format!("{v:.digits$}"))
 }
 
+#[cfg(feature = "stereo")]
 pub fn render(a: &RenderArgs) -> Result<()> {
     let rig = Rig::standard();
     if a.boards {
@@ -218,6 +228,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
     Ok(())
 }
 
+#[cfg(feature = "stereo")]
 pub fn camera(a: &CameraArgs) -> Result<()> {
     match &a.command {
         CameraCommand::Calibrate(c) => {
@@ -258,4 +269,19 @@ pub fn camera(a: &CameraArgs) -> Result<()> {
             Ok(())
         }
     }
+}
+
+#[cfg(not(feature = "stereo"))]
+pub fn measure(_: &MeasureArgs) -> Result<()> {
+    Err(crate::measurement::without_stereo("measure"))
+}
+
+#[cfg(not(feature = "stereo"))]
+pub fn render(_: &RenderArgs) -> Result<()> {
+    Err(crate::measurement::without_stereo("render"))
+}
+
+#[cfg(not(feature = "stereo"))]
+pub fn camera(_: &CameraArgs) -> Result<()> {
+    Err(crate::measurement::without_stereo("camera"))
 }

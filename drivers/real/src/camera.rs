@@ -1,7 +1,8 @@
 //! Where the remote cell's measurement comes from: the [`MeasurementSource`]
 //! port, and [`SimCamera`], the client of the cell simulator's "sim camera"
-//! endpoint. The stereo camera (`super::stereo_camera`, feature `stereo`)
-//! implements it too and is named in a cell file's `remote.camera.stereo`.
+//! endpoint. The stereo camera (the stereo crate's) implements it too and is
+//! named in a cell file's `remote.camera.stereo`; the binary injects it
+//! through [`Cameras`] when it is built with it.
 //!
 //! The sim camera's protocol is one line each way over TCP:
 //! `MEASURE` → `MEASURED <l_mm> <alpha_deg> <beta_deg>` | `FAILED <reason>` |
@@ -9,6 +10,7 @@
 //! they read back to the same `f64`.
 
 use engine::cell::{CellFault, Measurement};
+use sim::cellfile::StereoConfig;
 use std::io::{self, BufRead, BufReader, Write};
 use std::net::{TcpStream, ToSocketAddrs};
 use std::time::Duration;
@@ -18,6 +20,16 @@ pub trait MeasurementSource {
     fn measure(&mut self) -> Result<Measurement, CellFault>;
     /// A one-line state for `planrun cell check` (moves nothing).
     fn check(&mut self) -> Result<String, CellFault>;
+}
+
+/// Opens the stereo camera a cell file's `remote.camera.stereo` names.
+pub type OpenStereo = fn(&StereoConfig) -> Result<Box<dyn MeasurementSource>, CellFault>;
+
+/// The camera sources a build has besides the sim camera: the stereo
+/// camera where the binary injects it.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Cameras {
+    pub stereo: Option<OpenStereo>,
 }
 
 pub fn measurement_line(m: &Result<Measurement, String>) -> String {

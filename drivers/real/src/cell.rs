@@ -17,13 +17,14 @@
 //! second of heating. So `preheat` only checks and keeps the preheat time,
 //! and a lamp fault shows in a cycle's record after the phase `preheated`.
 
-use super::camera::{MeasurementSource, SimCamera};
+use super::camera::{Cameras, MeasurementSource, SimCamera};
 use super::can::{self, CanTransport, Command};
 use super::robot::{Robot, RobotCommand};
 use super::socketcand::SocketcandTransport;
 use super::supply::{Connect, SupplyUnit};
 use engine::cell::{BendCommand, BendReport, Cell, CellFault, CellInfo, Measurement};
 use sim::cellfile::{CellFile, RemoteConfig};
+use sim::measure::WITHOUT_STEREO;
 use std::cell::RefCell;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -72,23 +73,28 @@ pub fn can_connect(r: &RemoteConfig) -> Result<Connect, CellFault> {
         Err(open_fault(
             "supply",
             format!(
-                "SocketCAN {iface}: this planrun was built without the drivers' `socketcan` feature"
+                "SocketCAN {iface}: this planrun was built without the real crate's `socketcan` feature"
             ),
         ))
     }
 }
 
-/// The measurement source a cell file names.
-pub fn camera_for(r: &RemoteConfig) -> Result<Box<dyn MeasurementSource>, CellFault> {
+/// The measurement source a cell file names; a stereo camera through
+/// `cameras`' port.
+pub fn camera_for(
+    r: &RemoteConfig,
+    cameras: &Cameras,
+) -> Result<Box<dyn MeasurementSource>, CellFault> {
     let connect = Duration::from_secs_f64(r.timeouts.connect_s);
     let reply = Duration::from_secs_f64(r.timeouts.reply_s);
-    match (&r.camera.sim, &r.camera.stereo) {
-        (Some(addr), _) => Ok(Box::new(SimCamera::new(addr, connect, reply))),
-        #[cfg(feature = "stereo")]
-        (None, Some(stereo)) => Ok(Box::new(super::stereo_camera::StereoCamera::open(stereo)?)),
+    match (&r.camera.sim, &r.camera.stereo, cameras.stereo) {
+        (Some(addr), _, _) => Ok(Box::new(SimCamera::new(addr, connect, reply))),
+        (None, Some(stereo), Some(open)) => open(stereo),
         _ => Err(open_fault(
             "camera",
-            "this build has no stereo measurement (drivers' feature `stereo`); use `camera: {sim: HOST:PORT}` with the cell simulator".into(),
+            format!(
+                "remote.camera.stereo: {WITHOUT_STEREO}; or use `camera: {{sim: HOST:PORT}}` with the cell simulator"
+            ),
         )),
     }
 }
@@ -97,12 +103,12 @@ impl RemoteCell {
     /// Connects to every part; fails (moving nothing) if one cannot be
     /// reached. Opening sends no command, so a second planrun that finds the
     /// cell busy has touched nothing.
-    pub fn open(cfg: &CellFile) -> Result<RemoteCell, CellFault> {
+    pub fn open(cfg: &CellFile, cameras: &Cameras) -> Result<RemoteCell, CellFault> {
         let r = cfg
             .remote
             .as_ref()
             .ok_or_else(|| open_fault("cell", "not a remote cell".into()))?;
-        let camera = camera_for(r)?;
+        let camera = camera_for(r, cameras)?;
         let robot = Robot::connect(
             &r.robot.address,
             r.robot.clock_var.clone(),
@@ -260,7 +266,7 @@ pub struct PartCheck {
 
 /// Connects to each part of a remote cell and reads its state; moves
 /// nothing and switches nothing on.
-pub fn check(cfg: &CellFile) -> Vec<PartCheck> {
+pub fn check(cfg: &CellFile, cameras: &Cameras) -> Vec<PartCheck> {
     let Some(r) = cfg.remote.as_ref() else {
         return vec![PartCheck {
             part: "cell",
@@ -328,7 +334,7 @@ pub fn check(cfg: &CellFile) -> Vec<PartCheck> {
             state: e.message,
         },
     });
-    out.push(match camera_for(r).and_then(|mut c| c.check()) {
+    out.push(match camera_for(r, cameras).and_then(|mut c| c.check()) {
         Ok(s) => PartCheck {
             part: "camera",
             ok: true,

@@ -13,10 +13,9 @@ pub mod simulator;
 #[cfg(feature = "socketcan")]
 pub mod socketcan;
 pub mod socketcand;
-#[cfg(feature = "stereo")]
-pub mod stereo_camera;
 pub mod supply;
 
+pub use camera::{Cameras, MeasurementSource, OpenStereo};
 pub use cell::RemoteCell;
 pub use simulator::{CellSimulator, SimFaults, SimOptions};
 

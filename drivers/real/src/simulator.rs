@@ -88,6 +88,8 @@ pub struct SimOptions {
     pub faults: SimFaults,
     /// Print every event on standard output as it happens.
     pub print_events: bool,
+    /// The models the simulated cell measures with.
+    pub models: sim::Models,
 }
 
 impl Default for SimOptions {
@@ -101,6 +103,7 @@ impl Default for SimOptions {
             keepalive_timeout: Duration::from_secs(1),
             faults: SimFaults::default(),
             print_events: false,
+            models: sim::Models::default(),
         }
     }
 }
@@ -188,7 +191,7 @@ impl CellSimulator {
         }
         let shared = Arc::new(Shared {
             state: Mutex::new(State {
-                cell: SimCell::new(cell, opts.seed),
+                cell: SimCell::with_models(cell, opts.seed, &opts.models),
                 vars,
                 heat_s: None,
                 lamp_phase: None,

@@ -1,5 +1,5 @@
 //! The supply unit's frames on a local Linux SocketCAN interface (`can0`,
-//! `vcan0`), through the `socketcan` crate; built with the drivers' feature
+//! `vcan0`), through the `socketcan` crate; built with the real crate's feature
 //! `socketcan`. On a kernel without CAN support opening fails with os error
 //! 97 (no CAN address family) or 19 (no such device), which [`open_error`]
 //! turns into a message that says so.

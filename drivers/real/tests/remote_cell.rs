@@ -53,7 +53,7 @@ fn simulator(faults: SimFaults, keepalive: Duration) -> CellSimulator {
 fn remote(sim: &CellSimulator, timeouts: &str) -> RemoteCell {
     let text = sim.cell_file("sim", timeouts);
     let cfg = sim::cellfile::parse("remote.yaml", &text).unwrap();
-    RemoteCell::open(&cfg).unwrap()
+    RemoteCell::open(&cfg, &real::Cameras::default()).unwrap()
 }
 
 #[test]
@@ -293,7 +293,7 @@ fn cell_check_reads_every_part_and_moves_nothing() {
     let server = simulator(SimFaults::default(), Duration::from_secs(30));
     let cfg = sim::cellfile::parse("remote.yaml", &server.cell_file("sim", FAST)).unwrap();
     let before = server.clock_s();
-    let parts = real::cell::check(&cfg);
+    let parts = real::cell::check(&cfg, &real::Cameras::default());
     let names: Vec<_> = parts.iter().map(|p| p.part).collect();
     assert_eq!(names, ["robot", "supply", "camera"]);
     assert!(parts.iter().all(|p| p.ok), "{parts:?}");
@@ -308,7 +308,7 @@ fn cell_check_reads_every_part_and_moves_nothing() {
         .replace(&server.can_addr.to_string(), "127.0.0.1:1");
     let cfg = sim::cellfile::parse("gone.yaml", &gone).unwrap();
     let started = Instant::now();
-    let parts = real::cell::check(&cfg);
+    let parts = real::cell::check(&cfg, &real::Cameras::default());
     assert!(!parts[0].ok && !parts[1].ok && parts[2].ok, "{parts:?}");
     assert!(started.elapsed() < Duration::from_secs(5));
 }

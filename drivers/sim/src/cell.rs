@@ -1,11 +1,14 @@
 //! The simulated cell: a [`Cell`] that bends tape as the process model says,
 //! on a simulated clock, with the scatter and measurement noise of its cell
 //! file, from one seed. The same cell file and seed give the same run,
-//! specimen for specimen.
+//! specimen for specimen. It measures with the model its cell file names
+//! (crate::measure).
 
 use crate::cellfile::CellFile;
+use crate::measure::{MeasurementModel, Models, Specimen};
 use crate::process;
 use engine::cell::{BendCommand, BendReport, Cell, CellFault, CellInfo, Measurement};
+use engine::kinematics::Bend;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -35,18 +38,25 @@ pub struct SimCell {
     faulted: bool,
     /// Injected faults' own random stream.
     fault_rng: ChaCha8Rng,
-    #[cfg(feature = "stereo")]
     seed: u64,
     /// The tape fed for the current specimen, mm (what the camera sees).
-    #[cfg(feature = "stereo")]
     fed_mm: f64,
-    /// The rendered stereo camera, made on the first stereo measurement.
-    #[cfg(feature = "stereo")]
-    camera: Option<stereo::simcam::SimCamera>,
+    /// The measurement the cell file names.
+    model: Box<dyn MeasurementModel>,
 }
 
 impl SimCell {
+    /// The cell a cell file describes, measuring with the models every
+    /// build has (a stereo cell file's measurements fail: see
+    /// [`SimCell::with_models`]).
     pub fn new(cfg: CellFile, seed: u64) -> Self {
+        Self::with_models(cfg, seed, &Models::default())
+    }
+
+    /// The cell a cell file describes, measuring with `models`' model for
+    /// the file's `measurement`.
+    pub fn with_models(cfg: CellFile, seed: u64, models: &Models) -> Self {
+        let model = models.model(&cfg.measurement);
         SimCell {
             info: CellInfo {
                 name: cfg.name.clone(),
@@ -65,12 +75,9 @@ impl SimCell {
             lamp_on: false,
             faulted: false,
             fault_rng: ChaCha8Rng::seed_from_u64(seed ^ 0xFA17_FA17_FA17_FA17),
-            #[cfg(feature = "stereo")]
             seed,
-            #[cfg(feature = "stereo")]
             fed_mm: 0.0,
-            #[cfg(feature = "stereo")]
-            camera: None,
+            model,
         }
     }
 
@@ -157,10 +164,7 @@ impl Cell for SimCell {
         }
         self.bent = None;
         self.preheat_s = None;
-        #[cfg(feature = "stereo")]
-        {
-            self.fed_mm = length_mm;
-        }
+        self.fed_mm = length_mm;
         let t = self.info.timing.feed_s(length_mm);
         self.advance(t);
         Ok(())
@@ -244,7 +248,6 @@ impl Cell for SimCell {
         let Some(b) = self.bent else {
             return Err(Self::fault("camera", "nothing to measure"));
         };
-        let m = self.cfg.measurement.clone();
         let (zb, za, zl) = (self.normal(), self.normal(), self.normal());
         self.advance(self.info.timing.measure_s);
         let measure_draw: f64 = rand::Rng::random(&mut self.fault_rng);
@@ -259,18 +262,17 @@ impl Cell for SimCell {
                 reason: "injected failure: no reliable bend found".into(),
             });
         }
-        #[cfg(feature = "stereo")]
-        if m.mode == crate::cellfile::MeasurementMode::Stereo {
-            // The same draws as the ideal measurement keep the process's
-            // random stream, so a seed bends the same specimens in both modes.
-            let _ = (zb, za, zl);
-            return Ok(self.stereo_measure(b));
-        }
-        Ok(Measurement::Measured {
-            l_mm: b.l_mm + m.l_noise_mm * zl,
-            alpha_deg: b.alpha_deg + m.alpha_noise_deg * za,
-            beta_deg: b.beta_deg + m.beta_noise_deg * zb,
-        })
+        let specimen = Specimen {
+            bend: Bend {
+                l_mm: b.l_mm,
+                alpha_deg: b.alpha_deg,
+                beta_deg: b.beta_deg,
+            },
+            fed_mm: self.fed_mm,
+            seed: self.seed ^ self.specimens.wrapping_mul(0x9E37_79B9_7F4A_7C15),
+            normals: [zl, za, zb],
+        };
+        Ok(self.model.measure(&specimen))
     }
 
     fn cut(&mut self) -> Result<(), CellFault> {
@@ -296,31 +298,6 @@ impl SimCell {
     /// and the next feed starts a new one.
     pub fn abandon_bend(&mut self) {
         self.faulted = true;
-    }
-
-    #[cfg(feature = "stereo")]
-    fn stereo_measure(&mut self, b: Bent) -> Measurement {
-        if self.camera.is_none() {
-            match stereo::simcam::SimCamera::new(self.cfg.measurement.grabs) {
-                Ok(c) => self.camera = Some(c),
-                Err(e) => {
-                    return Measurement::Failed {
-                        reason: format!("the simulated stereo camera cannot be set up: {e}"),
-                    };
-                }
-            }
-        }
-        let bend = engine::kinematics::Bend {
-            l_mm: b.l_mm,
-            alpha_deg: b.alpha_deg,
-            beta_deg: b.beta_deg,
-        };
-        let seed = self.seed ^ self.specimens.wrapping_mul(0x9E37_79B9_7F4A_7C15);
-        let fed = self.fed_mm;
-        self.camera
-            .as_mut()
-            .expect("made above")
-            .measure(bend, fed, seed)
     }
 
     /// Whether the simulated lamp is on (for safety tests).

@@ -493,13 +493,9 @@ fn check(c: &CellFile, text: &str) -> Vec<Issue> {
         bad("real_time", "must be a non-negative factor".into());
     }
     check_remote(c, &mut bad);
+    // Whether this build has the stereo measurement is the binary's to
+    // check (measure::Models::check): the file itself is valid.
     let m = &c.measurement;
-    if m.mode == MeasurementMode::Stereo && !cfg!(feature = "stereo") {
-        bad(
-            "measurement.mode",
-            "this build has no stereo measurement (drivers' feature `stereo`); use `ideal`".into(),
-        );
-    }
     if !(1..=MAX_GRABS).contains(&m.grabs) {
         bad(
             "measurement.grabs",

@@ -1,8 +1,9 @@
 //! The simulated cell and what runs on it: the cell-file loader
 //! (`cellfile`, with the embedded `cells/sim.yaml`), the process model of
 //! ../shared/PROCESS_MODEL.md as pure functions (`process`), the simulated
-//! cell [`SimCell`] that implements the engine's `Cell` port (`cell`), and
-//! the Monte Carlo simulation of a plan (`simulate`).
+//! cell [`SimCell`] that implements the engine's `Cell` port (`cell`), its
+//! measurement as an injected model (`measure`), and the Monte Carlo
+//! simulation of a plan (`simulate`).
 //!
 //! The cell-file loader lives here because every cell starts from a cell
 //! file and the simulated cell is the one every build has: the real cell's
@@ -10,11 +11,13 @@
 
 pub mod cell;
 pub mod cellfile;
+pub mod measure;
 pub mod process;
 pub mod simulate;
 
 pub use cell::SimCell;
 pub use cellfile::{CellFile, load_cell};
+pub use measure::{MeasurementModel, Models};
 
 /// Errors of the simulated cell's crate.
 #[derive(Debug, thiserror::Error)]
@@ -27,4 +30,14 @@ pub enum Error {
     },
     #[error(transparent)]
     CellFile(#[from] engine::Error),
+    /// A measurement the cell file asks for that this build does not have.
+    #[error(
+        "cell file {file}: `{key}`: {}; or use {instead}",
+        measure::WITHOUT_STEREO
+    )]
+    Unavailable {
+        file: String,
+        key: String,
+        instead: &'static str,
+    },
 }

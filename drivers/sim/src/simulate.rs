@@ -179,6 +179,8 @@ pub struct Options {
     pub seed: u64,
     pub vary: Vec<Vary>,
     pub threads: usize,
+    /// The measurement models the replicates' cells measure with.
+    pub models: crate::Models,
 }
 
 /// Runs the replicates on `threads` threads; `progress` is called with the
@@ -251,7 +253,7 @@ pub fn replicate(plan: &Plan, base: &CellFile, opts: &Options, r: u32) -> Outcom
         drawn.push((v.key.clone(), x));
     }
     cell_file.real_time = 0.0;
-    let mut cell = SimCell::new(cell_file, seed);
+    let mut cell = SimCell::with_models(cell_file, seed, &opts.models);
     let mut design = PlanDesign::new(plan, seed);
     let mut cycles: Vec<CycleRecord> = Vec::new();
     let summary = run(plan, &mut design, &mut cell, &mut cycles, &mut NoHooks);

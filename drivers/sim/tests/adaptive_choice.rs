@@ -24,6 +24,7 @@ fn outcomes(name: &str, text: &str) -> Vec<sim::simulate::Outcome> {
         seed: 1,
         vary: Vec::new(),
         threads: 2,
+        models: sim::Models::default(),
     };
     let outcomes = simulate(&plan, &cell, &opts, &|_| {}).unwrap();
     assert!(outcomes.iter().all(|o| o.status == "completed"));

@@ -4,11 +4,15 @@
 //! images (`debug`), the simulated camera (`render`, `simcam`) and rendered
 //! test sets (`testset`), camera sources (`source`) and the checkerboard
 //! calibration (`calibrate`), and the information bound of a measurement on
-//! the simulated camera (`bound`).
+//! the simulated camera (`bound`). The simulated camera is the simulated
+//! cell's measurement model (`simcam::model`, for `measurement: {mode:
+//! stereo}`), and `camera` the real cell's stereo measurement source
+//! (`camera::open_source`): the binary injects them into the cells' ports.
 //!
 //! The feature `opencv` (on by default) builds everything that calls the
 //! system OpenCV: the pipeline, reading and writing images and calibration
-//! files, the cameras and the calibration. Without it the geometry (plane
+//! files, the cameras and the calibration, and with them the two cells'
+//! ports (the sim and real crates). Without it the geometry (plane
 //! fits, the split search), the B-splines, the renderer, the information
 //! bound and the test sets' truth build and test on their own.
 
@@ -17,6 +21,8 @@ pub mod bspline;
 pub mod calib;
 #[cfg(feature = "opencv")]
 pub mod calibrate;
+#[cfg(feature = "opencv")]
+pub mod camera;
 #[cfg(feature = "opencv")]
 mod cvmat;
 #[cfg(feature = "opencv")]

@@ -3,13 +3,16 @@
 //! real pipeline, so a plan on the simulated cell exercises the whole
 //! measurement, its errors and its refusals. With `grabs` > 1 it renders
 //! that many pairs of the still specimen, each with its own sensor noise, and
-//! measures their mean, as the real camera source does.
+//! measures their mean, as the real camera source does. [`model`] is the
+//! simulated cell's measurement model (`sim::measure::StereoModel`) that the
+//! binary injects.
 
 use super::pipeline::{Options, Pipeline, Status, image_to_mat};
 use super::render::{Conditions, Rig, Specimen, render_mean};
 use crate::Error;
 use engine::cell::Measurement;
 use engine::kinematics::Bend;
+use sim::MeasurementModel;
 
 pub struct SimCamera {
     rig: Rig,
@@ -59,5 +62,36 @@ impl SimCamera {
                 reason: format!("stereo measurement failed: {e}"),
             },
         }
+    }
+}
+
+/// The simulated cell's stereo measurement, averaging `grabs` pairs per
+/// specimen; its camera is set up on the first measurement.
+pub fn model(grabs: u32) -> Box<dyn MeasurementModel> {
+    Box::new(Lazy {
+        grabs,
+        camera: None,
+    })
+}
+
+struct Lazy {
+    grabs: u32,
+    camera: Option<SimCamera>,
+}
+
+impl MeasurementModel for Lazy {
+    fn measure(&mut self, s: &sim::measure::Specimen) -> Measurement {
+        if self.camera.is_none() {
+            match SimCamera::new(self.grabs) {
+                Ok(c) => self.camera = Some(c),
+                Err(e) => {
+                    return Measurement::Failed {
+                        reason: format!("the simulated stereo camera cannot be set up: {e}"),
+                    };
+                }
+            }
+        }
+        let camera = self.camera.as_mut().expect("made above");
+        camera.measure(s.bend, s.fed_mm, s.seed)
     }
 }

@@ -49,6 +49,9 @@ impl Pipeline {
     }
 }
 
+/// Each camera's floating-point rectification maps (x, y per crop pixel).
+type FineMaps = [(Vec<f32>, Vec<f32>); 2];
+
 /// The matched region of the rectified images: the left image's crop, the
 /// right one's, and the disparity range.
 struct Window {
@@ -129,11 +132,7 @@ impl Window {
     }
 
     /// The floating-point maps (x, y per crop pixel), cropped.
-    fn fine_maps(
-        &self,
-        rect: &Rectification,
-        size: Size,
-    ) -> Result<[(Vec<f32>, Vec<f32>); 2], Error> {
+    fn fine_maps(&self, rect: &Rectification, size: Size) -> Result<FineMaps, Error> {
         let float_maps = rect.maps(size, core::CV_32FC1)?;
         let crop_values = |m: &Mat, c: Rect| -> Result<Vec<f32>, Error> {
             let roi = Mat::roi(m, c).map_err(cv)?.try_clone().map_err(cv)?;

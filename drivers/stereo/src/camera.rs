@@ -5,13 +5,13 @@
 //! measure reliably is a failed measurement with its status and reason;
 //! a camera that cannot give a pair is a camera fault.
 
-use super::camera::MeasurementSource;
+use crate::calib::Calibration;
+use crate::pipeline::{Options, Pipeline, Status};
+use crate::source::{CameraSource, FolderSource, WebcamPair};
 use engine::cell::{CellFault, Measurement};
+use real::MeasurementSource;
 use sim::cellfile::StereoConfig;
 use std::path::Path;
-use stereo::calib::Calibration;
-use stereo::pipeline::{Options, Pipeline, Status};
-use stereo::source::{CameraSource, FolderSource, WebcamPair};
 
 pub struct StereoCamera {
     source: Box<dyn CameraSource>,
@@ -68,6 +68,12 @@ impl StereoCamera {
     }
 }
 
+/// The stereo camera as the real cell's port wants it
+/// (`real::OpenStereo`).
+pub fn open_source(cfg: &StereoConfig) -> Result<Box<dyn MeasurementSource>, CellFault> {
+    Ok(Box::new(StereoCamera::open(cfg)?))
+}
+
 impl MeasurementSource for StereoCamera {
     fn measure(&mut self) -> Result<Measurement, CellFault> {
         let (left, right) = self
@@ -100,8 +106,8 @@ impl MeasurementSource for StereoCamera {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use stereo::render::{Conditions, Rig};
-    use stereo::testset::{Case, specimen, write_set};
+    use crate::render::{Conditions, Rig};
+    use crate::testset::{Case, specimen, write_set};
 
     #[test]
     fn replayed_pairs_are_measured_in_order_and_a_missing_folder_is_a_camera_fault() {
