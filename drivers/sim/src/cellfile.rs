@@ -367,6 +367,17 @@ fn check(c: &CellFile, text: &str) -> Vec<Issue> {
             ),
         );
     }
+    check_limits(c, &mut bad);
+    check_timing(c, &mut bad);
+    check_process(c, &mut bad);
+    check_environment(c, &mut bad);
+    check_remote(c, &mut bad);
+    check_measurement(c, &mut bad);
+    issues
+}
+
+/// The limits: a positive lamp limit, ranges with min below max.
+fn check_limits(c: &CellFile, bad: &mut impl FnMut(&str, String)) {
     let l = &c.limits;
     if !(l.max_lamp_on_s.is_finite() && l.max_lamp_on_s > 0.0) {
         bad("limits.max_lamp_on_s", "must be greater than zero".into());
@@ -384,6 +395,10 @@ fn check(c: &CellFile, text: &str) -> Vec<Issue> {
             );
         }
     }
+}
+
+/// The step times: speeds positive, durations non-negative.
+fn check_timing(c: &CellFile, bad: &mut impl FnMut(&str, String)) {
     let t = &c.timing;
     for (k, v, strict) in [
         ("feed_speed_mm_s", t.feed_speed_mm_s, true),
@@ -405,6 +420,10 @@ fn check(c: &CellFile, text: &str) -> Vec<Issue> {
             );
         }
     }
+}
+
+/// The process model's parameters (PROCESS_MODEL.md).
+fn check_process(c: &CellFile, bad: &mut impl FnMut(&str, String)) {
     let p = &c.process;
     for (k, v) in [
         ("e_width_s", p.e_width_s),
@@ -453,6 +472,10 @@ fn check(c: &CellFile, text: &str) -> Vec<Issue> {
             bad(&format!("process.{k}"), "must be a finite number".into());
         }
     }
+}
+
+/// The environment, the batches, the injected faults and the real-time factor.
+fn check_environment(c: &CellFile, bad: &mut impl FnMut(&str, String)) {
     let e = &c.environment;
     if !(e.ambient_c.is_finite() && e.ambient_daily_c.is_finite() && e.ambient_daily_c >= 0.0) {
         bad(
@@ -492,7 +515,10 @@ fn check(c: &CellFile, text: &str) -> Vec<Issue> {
     if !(c.real_time.is_finite() && c.real_time >= 0.0) {
         bad("real_time", "must be a non-negative factor".into());
     }
-    check_remote(c, &mut bad);
+}
+
+/// The simulated measurement.
+fn check_measurement(c: &CellFile, bad: &mut impl FnMut(&str, String)) {
     // Whether this build has the stereo measurement is the binary's to
     // check (measure::Models::check): the file itself is valid.
     let m = &c.measurement;
@@ -517,7 +543,6 @@ fn check(c: &CellFile, text: &str) -> Vec<Issue> {
             );
         }
     }
-    issues
 }
 
 fn check_remote(c: &CellFile, bad: &mut impl FnMut(&str, String)) {
@@ -555,10 +580,32 @@ fn check_remote(c: &CellFile, bad: &mut impl FnMut(&str, String)) {
             }
         }
     }
-    let address = |s: &str| {
-        s.rsplit_once(':')
-            .is_some_and(|(h, p)| !h.is_empty() && p.parse::<u16>().is_ok())
-    };
+    check_remote_parts(r, bad);
+    let t = &r.timeouts;
+    for (k, v) in [
+        ("connect_s", t.connect_s),
+        ("reply_s", t.reply_s),
+        ("ack_s", t.ack_s),
+        ("motion_margin_s", t.motion_margin_s),
+        ("keepalive_period_s", t.keepalive_period_s),
+    ] {
+        if !(v.is_finite() && v > 0.0 && v <= 600.0) {
+            bad(
+                &format!("remote.timeouts.{k}"),
+                format!("must be in (0, 600] s (got {v})"),
+            );
+        }
+    }
+}
+
+/// Whether `s` is host:port.
+fn address(s: &str) -> bool {
+    s.rsplit_once(':')
+        .is_some_and(|(h, p)| !h.is_empty() && p.parse::<u16>().is_ok())
+}
+
+/// A remote cell's robot, CAN bus and camera.
+fn check_remote_parts(r: &RemoteConfig, bad: &mut impl FnMut(&str, String)) {
     if !address(&r.robot.address) {
         bad(
             "remote.robot.address",
@@ -599,21 +646,6 @@ fn check_remote(c: &CellFile, bad: &mut impl FnMut(&str, String)) {
             "remote.camera",
             "name exactly one of `sim` (host:port) and `stereo`".into(),
         ),
-    }
-    let t = &r.timeouts;
-    for (k, v) in [
-        ("connect_s", t.connect_s),
-        ("reply_s", t.reply_s),
-        ("ack_s", t.ack_s),
-        ("motion_margin_s", t.motion_margin_s),
-        ("keepalive_period_s", t.keepalive_period_s),
-    ] {
-        if !(v.is_finite() && v > 0.0 && v <= 600.0) {
-            bad(
-                &format!("remote.timeouts.{k}"),
-                format!("must be in (0, 600] s (got {v})"),
-            );
-        }
     }
 }
 

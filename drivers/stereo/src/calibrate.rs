@@ -54,8 +54,31 @@ pub fn calibrate_pairs(
     square_mm: f64,
     supply_pair: usize,
 ) -> Result<CalibrationResult, Error> {
-    let bad = |m: String| Error::Images { message: m };
-    let size_pat = Size::new(pattern.0, pattern.1);
+    let board = board_points(pattern, square_mm);
+    let v = find_boards(pairs, pattern, &board, supply_pair)?;
+    let crit = TermCriteria::new(core::TermCriteria_COUNT + core::TermCriteria_EPS, 100, 1e-7)
+        .map_err(cv)?;
+    let s = calibrate_stereo(&v, crit)?;
+    let t_supply_cam1 = supply_from_cam1(&board, &v.supply_corners, &s.k1, &s.d1)?;
+    Ok(CalibrationResult {
+        calibration: Calibration {
+            image_width: v.size.width as u32,
+            image_height: v.size.height as u32,
+            k1: mat3(&s.k1)?,
+            d1: values(&s.d1)?.2,
+            k2: mat3(&s.k2)?,
+            d2: values(&s.d2)?.2,
+            r: mat3(&s.r)?,
+            t: Vector3::from_row_slice(&values(&s.t)?.2),
+            t_supply_cam1,
+            reprojection_error_px: Some(s.rms),
+        },
+        used: v.obj.len(),
+    })
+}
+
+/// The board's inner corners in its own frame, row by row, mm.
+fn board_points(pattern: (i32, i32), square_mm: f64) -> Vector<Point3f> {
     let mut board = Vector::<Point3f>::new();
     for r in 0..pattern.1 {
         for c in 0..pattern.0 {
@@ -66,6 +89,28 @@ pub fn calibrate_pairs(
             ));
         }
     }
+    board
+}
+
+/// The pairs that show the whole board in both images: the board's points
+/// and each camera's corners per pair, the images' size, and the supply
+/// pair's corners in camera 1.
+struct Views {
+    obj: Vector<Vector<Point3f>>,
+    img1: Vector<Vector<Point2f>>,
+    img2: Vector<Vector<Point2f>>,
+    size: Size,
+    supply_corners: Vector<Point2f>,
+}
+
+fn find_boards(
+    pairs: &[(PathBuf, PathBuf)],
+    pattern: (i32, i32),
+    board: &Vector<Point3f>,
+    supply_pair: usize,
+) -> Result<Views, Error> {
+    let bad = |m: String| Error::Images { message: m };
+    let size_pat = Size::new(pattern.0, pattern.1);
     let (mut obj, mut img1, mut img2) = (
         Vector::<Vector<Point3f>>::new(),
         Vector::<Vector<Point2f>>::new(),
@@ -113,17 +158,40 @@ pub fn calibrate_pairs(
     }
     let supply_corners =
         supply_corners.ok_or_else(|| bad(format!("there is no pair number {supply_pair}")))?;
-    let crit = TermCriteria::new(core::TermCriteria_COUNT + core::TermCriteria_EPS, 100, 1e-7)
-        .map_err(cv)?;
+    Ok(Views {
+        obj,
+        img1,
+        img2,
+        size,
+        supply_corners,
+    })
+}
+
+/// Both cameras' intrinsics and distortion, camera 2's pose in camera 1's
+/// frame, and the RMS reprojection error, px.
+struct Stereo {
+    k1: Mat,
+    d1: Mat,
+    k2: Mat,
+    d2: Mat,
+    r: Mat,
+    t: Mat,
+    rms: f64,
+}
+
+/// Each camera's intrinsics on its own, then cv::stereoCalibrate from them.
+fn calibrate_stereo(v: &Views, crit: TermCriteria) -> Result<Stereo, Error> {
     let mono = |pts: &Vector<Vector<Point2f>>| -> Result<(Mat, Mat), Error> {
         let (mut k, mut d) = (Mat::default(), Mat::default());
         let (mut rv, mut tv) = (Vector::<Mat>::new(), Vector::<Mat>::new());
-        calib3d::calibrate_camera(&obj, pts, size, &mut k, &mut d, &mut rv, &mut tv, 0, crit)
-            .map_err(cv)?;
+        calib3d::calibrate_camera(
+            &v.obj, pts, v.size, &mut k, &mut d, &mut rv, &mut tv, 0, crit,
+        )
+        .map_err(cv)?;
         Ok((k, d))
     };
-    let (mut k1, mut d1) = mono(&img1)?;
-    let (mut k2, mut d2) = mono(&img2)?;
+    let (mut k1, mut d1) = mono(&v.img1)?;
+    let (mut k2, mut d2) = mono(&v.img2)?;
     let (mut r, mut t, mut e, mut f) = (
         Mat::default(),
         Mat::default(),
@@ -131,14 +199,14 @@ pub fn calibrate_pairs(
         Mat::default(),
     );
     let rms = calib3d::stereo_calibrate(
-        &obj,
-        &img1,
-        &img2,
+        &v.obj,
+        &v.img1,
+        &v.img2,
         &mut k1,
         &mut d1,
         &mut k2,
         &mut d2,
-        size,
+        v.size,
         &mut r,
         &mut t,
         &mut e,
@@ -147,12 +215,31 @@ pub fn calibrate_pairs(
         crit,
     )
     .map_err(cv)?;
+    Ok(Stereo {
+        k1,
+        d1,
+        k2,
+        d2,
+        r,
+        t,
+        rms,
+    })
+}
+
+/// T_supply_cam1 from the supply pair's board pose in camera 1 (the board
+/// is the supply frame).
+fn supply_from_cam1(
+    board: &Vector<Point3f>,
+    supply_corners: &Vector<Point2f>,
+    k1: &Mat,
+    d1: &Mat,
+) -> Result<Matrix4<f64>, Error> {
     let (mut rvec, mut tvec) = (Mat::default(), Mat::default());
     calib3d::solve_pnp(
-        &board,
-        &supply_corners,
-        &k1,
-        &d1,
+        board,
+        supply_corners,
+        k1,
+        d1,
         &mut rvec,
         &mut tvec,
         false,
@@ -166,24 +253,9 @@ pub fn calibrate_pairs(
     let mut cam1_from_supply = Matrix4::identity();
     cam1_from_supply.fixed_view_mut::<3, 3>(0, 0).copy_from(&rb);
     cam1_from_supply.fixed_view_mut::<3, 1>(0, 3).copy_from(&tb);
-    let t_supply_cam1 = cam1_from_supply
+    cam1_from_supply
         .try_inverse()
-        .ok_or_else(|| Error::OpenCv("singular board pose".into()))?;
-    Ok(CalibrationResult {
-        calibration: Calibration {
-            image_width: size.width as u32,
-            image_height: size.height as u32,
-            k1: mat3(&k1)?,
-            d1: values(&d1)?.2,
-            k2: mat3(&k2)?,
-            d2: values(&d2)?.2,
-            r: mat3(&r)?,
-            t: Vector3::from_row_slice(&values(&t)?.2),
-            t_supply_cam1,
-            reprojection_error_px: Some(rms),
-        },
-        used: obj.len(),
-    })
+        .ok_or_else(|| Error::OpenCv("singular board pose".into()))
 }
 
 #[cfg(test)]
