@@ -274,14 +274,18 @@ pub fn check(cfg: &CellFile, cameras: &Cameras) -> Vec<PartCheck> {
             state: "not a remote cell".into(),
         }];
     };
-    let mut out = Vec::new();
+    vec![robot_check(r), supply_check(r), camera_check(r, cameras)]
+}
+
+/// The robot's state: position, last command, fault.
+fn robot_check(r: &RemoteConfig) -> PartCheck {
     let robot = Robot::connect(
         &r.robot.address,
         r.robot.clock_var.clone(),
         r.timeouts.clone(),
     )
     .and_then(|mut rb| rb.state());
-    out.push(match robot {
+    match robot {
         Ok(s) => PartCheck {
             part: "robot",
             ok: s.fault == 0,
@@ -303,11 +307,15 @@ pub fn check(cfg: &CellFile, cameras: &Cameras) -> Vec<PartCheck> {
             ok: false,
             state: e.message,
         },
-    });
+    }
+}
+
+/// The supply unit's state: lamp, clamp, cover, fault, feeds.
+fn supply_check(r: &RemoteConfig) -> PartCheck {
     let supply = can_connect(r)
         .and_then(|c| SupplyUnit::open(c, r.timeouts.clone()))
         .and_then(|mut s| s.status().map(|st| (s.describe().to_string(), st)));
-    out.push(match supply {
+    match supply {
         Ok((d, s)) => PartCheck {
             part: "supply",
             ok: s.flags & can::FLAG_FAULT == 0,
@@ -333,8 +341,12 @@ pub fn check(cfg: &CellFile, cameras: &Cameras) -> Vec<PartCheck> {
             ok: false,
             state: e.message,
         },
-    });
-    out.push(match camera_for(r, cameras).and_then(|mut c| c.check()) {
+    }
+}
+
+/// The measurement source's state.
+fn camera_check(r: &RemoteConfig, cameras: &Cameras) -> PartCheck {
+    match camera_for(r, cameras).and_then(|mut c| c.check()) {
         Ok(s) => PartCheck {
             part: "camera",
             ok: true,
@@ -345,6 +357,5 @@ pub fn check(cfg: &CellFile, cameras: &Cameras) -> Vec<PartCheck> {
             ok: false,
             state: e.message,
         },
-    });
-    out
+    }
 }

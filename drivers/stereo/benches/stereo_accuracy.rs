@@ -21,7 +21,7 @@
 use sim::simulate::Stat;
 use stereo::bound::{Bound, bound};
 use stereo::debug::write_debug;
-use stereo::pipeline::{Status, image_to_mat};
+use stereo::pipeline::{Pipeline, Status, image_to_mat};
 use stereo::render::{Conditions, Rig, render_mean};
 use stereo::testset;
 
@@ -35,6 +35,15 @@ fn flag<T: std::str::FromStr>(args: &[String], name: &str) -> Option<T> {
         .and_then(|i| args.get(i + 1))
         .and_then(|s| s.parse().ok())
 }
+
+/// The groups of |β| the table reports: label and range.
+const GROUPS: [(&str, f64, f64); 5] = [
+    ("3 <= |b| < 10", 3.0, 10.0),
+    ("10 <= |b| < 20", 10.0, 20.0),
+    ("20 <= |b| <= 60", 20.0, 60.0),
+    ("60 < |b| <= 70", 60.0, 70.0),
+    ("70 < |b| <= 80", 70.0, 80.0),
+];
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -53,14 +62,6 @@ fn main() {
     for c in &mut cases {
         c.seed += seed_offset;
     }
-    // (group label, |β| range)
-    let groups: [(&str, f64, f64); 5] = [
-        ("3 <= |b| < 10", 3.0, 10.0),
-        ("10 <= |b| < 20", 10.0, 20.0),
-        ("20 <= |b| <= 60", 20.0, 60.0),
-        ("60 < |b| <= 70", 60.0, 70.0),
-        ("70 < |b| <= 80", 70.0, 80.0),
-    ];
     let want_bound = args.iter().any(|a| a == "--bound" || a == "--bound-only");
     let bounds: Vec<Option<Bound>> = if want_bound {
         cases
@@ -71,44 +72,80 @@ fn main() {
         Vec::new()
     };
     if args.iter().any(|a| a == "--bound-only") {
-        print_bound_only(&cases, &bounds, &cond, &groups);
+        print_bound_only(&cases, &bounds, &cond, &GROUPS);
         return;
     }
-    let mut rows: Vec<Row> = Vec::new();
-    for (i, c) in cases.iter().enumerate() {
-        let b = c.specimen.bend;
-        let m = match &debug_dir {
-            None => testset::measure_case(&rig, &mut pipeline, c, &cond, grabs).expect("measure"),
-            Some(dir) => {
-                let (l, r) = render_mean(&rig, &c.specimen, &cond, c.seed, grabs);
-                let (m, d) = pipeline
-                    .measure(&image_to_mat(&l).unwrap(), &image_to_mat(&r).unwrap(), true)
-                    .expect("measure");
-                write_debug(&dir.join(format!("{i:04}")), &d.unwrap(), &m).expect("debug images");
-                m
-            }
-        };
-        let eb = m.beta_deg.map(|x| x - b.beta_deg);
-        let ea = m.alpha_deg.map(|x| x - b.alpha_deg);
-        let el = m.l_mm.map(|x| x - b.l_mm);
-        if show_cases {
-            println!(
-                "alpha {:6.1} beta {:6.1} l {:5.1} -> {:>15} beta_err {:>8} alpha_err {:>8} l_err {:>8} pts {} / {} rms {:.2?} {:.2?}",
-                b.alpha_deg,
-                b.beta_deg,
-                b.l_mm,
-                m.status.as_str(),
-                eb.map_or("-".into(), |e| format!("{e:+.3}")),
-                ea.map_or("-".into(), |e| format!("{e:+.3}")),
-                el.map_or("-".into(), |e| format!("{e:+.2}")),
-                m.quality.fixed_points,
-                m.quality.free_points,
-                m.quality.fixed_rms_mm,
-                m.quality.free_rms_mm,
-            );
-        }
-        rows.push((b.alpha_deg, b.beta_deg, m.status, eb, ea, el));
+    let run = Run {
+        rig: &rig,
+        cond: &cond,
+        grabs,
+        debug_dir: debug_dir.as_deref(),
+        show_cases,
+    };
+    let rows = run.measure_all(&mut pipeline, &cases);
+    print_groups(&rows, &cond, seed_offset, grabs);
+    print_table3(&rows);
+    if want_bound {
+        print_bound(&rows, &bounds, &cond, grabs, &GROUPS);
     }
+    print_not_measured(&rows);
+}
+
+/// How the cases are rendered and measured.
+struct Run<'a> {
+    rig: &'a Rig,
+    cond: &'a Conditions,
+    grabs: u32,
+    debug_dir: Option<&'a std::path::Path>,
+    show_cases: bool,
+}
+
+impl Run<'_> {
+    /// Renders and measures every case (with `--cases`, printing each).
+    fn measure_all(&self, pipeline: &mut Pipeline, cases: &[testset::Case]) -> Vec<Row> {
+        let (rig, cond, grabs) = (self.rig, self.cond, self.grabs);
+        let mut rows: Vec<Row> = Vec::new();
+        for (i, c) in cases.iter().enumerate() {
+            let b = c.specimen.bend;
+            let m = match self.debug_dir {
+                None => testset::measure_case(rig, pipeline, c, cond, grabs).expect("measure"),
+                Some(dir) => {
+                    let (l, r) = render_mean(rig, &c.specimen, cond, c.seed, grabs);
+                    let (m, d) = pipeline
+                        .measure(&image_to_mat(&l).unwrap(), &image_to_mat(&r).unwrap(), true)
+                        .expect("measure");
+                    write_debug(&dir.join(format!("{i:04}")), &d.unwrap(), &m)
+                        .expect("debug images");
+                    m
+                }
+            };
+            let eb = m.beta_deg.map(|x| x - b.beta_deg);
+            let ea = m.alpha_deg.map(|x| x - b.alpha_deg);
+            let el = m.l_mm.map(|x| x - b.l_mm);
+            if self.show_cases {
+                println!(
+                    "alpha {:6.1} beta {:6.1} l {:5.1} -> {:>15} beta_err {:>8} alpha_err {:>8} l_err {:>8} pts {} / {} rms {:.2?} {:.2?}",
+                    b.alpha_deg,
+                    b.beta_deg,
+                    b.l_mm,
+                    m.status.as_str(),
+                    eb.map_or("-".into(), |e| format!("{e:+.3}")),
+                    ea.map_or("-".into(), |e| format!("{e:+.3}")),
+                    el.map_or("-".into(), |e| format!("{e:+.2}")),
+                    m.quality.fixed_points,
+                    m.quality.free_points,
+                    m.quality.fixed_rms_mm,
+                    m.quality.free_rms_mm,
+                );
+            }
+            rows.push((b.alpha_deg, b.beta_deg, m.status, eb, ea, el));
+        }
+        rows
+    }
+}
+
+/// The error table by group of |β|.
+fn print_groups(rows: &[Row], cond: &Conditions, seed_offset: u64, grabs: u32) {
     println!(
         "\n{} rendered pairs (1280x720, 500 mm, noise sd {} grey levels, seed offset {}, mean of {} grab(s)), alpha -30..30 deg",
         rows.len(),
@@ -128,7 +165,7 @@ fn main() {
         "max|l err|",
         "too_small"
     );
-    for &(label, lo, hi) in &groups {
+    for &(label, lo, hi) in &GROUPS {
         let sel: Vec<_> = rows.iter().filter(|r| in_group(r.1, lo, hi)).collect();
         let eb: Vec<f64> = sel.iter().filter_map(|r| r.3.map(f64::abs)).collect();
         let ea: Vec<f64> = sel.iter().filter_map(|r| r.4.map(f64::abs)).collect();
@@ -150,6 +187,10 @@ fn main() {
             too_small
         );
     }
+}
+
+/// The errors at the paper's Table 3 angles.
+fn print_table3(rows: &[Row]) {
     println!("\nThe paper's Table 3 angles (all alpha):");
     println!(
         "{:>6} {:>5} {:>10} {:>10}",
@@ -167,9 +208,10 @@ fn main() {
             max
         );
     }
-    if want_bound {
-        print_bound(&rows, &bounds, &cond, grabs, &groups);
-    }
+}
+
+/// The pairs with a clear bend that were not measured.
+fn print_not_measured(rows: &[Row]) {
     let not_ok: Vec<_> = rows
         .iter()
         .filter(|r| r.2 != Status::Ok && r.1.abs() >= 10.0)
