@@ -287,57 +287,7 @@ fn flag(b: u8) -> Result<bool, FrameError> {
 pub fn decode(f: &CanFrame) -> Result<Message, FrameError> {
     let d = &f.data;
     match f.id {
-        ID_COMMAND => {
-            if d.len() < 2 {
-                return Err(FrameError("a command frame has at least 2 bytes".into()));
-            }
-            let seq = d[0];
-            let command = match d[1] {
-                0x01 => {
-                    need(f, 6, "feed")?;
-                    Command::Feed { um: u32_at(d, 2) }
-                }
-                0x02 => {
-                    need(f, 3, "clamp")?;
-                    Command::Clamp {
-                        closed: flag(d[2])?,
-                    }
-                }
-                0x03 => {
-                    need(f, 3, "cover")?;
-                    Command::Cover {
-                        closed: flag(d[2])?,
-                    }
-                }
-                0x04 => {
-                    need(f, 8, "lamp_on")?;
-                    Command::LampOn {
-                        preheat_ms: u32_at(d, 2),
-                        cap_ms: u16_at(d, 6),
-                    }
-                }
-                0x05 => {
-                    need(f, 6, "lamp_heat")?;
-                    Command::LampHeat {
-                        heat_ms: u32_at(d, 2),
-                    }
-                }
-                0x06 => {
-                    need(f, 2, "lamp_off")?;
-                    Command::LampOff
-                }
-                0x07 => {
-                    need(f, 2, "cut")?;
-                    Command::Cut
-                }
-                0x08 => {
-                    need(f, 2, "status")?;
-                    Command::Status
-                }
-                op => return Err(FrameError(format!("unknown opcode {op:#04x}"))),
-            };
-            Ok(Message::Command { seq, command })
-        }
+        ID_COMMAND => decode_command(f),
         ID_ACK => {
             need(f, 4, "ack")?;
             let result = AckResult::from_code(d[2])
@@ -371,6 +321,60 @@ pub fn decode(f: &CanFrame) -> Result<Message, FrameError> {
         }
         id => Err(FrameError(format!("id {id:#05x} is not in the frame set"))),
     }
+}
+
+/// A command frame (`ID_COMMAND`): sequence number, opcode, arguments.
+fn decode_command(f: &CanFrame) -> Result<Message, FrameError> {
+    let d = &f.data;
+    if d.len() < 2 {
+        return Err(FrameError("a command frame has at least 2 bytes".into()));
+    }
+    let seq = d[0];
+    let command = match d[1] {
+        0x01 => {
+            need(f, 6, "feed")?;
+            Command::Feed { um: u32_at(d, 2) }
+        }
+        0x02 => {
+            need(f, 3, "clamp")?;
+            Command::Clamp {
+                closed: flag(d[2])?,
+            }
+        }
+        0x03 => {
+            need(f, 3, "cover")?;
+            Command::Cover {
+                closed: flag(d[2])?,
+            }
+        }
+        0x04 => {
+            need(f, 8, "lamp_on")?;
+            Command::LampOn {
+                preheat_ms: u32_at(d, 2),
+                cap_ms: u16_at(d, 6),
+            }
+        }
+        0x05 => {
+            need(f, 6, "lamp_heat")?;
+            Command::LampHeat {
+                heat_ms: u32_at(d, 2),
+            }
+        }
+        0x06 => {
+            need(f, 2, "lamp_off")?;
+            Command::LampOff
+        }
+        0x07 => {
+            need(f, 2, "cut")?;
+            Command::Cut
+        }
+        0x08 => {
+            need(f, 2, "status")?;
+            Command::Status
+        }
+        op => return Err(FrameError(format!("unknown opcode {op:#04x}"))),
+    };
+    Ok(Message::Command { seq, command })
 }
 
 /// Millimetres to the feed's micrometres (the unit's resolution).

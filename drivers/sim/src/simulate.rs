@@ -337,6 +337,43 @@ fn other_levels(plan: &Plan, f: Factor) -> Vec<f64> {
     if s[0] == s[1] { vec![s[0]] } else { s.to_vec() }
 }
 
+/// The preheat and heating times the optimum is searched over: a 200x200
+/// grid of the plan's ranges for a surface, else a fine line along the
+/// chosen parameter at the other's levels.
+fn candidate_axes(plan: &Plan, surface: bool, parameter: Factor) -> (Vec<f64>, Vec<f64>) {
+    const N: usize = 400;
+    let line = |r: [f64; 2]| -> Vec<f64> {
+        if r[1] - r[0] < 1e-12 {
+            vec![r[0]]
+        } else {
+            (0..=N)
+                .map(|i| r[0] + (r[1] - r[0]) * i as f64 / N as f64)
+                .collect()
+        }
+    };
+    if surface {
+        let coarse = |r: [f64; 2]| -> Vec<f64> {
+            (0..=200)
+                .map(|i| r[0] + (r[1] - r[0]) * i as f64 / 200.0)
+                .collect()
+        };
+        (
+            coarse(span(plan, Factor::PreheatS)),
+            coarse(span(plan, Factor::HeatingS)),
+        )
+    } else if parameter == Factor::PreheatS {
+        (
+            line(span(plan, Factor::PreheatS)),
+            other_levels(plan, Factor::HeatingS),
+        )
+    } else {
+        (
+            other_levels(plan, Factor::PreheatS),
+            line(span(plan, Factor::HeatingS)),
+        )
+    }
+}
+
 /// Judges a choice against the objective's true optimum over the plan's
 /// range, on the cell's expected β.
 pub fn judge(
@@ -354,37 +391,7 @@ pub fn judge(
     let dev = |p: f64, h: f64| (cell.expected_beta(p, h, target) - target).abs();
     let admissible = |p: f64, h: f64| p + h <= lamp + 1e-9 && p + w * h <= overheat;
     let mut candidates: Vec<[f64; 2]> = Vec::new();
-    const N: usize = 400;
-    let line = |r: [f64; 2]| -> Vec<f64> {
-        if r[1] - r[0] < 1e-12 {
-            vec![r[0]]
-        } else {
-            (0..=N)
-                .map(|i| r[0] + (r[1] - r[0]) * i as f64 / N as f64)
-                .collect()
-        }
-    };
-    let (ps, hs) = if c.surface {
-        let coarse = |r: [f64; 2]| -> Vec<f64> {
-            (0..=200)
-                .map(|i| r[0] + (r[1] - r[0]) * i as f64 / 200.0)
-                .collect()
-        };
-        (
-            coarse(span(plan, Factor::PreheatS)),
-            coarse(span(plan, Factor::HeatingS)),
-        )
-    } else if c.parameter == Factor::PreheatS {
-        (
-            line(span(plan, Factor::PreheatS)),
-            other_levels(plan, Factor::HeatingS),
-        )
-    } else {
-        (
-            other_levels(plan, Factor::PreheatS),
-            line(span(plan, Factor::HeatingS)),
-        )
-    };
+    let (ps, hs) = candidate_axes(plan, c.surface, c.parameter);
     for p in &ps {
         for h in &hs {
             if admissible(*p, *h) {

@@ -17,7 +17,7 @@
 //! seam are left out, as the pipeline leaves them out.
 
 use super::fit::P3;
-use super::render::{Conditions, Rig, Scene, Specimen, Surface, shade, surface_at};
+use super::render::{Camera, Conditions, Rig, Scene, Specimen, Surface, shade, surface_at};
 use engine::kinematics::Bend;
 use nalgebra::{Isometry3, Point3, SMatrix, SVector, Translation3, UnitQuaternion};
 
@@ -90,16 +90,18 @@ fn right_u(rig: &Rig, u: f64, v: f64, free: bool, theta: &V6) -> Option<f64> {
     rig.right.project(&(o + d * t)).map(|(x, _)| x)
 }
 
-/// The bound for one specimen seen by the rig under `c` (its noise_sd is
-/// not used: see `Bound::sd`). `None` if the tape leaves too little of
-/// itself in view to bound all six parameters.
-pub fn bound(rig: &Rig, s: &Specimen, c: &Conditions) -> Option<Bound> {
-    let scene = Scene::new(s);
-    let cam = &rig.left;
+/// Each pixel's surface, and the box (columns, rows, inclusive) it was
+/// looked up in.
+type Labels = (Vec<Option<Surface>>, (i64, i64, i64, i64));
+
+/// What camera 1 sees at each pixel of the tape's bounding box (padded by
+/// 8 px; `None` elsewhere) and that box (columns, rows, inclusive); `None`
+/// where no tape is in view.
+fn tape_labels(scene: &Scene, c: &Conditions, cam: &Camera) -> Option<Labels> {
     let (w, h) = (cam.width as i64, cam.height as i64);
     let label = |u: i64, v: i64| {
         (u >= 0 && v >= 0 && u < w && v < h)
-            .then(|| surface_at(&scene, c, cam, u as f64, v as f64))
+            .then(|| surface_at(scene, c, cam, u as f64, v as f64))
             .flatten()
     };
     // Tape pixels lie where the tape's silhouette is: find its rows and
@@ -130,6 +132,17 @@ pub fn bound(rig: &Rig, s: &Specimen, c: &Conditions) -> Option<Bound> {
             labels[(v * w + u) as usize] = label(u, v);
         }
     }
+    Some((labels, (u0, u1, v0, v1)))
+}
+
+/// The bound for one specimen seen by the rig under `c` (its noise_sd is
+/// not used: see `Bound::sd`). `None` if the tape leaves too little of
+/// itself in view to bound all six parameters.
+pub fn bound(rig: &Rig, s: &Specimen, c: &Conditions) -> Option<Bound> {
+    let scene = Scene::new(s);
+    let cam = &rig.left;
+    let (w, h) = (cam.width as i64, cam.height as i64);
+    let (labels, (u0, u1, v0, v1)) = tape_labels(&scene, c, cam)?;
     let at = |u: i64, v: i64| {
         (u >= 0 && v >= 0 && u < w && v < h)
             .then(|| labels[(v * w + u) as usize])

@@ -236,46 +236,17 @@ pub fn find_split(points: &[P3], max_angle: f64, bin_mm: f64, min_side: usize) -
     }
     let (_, sse_all) = all.plane()?;
     let total = points.len() as f64;
-    let eval = |angle: f64, keep_curve: bool| -> Option<(f64, f64, Curve)> {
-        let m = P3::new(angle.cos(), angle.sin(), 0.0);
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for p in &local {
-            let u = p.dot(&m);
-            lo = lo.min(u);
-            hi = hi.max(u);
-        }
-        let bins = (((hi - lo) / bin_mm).ceil() as usize).max(1);
-        let mut hist = vec![Moments::default(); bins];
-        for p in &local {
-            let i = (((p.dot(&m) - lo) / bin_mm) as usize).min(bins - 1);
-            hist[i].add(p);
-        }
-        let mut prefix = Moments::default();
-        let mut best: Option<(f64, f64)> = None;
-        let mut curve = Vec::new();
-        for (i, h) in hist.iter().enumerate().take(bins - 1) {
-            prefix = prefix.plus(h);
-            let suffix = all.minus(&prefix);
-            if prefix.count() < min_side || suffix.count() < min_side {
-                continue;
-            }
-            let (Some((_, a)), Some((_, b))) = (prefix.plane(), suffix.plane()) else {
-                continue;
-            };
-            let e = (a + b) / total;
-            let at = lo + (i + 1) as f64 * bin_mm + origin.dot(&m);
-            if keep_curve {
-                curve.push((at, e));
-            }
-            if best.is_none_or(|(be, _)| e < be) {
-                best = Some((e, at));
-            }
-        }
-        best.map(|(e, at)| (e, at, curve))
+    let search = SplitSearch {
+        local,
+        all,
+        origin,
+        total,
+        bin_mm,
+        min_side,
     };
     // The directions are independent: searched at once, then taken in
     // order (the first of equal errors wins).
-    let errors = |angles: &[f64]| par::map(angles, |&a| eval(a, false).map(|(e, _, _)| e));
+    let errors = |angles: &[f64]| par::map(angles, |&a| search.eval(a, false).map(|(e, _, _)| e));
     let coarse = 5f64.to_radians();
     let steps = (max_angle / coarse).round() as i32;
     let angles: Vec<f64> = (-steps..=steps).map(|k| k as f64 * coarse).collect();
@@ -299,7 +270,7 @@ pub fn find_split(points: &[P3], max_angle: f64, bin_mm: f64, min_side: usize) -
         }
     }
     let angle = best_fine.1;
-    let (error, offset_mm, curve) = eval(angle, true)?;
+    let (error, offset_mm, curve) = search.eval(angle, true)?;
     Some(Split {
         angle,
         offset_mm,
@@ -307,6 +278,58 @@ pub fn find_split(points: &[P3], max_angle: f64, bin_mm: f64, min_side: usize) -
         error,
         single_error: sse_all / total,
     })
+}
+
+/// The split search's cloud, centred on its mean, with its moments.
+struct SplitSearch {
+    local: Vec<P3>,
+    all: Moments,
+    origin: P3,
+    total: f64,
+    bin_mm: f64,
+    min_side: usize,
+}
+
+impl SplitSearch {
+    /// The best split along the direction at `angle`: its normalised
+    /// error, its offset and (if `keep_curve`) the error curve.
+    fn eval(&self, angle: f64, keep_curve: bool) -> Option<(f64, f64, Curve)> {
+        let m = P3::new(angle.cos(), angle.sin(), 0.0);
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for p in &self.local {
+            let u = p.dot(&m);
+            lo = lo.min(u);
+            hi = hi.max(u);
+        }
+        let bins = (((hi - lo) / self.bin_mm).ceil() as usize).max(1);
+        let mut hist = vec![Moments::default(); bins];
+        for p in &self.local {
+            let i = (((p.dot(&m) - lo) / self.bin_mm) as usize).min(bins - 1);
+            hist[i].add(p);
+        }
+        let mut prefix = Moments::default();
+        let mut best: Option<(f64, f64)> = None;
+        let mut curve = Vec::new();
+        for (i, h) in hist.iter().enumerate().take(bins - 1) {
+            prefix = prefix.plus(h);
+            let suffix = self.all.minus(&prefix);
+            if prefix.count() < self.min_side || suffix.count() < self.min_side {
+                continue;
+            }
+            let (Some((_, a)), Some((_, b))) = (prefix.plane(), suffix.plane()) else {
+                continue;
+            };
+            let e = (a + b) / self.total;
+            let at = lo + (i + 1) as f64 * self.bin_mm + self.origin.dot(&m);
+            if keep_curve {
+                curve.push((at, e));
+            }
+            if best.is_none_or(|(be, _)| e < be) {
+                best = Some((e, at));
+            }
+        }
+        best.map(|(e, at)| (e, at, curve))
+    }
 }
 
 /// (l, α, β) from the fixed side's and the free side's planes, per
