@@ -5,6 +5,7 @@
 mod cli;
 mod cmd;
 mod exit;
+mod measurement;
 mod open;
 mod output;
 mod session;

@@ -2,6 +2,7 @@
 //! validated), a cell, a run folder, a parameter-file or an offset table.
 //! Every error names the file concerned once.
 
+use crate::measurement::{cameras, load_cell, models};
 use engine::cell::Cell;
 use engine::design;
 use engine::offsets::OffsetTable;
@@ -9,8 +10,8 @@ use engine::params::ParamFile;
 use engine::plan::{self, CellRef, Plan};
 use real::RemoteCell;
 use results::{RunDir, rundir};
+use sim::SimCell;
 use sim::cellfile::{CellFile, CellKind};
-use sim::{SimCell, load_cell};
 use std::path::Path;
 
 /// A plan with the cell it runs on, both validated.
@@ -79,11 +80,15 @@ pub fn run_folder(run: &Path, out: &Path) -> anyhow::Result<RunDir> {
 /// The cell a cell file names, ready to run cycles on.
 pub fn cell(cfg: &CellFile, seed: u64) -> anyhow::Result<Box<dyn Cell>> {
     Ok(match cfg.kind {
-        CellKind::Sim => Box::new(SimCell::new(cfg.clone(), seed)),
-        CellKind::Remote => Box::new(RemoteCell::open(cfg).map_err(|fault| real::Error::Open {
-            cell: cfg.name.clone(),
-            fault,
-        })?),
+        CellKind::Sim => Box::new(SimCell::with_models(cfg.clone(), seed, &models())),
+        CellKind::Remote => {
+            Box::new(
+                RemoteCell::open(cfg, &cameras()).map_err(|fault| real::Error::Open {
+                    cell: cfg.name.clone(),
+                    fault,
+                })?,
+            )
+        }
     })
 }
 

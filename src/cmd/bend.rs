@@ -5,12 +5,12 @@
 
 use crate::cli::BendArgs;
 use crate::exit::{IO, RunEnded};
+use crate::measurement::load_cell;
 use crate::open;
 use crate::output;
 use crate::session::{self, Session, Source};
 use crate::stop::Stop;
 use engine::interpreter;
-use sim::load_cell;
 
 pub fn bend(args: &BendArgs, stop: &Stop) -> anyhow::Result<()> {
     let file = args.geometry.display().to_string();

@@ -3,11 +3,11 @@
 //! simulated cell over the real cell's protocols on loopback).
 
 use crate::exit::{CELL, RunEnded};
+use crate::measurement::{cameras, load_cell, models};
 use clap::{Args, Subcommand};
 use real::simulator::CommandAt;
 use real::{CellSimulator, SimFaults, SimOptions};
 use sim::cellfile::CellKind;
-use sim::load_cell;
 use std::io::Write;
 use std::time::Duration;
 
@@ -75,7 +75,7 @@ pub fn cell(args: &CellArgs) -> anyhow::Result<()> {
             ok: true,
             state: "the in-process simulated cell: nothing to connect to".into(),
         }],
-        CellKind::Remote => real::cell::check(&cfg),
+        CellKind::Remote => real::cell::check(&cfg, &cameras()),
     };
     for p in &parts {
         if *json {
@@ -136,6 +136,7 @@ pub fn cell_sim(args: &CellSimArgs) -> anyhow::Result<()> {
                 can_no_ack_at: args.can_no_ack_at.clone(),
             },
             print_events: true,
+            models: models(),
         },
     )?;
     {

@@ -28,7 +28,7 @@ pub fn resume(args: &ResumeArgs, stop: &Stop) -> anyhow::Result<()> {
     }
     let plan = plan::parse(&manifest.plan_file, &manifest.plan_text)
         .context("only plan runs can be resumed (the run's plan does not parse)")?;
-    let mut cell = sim::cellfile::parse(&manifest.cell_file, &manifest.cell_text)?;
+    let mut cell = crate::measurement::parse(&manifest.cell_file, &manifest.cell_text)?;
     // An injected crash happens once: the resumed run is past it.
     cell.faults.crash_after_cycles = None;
     let seed = manifest.seed;
@@ -41,7 +41,7 @@ pub fn resume(args: &ResumeArgs, stop: &Stop) -> anyhow::Result<()> {
     // uninterrupted run would be; a remote cell simply goes on.
     let mut sim: Box<dyn engine::cell::Cell> = match cell.kind {
         sim::cellfile::CellKind::Sim => {
-            let mut sim = SimCell::new(cell.clone(), seed);
+            let mut sim = SimCell::with_models(cell.clone(), seed, &crate::measurement::models());
             engine::resume::replay(&plan, &contents.cycles, &mut sim)
                 .map_err(|e| anyhow::anyhow!("cannot resume {}: {e}", dir.id))?;
             Box::new(sim)

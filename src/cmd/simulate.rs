@@ -42,6 +42,7 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
         seed,
         vary,
         threads,
+        models: crate::measurement::models(),
     };
     let bar = if args.json {
         ProgressBar::hidden()
