@@ -331,9 +331,9 @@ pub fn load_cell(path: &str) -> Result<CellFile, Error> {
     if path == "sim" {
         return parse("<embedded sim cell>", DEFAULT_SIM);
     }
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Read {
+    let text = std::fs::read_to_string(path).map_err(|cause| Error::Read {
         path: path.to_string(),
-        source,
+        cause,
     })?;
     parse(path, &text)
 }

@@ -22,12 +22,12 @@ pub use measure::{MeasurementModel, Models};
 /// Errors of the simulated cell's crate.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("cannot read cell file {path}: {source}")]
-    Read {
-        path: String,
-        #[source]
-        source: std::io::Error,
-    },
+    /// The io::Error is part of the message, not a source: printed with its
+    /// chain, the reason would otherwise appear twice.
+    #[error(
+        "cannot read cell file {path}: {cause} (name a cell file, or `sim` for the embedded simulated cell)"
+    )]
+    Read { path: String, cause: std::io::Error },
     #[error(transparent)]
     CellFile(#[from] engine::Error),
     /// A measurement the cell file asks for that this build does not have.
