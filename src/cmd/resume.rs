@@ -37,25 +37,8 @@ pub fn resume(args: &ResumeArgs, stop: &Stop) -> anyhow::Result<()> {
     let mut design = design::build(&plan, &files.inputs(seed))?;
     engine::resume::rebuild(&mut design, &contents.cycles)
         .map_err(|e| anyhow::anyhow!("cannot resume {}: {e}", dir.id))?;
-    // The simulated cell replays the ended cycles to be where the
-    // uninterrupted run would be; a remote cell simply goes on.
-    let mut sim: Box<dyn engine::cell::Cell> = match cell.kind {
-        sim::cellfile::CellKind::Sim => {
-            let mut sim = SimCell::with_models(cell.clone(), seed, &crate::measurement::models());
-            engine::resume::replay(&plan, &contents.cycles, &mut sim)
-                .map_err(|e| anyhow::anyhow!("cannot resume {}: {e}", dir.id))?;
-            Box::new(sim)
-        }
-        sim::cellfile::CellKind::Remote => open::cell(&cell, seed)?,
-    };
-    let s = &plan.specimen;
-    let scrapped: Vec<CycleRecord> = contents
-        .unfinished
-        .iter()
-        .filter_map(|(seq, p, phase)| {
-            engine::resume::scrap(*seq, p, *phase, s.length_mm, s.l_mm, s.alpha_deg)
-        })
-        .collect();
+    let mut sim = cell_where_it_stopped(&plan, &cell, seed, &contents.cycles, &dir.id)?;
+    let scrapped = scrapped(&plan, &contents);
     let next_seq = contents
         .cycles
         .iter()
@@ -72,14 +55,7 @@ pub fn resume(args: &ResumeArgs, stop: &Stop) -> anyhow::Result<()> {
         eprintln!(
             "resuming {} after {done} cycles{}",
             session.dir.id,
-            if scrapped.is_empty() {
-                String::new()
-            } else {
-                format!(
-                    " ({} specimen(s) scrapped: heated, never measured)",
-                    scrapped.len()
-                )
-            }
+            scrapped_note(scrapped.len())
         );
     }
     let summary = interpreter::run_from(
@@ -98,4 +74,44 @@ pub fn resume(args: &ResumeArgs, stop: &Stop) -> anyhow::Result<()> {
         stop,
     };
     end.finish(session, &design, summary)
+}
+
+/// The cell to go on with. The simulated cell replays the ended cycles to be
+/// where the uninterrupted run would be; a remote cell simply goes on.
+fn cell_where_it_stopped(
+    plan: &engine::plan::Plan,
+    cell: &sim::CellFile,
+    seed: u64,
+    ended: &[CycleRecord],
+    run_id: &str,
+) -> anyhow::Result<Box<dyn engine::cell::Cell>> {
+    Ok(match cell.kind {
+        sim::cellfile::CellKind::Sim => {
+            let mut sim = SimCell::with_models(cell.clone(), seed, &crate::measurement::models());
+            engine::resume::replay(plan, ended, &mut sim)
+                .map_err(|e| anyhow::anyhow!("cannot resume {run_id}: {e}"))?;
+            Box::new(sim)
+        }
+        sim::cellfile::CellKind::Remote => open::cell(cell, seed)?,
+    })
+}
+
+/// The scrap records of the specimens that were heated and never measured.
+fn scrapped(plan: &engine::plan::Plan, contents: &results::journal::Contents) -> Vec<CycleRecord> {
+    let s = &plan.specimen;
+    contents
+        .unfinished
+        .iter()
+        .filter_map(|(seq, p, phase)| {
+            engine::resume::scrap(*seq, p, *phase, s.length_mm, s.l_mm, s.alpha_deg)
+        })
+        .collect()
+}
+
+fn scrapped_note(n: usize) -> String {
+    if n == 0 {
+        String::new()
+    } else {
+        format!(" ({n} specimen(s) scrapped: heated, never measured)")
+    }
 }

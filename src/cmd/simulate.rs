@@ -27,32 +27,9 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
             l.cell.name
         )));
     }
-    let seed = args
-        .plan
-        .seed
-        .or(l.plan.seed)
-        .unwrap_or_else(crate::open::clock_seed);
-    let threads = args.threads.unwrap_or_else(|| {
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-    });
-    let opts = Options {
-        replicates: args.replicates,
-        seed,
-        vary,
-        threads,
-        models: crate::measurement::models(),
-    };
-    let bar = if args.json {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(args.replicates as u64).with_style(
-            ProgressStyle::with_template("simulating {pos}/{len} replicates [{bar:30}] {eta}")
-                .expect("a valid template")
-                .progress_chars("=> "),
-        )
-    };
+    let opts = options(args, &l.plan, vary);
+    let (seed, threads) = (opts.seed, opts.threads);
+    let bar = progress(args);
     let started = time::OffsetDateTime::now_utc();
     let clock = std::time::Instant::now();
     let outcomes = simulate::simulate(&l.plan, &l.cell, &opts, &|n| bar.set_position(n as u64))
@@ -85,17 +62,7 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
     record.write(&dir.path)?;
 
     if args.json {
-        #[derive(serde::Serialize)]
-        struct Printed<'a> {
-            #[serde(flatten)]
-            record: &'a results::SummaryFile,
-            simulation_dir: String,
-        }
-        let printed = Printed {
-            record: &record,
-            simulation_dir: dir.path.display().to_string(),
-        };
-        println!("{}", serde_json::to_string(&printed)?);
+        print_json(&record, &dir)?;
     } else {
         print!(
             "{}",
@@ -103,6 +70,55 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
         );
         println!("replicates: {}", dir.file(TABLE).display());
     }
+    Ok(())
+}
+
+/// The simulation's options: the seed (the plan's unless given, else the
+/// clock's), one thread per core unless told.
+fn options(args: &SimulateArgs, plan: &plan::Plan, vary: Vec<Vary>) -> Options {
+    let seed = args
+        .plan
+        .seed
+        .or(plan.seed)
+        .unwrap_or_else(crate::open::clock_seed);
+    let threads = args.threads.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
+    Options {
+        replicates: args.replicates,
+        seed,
+        vary,
+        threads,
+        models: crate::measurement::models(),
+    }
+}
+
+fn progress(args: &SimulateArgs) -> ProgressBar {
+    if args.json {
+        return ProgressBar::hidden();
+    }
+    ProgressBar::new(args.replicates as u64).with_style(
+        ProgressStyle::with_template("simulating {pos}/{len} replicates [{bar:30}] {eta}")
+            .expect("a valid template")
+            .progress_chars("=> "),
+    )
+}
+
+/// `--json`: the summary file's record and where the simulation's folder is.
+fn print_json(record: &results::SummaryFile, dir: &results::RunDir) -> anyhow::Result<()> {
+    #[derive(serde::Serialize)]
+    struct Printed<'a> {
+        #[serde(flatten)]
+        record: &'a results::SummaryFile,
+        simulation_dir: String,
+    }
+    let printed = Printed {
+        record,
+        simulation_dir: dir.path.display().to_string(),
+    };
+    println!("{}", serde_json::to_string(&printed)?);
     Ok(())
 }
 

@@ -10,7 +10,8 @@ use results::{Manifest, RunDir};
 use serde_json::json;
 use std::fmt::Write;
 
-/// Per design point: n, mean and sd of measured β, mean error.
+/// The end of a run: per design point n, mean and sd of measured β and the
+/// mean error; the fits and the choice; what was written.
 pub fn summary(
     plan: &Plan,
     dir: &RunDir,
@@ -21,6 +22,31 @@ pub fn summary(
 ) -> String {
     let mut o = String::new();
     let _ = writeln!(o, "run {} ({})", dir.id, summary.status.as_str());
+    points_table(&mut o, cycles);
+    let _ = writeln!(
+        o,
+        "{} specimens: {} measured, {} failed",
+        summary.cycles, summary.measured, summary.failed
+    );
+    match report {
+        Some(r) => fits_and_choices(&mut o, r),
+        None if plan.choose.is_some() => {
+            let _ = writeln!(o, "no choice: nothing was measured");
+        }
+        None => {}
+    }
+    written(&mut o, plan, manifest);
+    let _ = writeln!(
+        o,
+        "results: {} (report: {})",
+        dir.path.display(),
+        dir.file(results::report::REPORT).display()
+    );
+    o
+}
+
+/// Per design point: n, mean and sd of measured β, mean error.
+fn points_table(o: &mut String, cycles: &[CycleRecord]) {
     let _ = writeln!(
         o,
         "{:>6} {:>10} {:>10} {:>9} {:>4} {:>10} {:>7} {:>9} {:>7}",
@@ -44,73 +70,76 @@ pub fn summary(
             let _ = writeln!(o, "{:>6}", "...");
         }
         let of: Vec<&CycleRecord> = cycles.iter().filter(|c| c.point == *p).collect();
-        let betas: Vec<f64> = of.iter().filter_map(|c| c.measured_beta_deg).collect();
-        let n = betas.len();
-        let mean = betas.iter().sum::<f64>() / n.max(1) as f64;
-        let sd = if n > 1 {
-            (betas.iter().map(|b| (b - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
-        } else {
-            f64::NAN
-        };
-        let first = of[0];
-        let _ = writeln!(
-            o,
-            "{:>6} {:>10.3} {:>10.3} {:>9.2} {:>4} {:>10} {:>7} {:>9} {:>7}",
-            p,
-            first.preheat_s,
-            first.heating_s,
-            first.beta_target_deg,
-            n,
-            num(mean, n > 0),
-            num(sd, n > 1),
-            num(mean - first.beta_target_deg, n > 0),
-            of.len() - n
-        );
+        point_row(o, *p, &of);
     }
+}
+
+fn point_row(o: &mut String, p: u32, of: &[&CycleRecord]) {
+    let betas: Vec<f64> = of.iter().filter_map(|c| c.measured_beta_deg).collect();
+    let n = betas.len();
+    let mean = betas.iter().sum::<f64>() / n.max(1) as f64;
+    let sd = if n > 1 {
+        (betas.iter().map(|b| (b - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+    } else {
+        f64::NAN
+    };
+    let first = of[0];
     let _ = writeln!(
         o,
-        "{} specimens: {} measured, {} failed",
-        summary.cycles, summary.measured, summary.failed
+        "{:>6} {:>10.3} {:>10.3} {:>9.2} {:>4} {:>10} {:>7} {:>9} {:>7}",
+        p,
+        first.preheat_s,
+        first.heating_s,
+        first.beta_target_deg,
+        n,
+        num(mean, n > 0),
+        num(sd, n > 1),
+        num(mean - first.beta_target_deg, n > 0),
+        of.len() - n
     );
-    if let Some(r) = report {
-        for g in &r.groups {
-            let fits = g
-                .models
-                .iter()
-                .map(|m| (m.model.as_str().to_string(), m.rmse_deg, m.aicc));
-            let _ = writeln!(
-                o,
-                "fit β={}° {}={}: {}",
-                g.beta_target_deg,
-                g.other.0,
-                g.other.1,
-                fits_text(fits, g.note.as_deref())
-            );
-        }
-        for g in &r.surfaces {
-            let fits = g.models.iter().map(|m| {
-                let name = serde_json::to_value(m.model)
-                    .ok()
-                    .and_then(|v| v.as_str().map(str::to_string))
-                    .unwrap_or_default();
-                (name, m.rmse_deg, m.aicc)
-            });
-            let _ = writeln!(
-                o,
-                "surface β={}° over preheat_s × heating_s: {}",
-                g.beta_target_deg,
-                fits_text(fits, g.note.as_deref())
-            );
-        }
-        for c in &r.choices {
-            let _ = writeln!(o, "{}", choice_line(c));
-        }
-        if r.choices.is_empty() {
-            let _ = writeln!(o, "no choice: the data could not be fitted");
-        }
-    } else if plan.choose.is_some() {
-        let _ = writeln!(o, "no choice: nothing was measured");
+}
+
+/// Every group's (or surface's) fits, then the choices.
+fn fits_and_choices(o: &mut String, r: &ChoiceReport) {
+    for g in &r.groups {
+        let fits = g
+            .models
+            .iter()
+            .map(|m| (m.model.as_str().to_string(), m.rmse_deg, m.aicc));
+        let _ = writeln!(
+            o,
+            "fit β={}° {}={}: {}",
+            g.beta_target_deg,
+            g.other.0,
+            g.other.1,
+            fits_text(fits, g.note.as_deref())
+        );
     }
+    for g in &r.surfaces {
+        let fits = g.models.iter().map(|m| {
+            let name = serde_json::to_value(m.model)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_string))
+                .unwrap_or_default();
+            (name, m.rmse_deg, m.aicc)
+        });
+        let _ = writeln!(
+            o,
+            "surface β={}° over preheat_s × heating_s: {}",
+            g.beta_target_deg,
+            fits_text(fits, g.note.as_deref())
+        );
+    }
+    for c in &r.choices {
+        let _ = writeln!(o, "{}", choice_line(c));
+    }
+    if r.choices.is_empty() {
+        let _ = writeln!(o, "no choice: the data could not be fitted");
+    }
+}
+
+/// The parameter-file or offset table the run wrote, or that it left alone.
+fn written(o: &mut String, plan: &Plan, manifest: &Manifest) {
     match &manifest.params_written {
         Some(p) => {
             let what = if matches!(plan.design, engine::plan::Design::OffsetTable(_)) {
@@ -129,13 +158,6 @@ pub fn summary(
             }
         }
     }
-    let _ = writeln!(
-        o,
-        "results: {} (report: {})",
-        dir.path.display(),
-        dir.file(results::report::REPORT).display()
-    );
-    o
 }
 
 /// `name rmse 0.45° aicc -10.4; ...` (or `no fit`), then the note.
