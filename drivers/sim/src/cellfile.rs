@@ -422,7 +422,7 @@ fn check_timing(c: &CellFile, bad: &mut impl FnMut(&str, String)) {
     }
 }
 
-/// The process model's parameters (PROCESS_MODEL.md).
+/// The process model's parameters (docs/process-model.md).
 fn check_process(c: &CellFile, bad: &mut impl FnMut(&str, String)) {
     let p = &c.process;
     for (k, v) in [

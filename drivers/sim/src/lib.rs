@@ -1,6 +1,6 @@
 //! The simulated cell and what runs on it: the cell-file loader
 //! (`cellfile`, with the embedded `cells/sim.yaml`), the process model of
-//! ../shared/PROCESS_MODEL.md as pure functions (`process`), the simulated
+//! docs/process-model.md as pure functions (`process`), the simulated
 //! cell [`SimCell`] that implements the engine's `Cell` port (`cell`), its
 //! measurement as an injected model (`measure`), and the Monte Carlo
 //! simulation of a plan (`simulate`).

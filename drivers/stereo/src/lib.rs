@@ -42,7 +42,7 @@ pub mod testset;
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// A stereo calibration file that is missing, malformed or does not fit
-    /// the images (../shared/GEOMETRY.md).
+    /// the images (docs/geometry.md).
     #[error("calibration file {path}: {message}")]
     Calibration { path: String, message: String },
     /// A stereo pair that cannot be read or written, or whose images do not
