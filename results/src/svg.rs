@@ -135,9 +135,22 @@ impl Plot {
 
     pub fn render(&self) -> String {
         let (xr, yr) = self.extent();
-        let px = |x: f64| L + (x - xr[0]) / (xr[1] - xr[0]) * (W - L - R);
-        let py = |y: f64| H - B - (y - yr[0]) / (yr[1] - yr[0]) * (H - T - B);
+        let f = Frame { xr, yr };
         let mut s = String::new();
+        self.write_header(&mut s);
+        write_ticks(&mut s, &f);
+        self.write_axes(&mut s);
+        let mut legend = Vec::new();
+        write_backgrounds(&mut s, &f, &self.items, &mut legend);
+        write_data(&mut s, &f, &self.items, &mut legend);
+        legend.retain(|l| !l.1.is_empty());
+        write_legend(&mut s, &legend);
+        s.push_str("</svg>");
+        s
+    }
+
+    /// The opening tag, the white page and the title.
+    fn write_header(&self, s: &mut String) {
         let _ = write!(
             s,
             r#"<svg class="plot" xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {W} {H}" width="{W}" height="{H}" role="img"><title>{}</title>"#,
@@ -153,28 +166,10 @@ impl Plot {
             L,
             esc(&self.title)
         );
-        for t in ticks(xr[0], xr[1], 6) {
-            let x = px(t);
-            let _ = write!(
-                s,
-                r##"<line x1="{x:.1}" y1="{:.1}" x2="{x:.1}" y2="{:.1}" stroke="#e5e5e5"/><text x="{x:.1}" y="{:.1}" font-size="11" text-anchor="middle">{}</text>"##,
-                T,
-                H - B,
-                H - B + 15.0,
-                fmt_tick(t)
-            );
-        }
-        for t in ticks(yr[0], yr[1], 6) {
-            let y = py(t);
-            let _ = write!(
-                s,
-                r##"<line x1="{L}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="#e5e5e5"/><text x="{:.1}" y="{:.1}" font-size="11" text-anchor="end">{}</text>"##,
-                W - R,
-                L - 6.0,
-                y + 4.0,
-                fmt_tick(t)
-            );
-        }
+    }
+
+    /// The plot area's frame and the two axis labels.
+    fn write_axes(&self, s: &mut String) {
         let _ = write!(
             s,
             r##"<rect x="{L}" y="{T}" width="{:.1}" height="{:.1}" fill="none" stroke="#333"/>"##,
@@ -195,128 +190,187 @@ impl Plot {
             (T + H - B) / 2.0,
             esc(&self.y_label)
         );
-        let mut legend = Vec::new();
-        for it in &self.items {
-            match it {
-                Item::Band {
-                    x0,
-                    x1,
-                    color,
-                    label,
-                } => {
-                    let _ = write!(
-                        s,
-                        r#"<rect x="{:.1}" y="{T}" width="{:.1}" height="{:.1}" fill="{color}" opacity="0.15"/>"#,
-                        px(*x0),
-                        (px(*x1) - px(*x0)).max(1.0),
-                        H - T - B
-                    );
-                    legend.push((color.clone(), label.clone(), "band"));
-                }
-                Item::HLine {
-                    y,
-                    color,
-                    dashed,
-                    label,
-                } => {
-                    let _ = write!(
-                        s,
-                        r#"<line x1="{L}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="{color}" stroke-width="1.2"{}/>"#,
-                        py(*y),
-                        W - R,
-                        py(*y),
-                        if *dashed {
-                            r#" stroke-dasharray="5 4""#
-                        } else {
-                            ""
-                        }
-                    );
-                    legend.push((color.clone(), label.clone(), "line"));
-                }
-                _ => {}
-            }
-        }
-        for it in &self.items {
-            match it {
-                Item::Line {
-                    pts,
-                    color,
-                    dashed,
-                    label,
-                } => {
-                    let path: Vec<String> = pts
-                        .iter()
-                        .filter(|p| p[1].is_finite())
-                        .map(|p| format!("{:.1},{:.1}", px(p[0]), py(p[1])))
-                        .collect();
-                    let _ = write!(
-                        s,
-                        r#"<polyline points="{}" fill="none" stroke="{color}" stroke-width="1.8"{}/>"#,
-                        path.join(" "),
-                        if *dashed {
-                            r#" stroke-dasharray="6 4""#
-                        } else {
-                            ""
-                        }
-                    );
-                    legend.push((color.clone(), label.clone(), "line"));
-                }
-                Item::Points { pts, color, label } => {
-                    for p in pts.iter().filter(|p| p[1].is_finite()) {
-                        let _ = write!(
-                            s,
-                            r#"<circle cx="{:.1}" cy="{:.1}" r="3.2" fill="{color}" fill-opacity="0.75"/>"#,
-                            px(p[0]),
-                            py(p[1])
-                        );
-                    }
-                    legend.push((color.clone(), label.clone(), "point"));
-                }
-                Item::Marker { x, y, color, label } => {
-                    let _ = write!(
-                        s,
-                        r#"<line x1="{0:.1}" y1="{T}" x2="{0:.1}" y2="{1:.1}" stroke="{color}" stroke-dasharray="2 3"/><path d="M {0:.1} {2:.1} l 6 -10 l -12 0 z" fill="{color}"/>"#,
-                        px(*x),
-                        H - B,
-                        py(*y)
-                    );
-                    legend.push((color.clone(), label.clone(), "marker"));
-                }
-                _ => {}
-            }
-        }
-        legend.retain(|l| !l.1.is_empty());
-        for (i, (color, label, kind)) in legend.iter().enumerate() {
-            let y = T + 12.0 + 18.0 * i as f64;
-            let x = W - R + 12.0;
-            let glyph = match *kind {
-                "point" => format!(
-                    r#"<circle cx="{:.1}" cy="{:.1}" r="3.5" fill="{color}"/>"#,
-                    x + 8.0,
-                    y - 4.0
-                ),
-                "band" => format!(
-                    r#"<rect x="{x:.1}" y="{:.1}" width="16" height="9" fill="{color}" opacity="0.3"/>"#,
-                    y - 9.0
-                ),
-                _ => format!(
-                    r#"<line x1="{x:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="{color}" stroke-width="2"/>"#,
-                    y - 4.0,
-                    x + 16.0,
-                    y - 4.0
-                ),
-            };
-            let _ = write!(
-                s,
-                r#"{glyph}<text x="{:.1}" y="{y:.1}" font-size="11">{}</text>"#,
-                x + 22.0,
-                esc(label)
-            );
-        }
-        s.push_str("</svg>");
-        s
     }
 }
+
+/// The data ranges of a plot and the mapping from data to pixels.
+struct Frame {
+    xr: [f64; 2],
+    yr: [f64; 2],
+}
+
+impl Frame {
+    fn px(&self, x: f64) -> f64 {
+        L + (x - self.xr[0]) / (self.xr[1] - self.xr[0]) * (W - L - R)
+    }
+
+    fn py(&self, y: f64) -> f64 {
+        H - B - (y - self.yr[0]) / (self.yr[1] - self.yr[0]) * (H - T - B)
+    }
+}
+
+/// A legend entry: colour, label and the kind of glyph to draw.
+type Legend = Vec<(String, String, &'static str)>;
+
+/// The grid lines and tick labels of both axes.
+fn write_ticks(s: &mut String, f: &Frame) {
+    for t in ticks(f.xr[0], f.xr[1], 6) {
+        let x = f.px(t);
+        let _ = write!(
+            s,
+            r##"<line x1="{x:.1}" y1="{:.1}" x2="{x:.1}" y2="{:.1}" stroke="#e5e5e5"/><text x="{x:.1}" y="{:.1}" font-size="11" text-anchor="middle">{}</text>"##,
+            T,
+            H - B,
+            H - B + 15.0,
+            fmt_tick(t)
+        );
+    }
+    for t in ticks(f.yr[0], f.yr[1], 6) {
+        let y = f.py(t);
+        let _ = write!(
+            s,
+            r##"<line x1="{L}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="#e5e5e5"/><text x="{:.1}" y="{:.1}" font-size="11" text-anchor="end">{}</text>"##,
+            W - R,
+            L - 6.0,
+            y + 4.0,
+            fmt_tick(t)
+        );
+    }
+}
+
+/// Bands and horizontal lines, drawn first so that the data lies on top.
+fn write_backgrounds(s: &mut String, f: &Frame, items: &[Item], legend: &mut Legend) {
+    for it in items {
+        match it {
+            Item::Band {
+                x0,
+                x1,
+                color,
+                label,
+            } => {
+                let _ = write!(
+                    s,
+                    r#"<rect x="{:.1}" y="{T}" width="{:.1}" height="{:.1}" fill="{color}" opacity="0.15"/>"#,
+                    f.px(*x0),
+                    (f.px(*x1) - f.px(*x0)).max(1.0),
+                    H - T - B
+                );
+                legend.push((color.clone(), label.clone(), "band"));
+            }
+            Item::HLine {
+                y,
+                color,
+                dashed,
+                label,
+            } => {
+                let _ = write!(
+                    s,
+                    r#"<line x1="{L}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="{color}" stroke-width="1.2"{}/>"#,
+                    f.py(*y),
+                    W - R,
+                    f.py(*y),
+                    if *dashed {
+                        r#" stroke-dasharray="5 4""#
+                    } else {
+                        ""
+                    }
+                );
+                legend.push((color.clone(), label.clone(), "line"));
+            }
+            _ => {}
+        }
+    }
+}
+
+/// Lines, points and markers, in the order of the items.
+fn write_data(s: &mut String, f: &Frame, items: &[Item], legend: &mut Legend) {
+    for it in items {
+        match it {
+            Item::Line {
+                pts,
+                color,
+                dashed,
+                label,
+            } => {
+                let path: Vec<String> = pts
+                    .iter()
+                    .filter(|p| p[1].is_finite())
+                    .map(|p| format!("{:.1},{:.1}", f.px(p[0]), f.py(p[1])))
+                    .collect();
+                let _ = write!(
+                    s,
+                    r#"<polyline points="{}" fill="none" stroke="{color}" stroke-width="1.8"{}/>"#,
+                    path.join(" "),
+                    if *dashed {
+                        r#" stroke-dasharray="6 4""#
+                    } else {
+                        ""
+                    }
+                );
+                legend.push((color.clone(), label.clone(), "line"));
+            }
+            Item::Points { pts, color, label } => {
+                for p in pts.iter().filter(|p| p[1].is_finite()) {
+                    let _ = write!(
+                        s,
+                        r#"<circle cx="{:.1}" cy="{:.1}" r="3.2" fill="{color}" fill-opacity="0.75"/>"#,
+                        f.px(p[0]),
+                        f.py(p[1])
+                    );
+                }
+                legend.push((color.clone(), label.clone(), "point"));
+            }
+            Item::Marker { x, y, color, label } => {
+                let _ = write!(
+                    s,
+                    r#"<line x1="{0:.1}" y1="{T}" x2="{0:.1}" y2="{1:.1}" stroke="{color}" stroke-dasharray="2 3"/><path d="M {0:.1} {2:.1} l 6 -10 l -12 0 z" fill="{color}"/>"#,
+                    f.px(*x),
+                    H - B,
+                    f.py(*y)
+                );
+                legend.push((color.clone(), label.clone(), "marker"));
+            }
+            _ => {}
+        }
+    }
+}
+
+/// The legend right of the plot area, one row per labelled item.
+fn write_legend(s: &mut String, legend: &Legend) {
+    for (i, (color, label, kind)) in legend.iter().enumerate() {
+        let y = T + 12.0 + 18.0 * i as f64;
+        let x = W - R + 12.0;
+        let glyph = match *kind {
+            "point" => format!(
+                r#"<circle cx="{:.1}" cy="{:.1}" r="3.5" fill="{color}"/>"#,
+                x + 8.0,
+                y - 4.0
+            ),
+            "band" => format!(
+                r#"<rect x="{x:.1}" y="{:.1}" width="16" height="9" fill="{color}" opacity="0.3"/>"#,
+                y - 9.0
+            ),
+            _ => format!(
+                r#"<line x1="{x:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="{color}" stroke-width="2"/>"#,
+                y - 4.0,
+                x + 16.0,
+                y - 4.0
+            ),
+        };
+        let _ = write!(
+            s,
+            r#"{glyph}<text x="{:.1}" y="{y:.1}" font-size="11">{}</text>"#,
+            x + 22.0,
+            esc(label)
+        );
+    }
+}
+
+// A heat map's cell size and the margins left for its labels.
+const CW: f64 = 84.0;
+const CH: f64 = 34.0;
+const HEAT_LEFT: f64 = 110.0;
+const HEAT_TOP: f64 = 64.0;
 
 /// A heat map: rows × columns of values, coloured on a blue scale, with the
 /// value written in each cell (None: not measured).
@@ -328,15 +382,28 @@ pub fn heat_map(
     cols: &[f64],
     values: &[Vec<Option<f64>>],
 ) -> String {
-    let cw = 84.0;
-    let ch = 34.0;
-    let left = 110.0;
-    let top = 64.0;
-    let w = left + cw * cols.len() as f64 + 20.0;
-    let h = top + ch * rows.len() as f64 + 20.0;
     let finite: Vec<f64> = values.iter().flatten().flatten().map(|v| v.abs()).collect();
     let max = finite.iter().cloned().fold(1e-9, f64::max);
     let mut s = String::new();
+    write_heat_header(&mut s, title, row_label, rows.len(), col_label, cols);
+    for (i, r) in rows.iter().enumerate() {
+        write_heat_row(&mut s, i, *r, cols.len(), values, max);
+    }
+    s.push_str("</svg>");
+    s
+}
+
+/// The heat map's opening tag, title, column label and ticks, and row label.
+fn write_heat_header(
+    s: &mut String,
+    title: &str,
+    row_label: &str,
+    n_rows: usize,
+    col_label: &str,
+    cols: &[f64],
+) {
+    let w = HEAT_LEFT + CW * cols.len() as f64 + 20.0;
+    let h = HEAT_TOP + CH * n_rows as f64 + 20.0;
     let _ = write!(
         s,
         r#"<svg class="plot heatmap" xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {w} {h}" width="{w}" height="{h}" role="img"><title>{}</title><rect width="{w}" height="{h}" fill="white"/><text x="10" y="20" font-size="14" font-weight="bold">{}</text>"#,
@@ -346,62 +413,75 @@ pub fn heat_map(
     let _ = write!(
         s,
         r#"<text x="{:.1}" y="40" font-size="12" text-anchor="middle">{}</text>"#,
-        left + cw * cols.len() as f64 / 2.0,
+        HEAT_LEFT + CW * cols.len() as f64 / 2.0,
         esc(col_label)
     );
     for (j, c) in cols.iter().enumerate() {
         let _ = write!(
             s,
             r#"<text x="{:.1}" y="58" font-size="11" text-anchor="middle">{}</text>"#,
-            left + cw * (j as f64 + 0.5),
+            HEAT_LEFT + CW * (j as f64 + 0.5),
             fmt_tick(*c)
         );
     }
     let _ = write!(
         s,
         r#"<text x="10" y="{:.1}" font-size="12">{}</text>"#,
-        top - 8.0,
+        HEAT_TOP - 8.0,
         esc(row_label)
     );
-    for (i, r) in rows.iter().enumerate() {
-        let y = top + ch * i as f64;
+}
+
+/// Row `i` of the heat map: its tick label and one cell per column.
+fn write_heat_row(
+    s: &mut String,
+    i: usize,
+    r: f64,
+    n_cols: usize,
+    values: &[Vec<Option<f64>>],
+    max: f64,
+) {
+    let y = HEAT_TOP + CH * i as f64;
+    let _ = write!(
+        s,
+        r#"<text x="{:.1}" y="{:.1}" font-size="11" text-anchor="end">{}</text>"#,
+        HEAT_LEFT - 8.0,
+        y + CH / 2.0 + 4.0,
+        fmt_tick(r)
+    );
+    for j in 0..n_cols {
+        let x = HEAT_LEFT + CW * j as f64;
+        let v = values.get(i).and_then(|row| row.get(j)).cloned().flatten();
+        let (fill, text, ink) = heat_cell(v, max);
         let _ = write!(
             s,
-            r#"<text x="{:.1}" y="{:.1}" font-size="11" text-anchor="end">{}</text>"#,
-            left - 8.0,
-            y + ch / 2.0 + 4.0,
-            fmt_tick(*r)
+            r#"<rect x="{x:.1}" y="{y:.1}" width="{CW}" height="{CH}" fill="{fill}" stroke="white"/><text x="{:.1}" y="{:.1}" font-size="12" text-anchor="middle" fill="{ink}">{text}</text>"#,
+            x + CW / 2.0,
+            y + CH / 2.0 + 4.0
         );
-        for (j, _) in cols.iter().enumerate() {
-            let x = left + cw * j as f64;
-            let v = values.get(i).and_then(|row| row.get(j)).cloned().flatten();
-            let (fill, text, ink) = match v {
-                Some(v) => {
-                    let t = (v.abs() / max).clamp(0.0, 1.0);
-                    let c = |a: f64, b: f64| (a + (b - a) * t).round() as u8;
-                    (
-                        format!(
-                            "#{:02x}{:02x}{:02x}",
-                            c(247.0, 8.0),
-                            c(251.0, 48.0),
-                            c(255.0, 107.0)
-                        ),
-                        format!("{v:.1}°"),
-                        if t > 0.55 { "white" } else { "black" },
-                    )
-                }
-                None => ("#eeeeee".into(), "–".into(), "black"),
-            };
-            let _ = write!(
-                s,
-                r#"<rect x="{x:.1}" y="{y:.1}" width="{cw}" height="{ch}" fill="{fill}" stroke="white"/><text x="{:.1}" y="{:.1}" font-size="12" text-anchor="middle" fill="{ink}">{text}</text>"#,
-                x + cw / 2.0,
-                y + ch / 2.0 + 4.0
-            );
-        }
     }
-    s.push_str("</svg>");
-    s
+}
+
+/// A cell's fill, text and ink: darker blue for a larger |value|, grey when
+/// not measured.
+fn heat_cell(v: Option<f64>, max: f64) -> (String, String, &'static str) {
+    match v {
+        Some(v) => {
+            let t = (v.abs() / max).clamp(0.0, 1.0);
+            let c = |a: f64, b: f64| (a + (b - a) * t).round() as u8;
+            (
+                format!(
+                    "#{:02x}{:02x}{:02x}",
+                    c(247.0, 8.0),
+                    c(251.0, 48.0),
+                    c(255.0, 107.0)
+                ),
+                format!("{v:.1}°"),
+                if t > 0.55 { "white" } else { "black" },
+            )
+        }
+        None => ("#eeeeee".into(), "–".into(), "black"),
+    }
 }
 
 #[cfg(test)]
