@@ -3,7 +3,7 @@
 //! Python Polars, pyarrow and DuckDB reading all runs with one glob.
 
 use serde_json::Value;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 mod common;
@@ -18,6 +18,26 @@ fn every_example_plan_runs_and_python_reads_all_runs_with_one_glob() {
     // Without the test Python, the runs, reports and listings are still checked.
     let python = python_or_skip("every_example_plan_runs_and_python_reads_all_runs_with_one_glob");
     let dir = scratch("all");
+    let (rows, runs, mut reports) = run_the_examples(&dir);
+    reports.push(history_report(&dir));
+    // The reports as a browser shows them: headless Chromium, no network.
+    if let Some(python) = &python {
+        check_in_chromium(python, &reports);
+    }
+    assert_eq!(rows, 12 + 24 + 8);
+    check_the_listings(&dir);
+    let Some(python) = &python else {
+        std::fs::remove_dir_all(&dir).unwrap();
+        return;
+    };
+    check_the_python_readers(python, &dir, rows, runs);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Runs three example plans and rewrites their reports with `planrun
+/// report`: the specimens and runs written, and each report as
+/// `report_check.py` takes it (`path:plots:specimens`).
+fn run_the_examples(dir: &Path) -> (u64, u64, Vec<String>) {
     let mut rows = 0;
     let mut runs = 0;
     let mut reports = Vec::new();
@@ -27,7 +47,7 @@ fn every_example_plan_runs_and_python_reads_all_runs_with_one_glob() {
         ("factorial.yaml", 6 + 2 + 1),
         ("heating_curve.yaml", 2),
     ] {
-        let j = json(&planrun(&dir, &[&plan(p), "--seed", "2", "--json"]));
+        let j = json(&planrun(dir, &[&plan(p), "--seed", "2", "--json"]));
         assert_eq!(j["status"], "completed", "{p}");
         assert!(
             !j["choices"].as_array().unwrap().is_empty(),
@@ -37,7 +57,7 @@ fn every_example_plan_runs_and_python_reads_all_runs_with_one_glob() {
         runs += 1;
         // `planrun report` rewrites the report the run wrote.
         let run_dir = dir.join(j["run_dir"].as_str().unwrap());
-        let out = planrun(&dir, &["report", j["run_id"].as_str().unwrap()]);
+        let out = planrun(dir, &["report", j["run_id"].as_str().unwrap()]);
         assert!(
             out.status.success(),
             "{}",
@@ -53,7 +73,13 @@ fn every_example_plan_runs_and_python_reads_all_runs_with_one_glob() {
             j["specimens"]
         ));
     }
-    let out = planrun(&dir, &["report", "--history"]);
+    (rows, runs, reports)
+}
+
+/// `planrun report --history` shows the choices and the parameter change;
+/// the history page as `report_check.py` takes it.
+fn history_report(dir: &Path) -> String {
+    let out = planrun(dir, &["report", "--history"]);
     assert!(
         out.status.success(),
         "{}",
@@ -64,25 +90,27 @@ fn every_example_plan_runs_and_python_reads_all_runs_with_one_glob() {
         history.contains("heat_sweep: chosen heating_s") && history.contains("params/TC960.yaml"),
         "the history page lacks the choices or the parameter change"
     );
-    reports.push(format!("{}:1:0", dir.join("runs/history.html").display()));
+    format!("{}:1:0", dir.join("runs/history.html").display())
+}
 
-    // The reports as a browser shows them: headless Chromium, no network.
-    if let Some(python) = &python {
-        let out = Command::new(python)
-            .arg(repo().join("tests/report_check.py"))
-            .args(&reports)
-            .output()
-            .expect("python3 runs");
-        assert!(
-            out.status.success(),
-            "reports failed in Chromium (the test command installs chromium and playwright):\n{}{}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        );
-        eprintln!("{}", String::from_utf8_lossy(&out.stdout));
-    }
-    assert_eq!(rows, 12 + 24 + 8);
-    let listed = planrun(&dir, &["runs"]);
+fn check_in_chromium(python: &str, reports: &[String]) {
+    let out = Command::new(python)
+        .arg(repo().join("tests/report_check.py"))
+        .args(reports)
+        .output()
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "reports failed in Chromium (the test command installs chromium and playwright):\n{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    eprintln!("{}", String::from_utf8_lossy(&out.stdout));
+}
+
+/// `planrun runs` lists the three runs as a table and as JSON lines.
+fn check_the_listings(dir: &Path) {
+    let listed = planrun(dir, &["runs"]);
     assert!(listed.status.success());
     let text = String::from_utf8_lossy(&listed.stdout);
     assert_eq!(text.lines().count(), 1 + 3, "{text}");
@@ -90,7 +118,7 @@ fn every_example_plan_runs_and_python_reads_all_runs_with_one_glob() {
         text.contains("heat_sweep") && text.contains("heating_s=") && text.contains("completed"),
         "{text}"
     );
-    let listed = planrun(&dir, &["runs", "--json"]);
+    let listed = planrun(dir, &["runs", "--json"]);
     let lines: Vec<Value> = String::from_utf8_lossy(&listed.stdout)
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
@@ -99,10 +127,11 @@ fn every_example_plan_runs_and_python_reads_all_runs_with_one_glob() {
     assert_eq!(lines[1]["plan"], "factorial");
     assert_eq!(lines[1]["choices"].as_array().unwrap().len(), 2);
     // factorial.yaml chooses for both of its targets.
-    let Some(python) = &python else {
-        std::fs::remove_dir_all(&dir).unwrap();
-        return;
-    };
+}
+
+/// Polars, pyarrow and DuckDB read all runs with one glob, and the shipped
+/// example analysis runs over the same runs.
+fn check_the_python_readers(python: &str, dir: &Path, rows: u64, runs: u64) {
     let out = Command::new(python)
         .arg(repo().join("tests/read_runs.py"))
         .arg(dir.join("runs"))
@@ -117,7 +146,6 @@ fn every_example_plan_runs_and_python_reads_all_runs_with_one_glob() {
         String::from_utf8_lossy(&out.stderr)
     );
     eprintln!("{}", String::from_utf8_lossy(&out.stdout));
-    // The shipped example analysis runs over the same runs.
     let out = Command::new(python)
         .arg(repo().join("examples/analysis.py"))
         .arg(dir.join("runs"))
@@ -129,7 +157,6 @@ fn every_example_plan_runs_and_python_reads_all_runs_with_one_glob() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(String::from_utf8_lossy(&out.stdout).contains("44 specimens in 3 runs"));
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 /// Every example plan runs, and its report renders in headless Chromium with

@@ -4,7 +4,7 @@
 //! (static, adaptive, offset table, nightly control) resumes after SIGKILL.
 
 use serde_json::Value;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
 
@@ -31,30 +31,7 @@ fn a_killed_run_resumes_to_the_uninterrupted_result() {
         "version: 1\nname: paced\nkind: sim\nreal_time: 0.001\n",
     )
     .unwrap();
-    let sixty = repo().join("tests/plans/sixty.yaml").display().to_string();
-    let args = |out: &str| {
-        vec![
-            sixty.clone(),
-            "--cell".into(),
-            "paced.yaml".into(),
-            "--seed".into(),
-            "8".into(),
-            "--out".into(),
-            out.into(),
-            "--json".into(),
-        ]
-    };
-    let reference = json(&planrun(
-        &dir,
-        &args("reference")
-            .iter()
-            .map(String::as_str)
-            .collect::<Vec<_>>(),
-    ));
-    let expected: Vec<Value> = journal_cycles(&dir.join(reference["run_dir"].as_str().unwrap()))
-        .iter()
-        .map(outcome_of)
-        .collect();
+    let expected = uninterrupted_outcomes(&dir);
     assert_eq!(expected.len(), 60);
 
     let mut state = 0x9e3779b97f4a7c15u64;
@@ -64,71 +41,115 @@ fn a_killed_run_resumes_to_the_uninterrupted_result() {
             .wrapping_mul(6364136223846793005)
             .wrapping_add(1442695040888963407);
         let at = std::time::Duration::from_millis(30 + (state >> 33) % 600);
-        let out = format!("killed-{k}");
-        let mut child = Command::new(env!("CARGO_BIN_EXE_planrun"))
-            .args(args(&out))
-            .current_dir(&dir)
-            .stdout(std::process::Stdio::null())
-            .spawn()
-            .unwrap();
-        std::thread::sleep(at);
-        let _ = child.kill(); // SIGKILL
-        let _ = child.wait();
-        // A hidden folder is a run folder being made (it appears, renamed,
-        // with its manifest): killed before that, there is nothing to resume.
-        let Some(run) = std::fs::read_dir(dir.join(&out)).ok().and_then(|mut d| {
-            d.find(|e| {
-                let e = e.as_ref().unwrap();
-                e.path().is_dir() && !e.file_name().to_string_lossy().starts_with('.')
-            })
-        }) else {
+        let Some(run) = killed_run(&dir, k, at) else {
             continue;
         };
-        let run = run.unwrap().path();
-        let resumed = planrun(&dir, &["resume", run.to_str().unwrap(), "--json"]);
-        let finished_already =
-            String::from_utf8_lossy(&resumed.stderr).contains("nothing to resume");
-        if !finished_already {
-            let j = json(&resumed);
-            assert_eq!(j["status"], "completed", "kill {k} at {at:?}");
-        }
-        let cycles = journal_cycles(&run);
-        let seqs: Vec<u64> = cycles.iter().map(|c| c["seq"].as_u64().unwrap()).collect();
-        let mut unique = seqs.clone();
-        unique.dedup();
-        assert_eq!(
-            unique.len(),
-            seqs.len(),
-            "kill {k}: a cycle recorded twice: {seqs:?}"
-        );
-        for c in cycles.iter().filter(|c| c["status"] == "scrap") {
-            scrapped += 1;
-            assert!(c["reason"].as_str().unwrap().contains("heated"), "{c}");
-            assert!(
-                ["heating", "preheated", "bent", "released", "measured"]
-                    .contains(&c["phase"].as_str().unwrap()),
-                "{c}"
-            );
-            assert!(c["measured_beta_deg"].is_null());
-        }
-        let got: Vec<Value> = cycles
-            .iter()
-            .filter(|c| c["status"] != "scrap")
-            .map(outcome_of)
-            .collect();
-        assert_eq!(
-            got, expected,
-            "kill {k} at {at:?}: the resumed run differs from the uninterrupted one"
-        );
-        // The table is derived from the whole journal, scrap included.
-        let manifest: Value =
-            serde_json::from_str(&std::fs::read_to_string(run.join("manifest.json")).unwrap())
-                .unwrap();
-        assert_eq!(manifest["status"], "completed");
-        assert_eq!(manifest["cycles"].as_u64().unwrap() as usize, cycles.len());
+        scrapped += resume_and_compare(&dir, &run, k, at, &expected);
     }
     eprintln!("{scrapped} specimens scrapped over 20 kills");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The arguments that run tests/plans/sixty.yaml on the paced cell into
+/// the runs folder `out`.
+fn sixty_args(out: &str) -> Vec<String> {
+    let sixty = repo().join("tests/plans/sixty.yaml").display().to_string();
+    vec![
+        sixty,
+        "--cell".into(),
+        "paced.yaml".into(),
+        "--seed".into(),
+        "8".into(),
+        "--out".into(),
+        out.into(),
+        "--json".into(),
+    ]
+}
+
+/// The cycles' outcomes of the run nobody interrupts.
+fn uninterrupted_outcomes(dir: &Path) -> Vec<Value> {
+    let reference = json(&planrun(
+        dir,
+        &sixty_args("reference")
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
+    ));
+    journal_cycles(&dir.join(reference["run_dir"].as_str().unwrap()))
+        .iter()
+        .map(outcome_of)
+        .collect()
+}
+
+/// Run `k`, SIGKILLed `at` after its start: its run folder, or None when it
+/// died before making one.
+fn killed_run(dir: &Path, k: usize, at: Duration) -> Option<PathBuf> {
+    let out = format!("killed-{k}");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_planrun"))
+        .args(sixty_args(&out))
+        .current_dir(dir)
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(at);
+    let _ = child.kill(); // SIGKILL
+    let _ = child.wait();
+    // A hidden folder is a run folder being made (it appears, renamed,
+    // with its manifest): killed before that, there is nothing to resume.
+    let run = std::fs::read_dir(dir.join(&out)).ok().and_then(|mut d| {
+        d.find(|e| {
+            let e = e.as_ref().unwrap();
+            e.path().is_dir() && !e.file_name().to_string_lossy().starts_with('.')
+        })
+    })?;
+    Some(run.unwrap().path())
+}
+
+/// Resumes the killed `run` and checks its cycles against the uninterrupted
+/// run's: none twice, none lost, the scrap recorded with phase and reason.
+/// Returns the specimens scrapped.
+fn resume_and_compare(dir: &Path, run: &Path, k: usize, at: Duration, expected: &[Value]) -> usize {
+    let mut scrapped = 0;
+    let resumed = planrun(dir, &["resume", run.to_str().unwrap(), "--json"]);
+    let finished_already = String::from_utf8_lossy(&resumed.stderr).contains("nothing to resume");
+    if !finished_already {
+        let j = json(&resumed);
+        assert_eq!(j["status"], "completed", "kill {k} at {at:?}");
+    }
+    let cycles = journal_cycles(run);
+    let seqs: Vec<u64> = cycles.iter().map(|c| c["seq"].as_u64().unwrap()).collect();
+    let mut unique = seqs.clone();
+    unique.dedup();
+    assert_eq!(
+        unique.len(),
+        seqs.len(),
+        "kill {k}: a cycle recorded twice: {seqs:?}"
+    );
+    for c in cycles.iter().filter(|c| c["status"] == "scrap") {
+        scrapped += 1;
+        assert!(c["reason"].as_str().unwrap().contains("heated"), "{c}");
+        assert!(
+            ["heating", "preheated", "bent", "released", "measured"]
+                .contains(&c["phase"].as_str().unwrap()),
+            "{c}"
+        );
+        assert!(c["measured_beta_deg"].is_null());
+    }
+    let got: Vec<Value> = cycles
+        .iter()
+        .filter(|c| c["status"] != "scrap")
+        .map(outcome_of)
+        .collect();
+    assert_eq!(
+        got, expected,
+        "kill {k} at {at:?}: the resumed run differs from the uninterrupted one"
+    );
+    // The table is derived from the whole journal, scrap included.
+    let manifest: Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["status"], "completed");
+    assert_eq!(manifest["cycles"].as_u64().unwrap() as usize, cycles.len());
+    scrapped
 }
 
 #[test]

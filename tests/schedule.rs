@@ -6,7 +6,7 @@
 //! announced as what they are.
 
 use serde_json::Value;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 mod common;
@@ -73,118 +73,6 @@ fn schedule_runs_plans_when_their_time_has_come_round() {
 /// stays under 1°; without recalibration it drifts beyond.
 #[test]
 fn a_two_week_campaign_keeps_production_within_a_degree() {
-    let campaign = |recalibrate: bool| -> (Vec<f64>, Vec<usize>, usize) {
-        let dir = scratch(if recalibrate {
-            "campaign"
-        } else {
-            "campaign-none"
-        });
-        std::fs::create_dir_all(dir.join("plans")).unwrap();
-        for p in [
-            "heat_sweep.yaml",
-            "adaptive_heating.yaml",
-            "offset_table_nightly.yaml",
-        ] {
-            std::fs::copy(plan(p), dir.join("plans").join(p)).unwrap();
-        }
-        let nightly = std::fs::read_to_string(plan("nightly.yaml")).unwrap();
-        let nightly = if recalibrate {
-            nightly
-        } else {
-            nightly.replace(
-                "recalibrate: [plans/adaptive_heating.yaml, plans/offset_table_nightly.yaml]",
-                "recalibrate: []",
-            )
-        };
-        std::fs::write(dir.join("plans/nightly.yaml"), nightly).unwrap();
-        let geometry = repo()
-            .join("tests/plans/production.yaml")
-            .display()
-            .to_string();
-        let conditions = |day: u32, hour: f64| {
-            let ambient = 22.0 - 0.8 * day as f64;
-            let batch = if day >= 8 { 0.5 } else { 0.0 };
-            format!(
-                "version: 1\nname: cell\nkind: sim\nenvironment: {{ambient_c: {ambient}, ambient_daily_c: 3.0, start_hour: {hour}}}\nbatches: [{{after_specimens: 0, e50_offset_s: {batch}}}]\n"
-            )
-        };
-        // Commissioning on day 0: the heating time and the offset table.
-        std::fs::write(dir.join("day.yaml"), conditions(0, 14.0)).unwrap();
-        for p in ["plans/heat_sweep.yaml", "plans/offset_table_nightly.yaml"] {
-            let j = json(&planrun(
-                &dir,
-                &[p, "--cell", "day.yaml", "--seed", "100", "--json"],
-            ));
-            assert_eq!(j["status"], "completed");
-        }
-        let (mut errors, mut recalibrated, mut spent) = (Vec::new(), Vec::new(), 0usize);
-        for day in 1..=14u32 {
-            std::fs::write(dir.join("night.yaml"), conditions(day, 2.0)).unwrap();
-            let j = json(&planrun(
-                &dir,
-                &[
-                    "plans/nightly.yaml",
-                    "--cell",
-                    "night.yaml",
-                    "--seed",
-                    &day.to_string(),
-                    "--json",
-                ],
-            ));
-            assert_eq!(j["status"], "completed", "night {day}");
-            let control: Value = serde_json::from_str(
-                &std::fs::read_to_string(
-                    dir.join(j["run_dir"].as_str().unwrap())
-                        .join("control.json"),
-                )
-                .unwrap(),
-            )
-            .unwrap();
-            spent += j["specimens"].as_u64().unwrap() as usize;
-            if control["recalibrated"] == true {
-                recalibrated.push(day as usize);
-                for r in control["recalibration_runs"].as_array().unwrap() {
-                    let m: Value = serde_json::from_str(
-                        &std::fs::read_to_string(
-                            dir.join("runs")
-                                .join(r.as_str().unwrap())
-                                .join("manifest.json"),
-                        )
-                        .unwrap(),
-                    )
-                    .unwrap();
-                    spent += m["cycles"].as_u64().unwrap() as usize;
-                }
-            }
-            // The day's production: three preforms in the afternoon.
-            std::fs::write(dir.join("day.yaml"), conditions(day, 14.0)).unwrap();
-            let mut e: Vec<f64> = Vec::new();
-            for k in 0..3 {
-                let b = json(&planrun(
-                    &dir,
-                    &[
-                        "bend",
-                        &geometry,
-                        "--cell",
-                        "day.yaml",
-                        "--seed",
-                        &(1000 + 10 * day + k).to_string(),
-                        "--json",
-                    ],
-                ));
-                assert_eq!(b["status"], "completed");
-                let cycles = journal_cycles(&dir.join(b["run_dir"].as_str().unwrap()));
-                e.extend(
-                    cycles
-                        .iter()
-                        .map(|c| c["beta_error_deg"].as_f64().unwrap().abs()),
-                );
-            }
-            errors.push(e.iter().sum::<f64>() / e.len() as f64);
-        }
-        std::fs::remove_dir_all(&dir).unwrap();
-        (errors, recalibrated, spent)
-    };
     let (with, nights, spent) = campaign(true);
     let (without, _, spent_without) = campaign(false);
     eprintln!(
@@ -205,6 +93,152 @@ fn a_two_week_campaign_keeps_production_within_a_degree() {
         !nights.is_empty() && nights.len() < 14,
         "recalibrating only on the nights the drift calls for: {nights:?}"
     );
+}
+
+/// The campaign, with or without the nightly recalibration: each day's
+/// production error, the nights that recalibrated, and the specimens spent
+/// at night.
+fn campaign(recalibrate: bool) -> (Vec<f64>, Vec<usize>, usize) {
+    let dir = campaign_folder(recalibrate);
+    let geometry = repo()
+        .join("tests/plans/production.yaml")
+        .display()
+        .to_string();
+    commission(&dir);
+    let (mut errors, mut recalibrated, mut spent) = (Vec::new(), Vec::new(), 0usize);
+    for day in 1..=14u32 {
+        let (night_spent, night_recalibrated) = night(&dir, day);
+        spent += night_spent;
+        if night_recalibrated {
+            recalibrated.push(day as usize);
+        }
+        errors.push(production(&dir, &geometry, day));
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+    (errors, recalibrated, spent)
+}
+
+/// A scratch folder with the campaign's plans; without recalibration the
+/// nightly plan recalibrates nothing.
+fn campaign_folder(recalibrate: bool) -> PathBuf {
+    let dir = scratch(if recalibrate {
+        "campaign"
+    } else {
+        "campaign-none"
+    });
+    std::fs::create_dir_all(dir.join("plans")).unwrap();
+    for p in [
+        "heat_sweep.yaml",
+        "adaptive_heating.yaml",
+        "offset_table_nightly.yaml",
+    ] {
+        std::fs::copy(plan(p), dir.join("plans").join(p)).unwrap();
+    }
+    let nightly = std::fs::read_to_string(plan("nightly.yaml")).unwrap();
+    let nightly = if recalibrate {
+        nightly
+    } else {
+        nightly.replace(
+            "recalibrate: [plans/adaptive_heating.yaml, plans/offset_table_nightly.yaml]",
+            "recalibrate: []",
+        )
+    };
+    std::fs::write(dir.join("plans/nightly.yaml"), nightly).unwrap();
+    dir
+}
+
+/// The simulated cell of `day` at `hour`: the falling ambient and, from day
+/// 8, the new tape batch.
+fn conditions(day: u32, hour: f64) -> String {
+    let ambient = 22.0 - 0.8 * day as f64;
+    let batch = if day >= 8 { 0.5 } else { 0.0 };
+    format!(
+        "version: 1\nname: cell\nkind: sim\nenvironment: {{ambient_c: {ambient}, ambient_daily_c: 3.0, start_hour: {hour}}}\nbatches: [{{after_specimens: 0, e50_offset_s: {batch}}}]\n"
+    )
+}
+
+/// Commissioning on day 0: the heating time and the offset table.
+fn commission(dir: &Path) {
+    std::fs::write(dir.join("day.yaml"), conditions(0, 14.0)).unwrap();
+    for p in ["plans/heat_sweep.yaml", "plans/offset_table_nightly.yaml"] {
+        let j = json(&planrun(
+            dir,
+            &[p, "--cell", "day.yaml", "--seed", "100", "--json"],
+        ));
+        assert_eq!(j["status"], "completed");
+    }
+}
+
+/// Night `day`'s nightly plan: the specimens it spent, its recalibration
+/// runs' included, and whether it recalibrated.
+fn night(dir: &Path, day: u32) -> (usize, bool) {
+    std::fs::write(dir.join("night.yaml"), conditions(day, 2.0)).unwrap();
+    let j = json(&planrun(
+        dir,
+        &[
+            "plans/nightly.yaml",
+            "--cell",
+            "night.yaml",
+            "--seed",
+            &day.to_string(),
+            "--json",
+        ],
+    ));
+    assert_eq!(j["status"], "completed", "night {day}");
+    let control: Value = serde_json::from_str(
+        &std::fs::read_to_string(
+            dir.join(j["run_dir"].as_str().unwrap())
+                .join("control.json"),
+        )
+        .unwrap(),
+    )
+    .unwrap();
+    let mut spent = j["specimens"].as_u64().unwrap() as usize;
+    let recalibrated = control["recalibrated"] == true;
+    if recalibrated {
+        for r in control["recalibration_runs"].as_array().unwrap() {
+            let m: Value = serde_json::from_str(
+                &std::fs::read_to_string(
+                    dir.join("runs")
+                        .join(r.as_str().unwrap())
+                        .join("manifest.json"),
+                )
+                .unwrap(),
+            )
+            .unwrap();
+            spent += m["cycles"].as_u64().unwrap() as usize;
+        }
+    }
+    (spent, recalibrated)
+}
+
+/// The day's production, three preforms in the afternoon: their mean |β
+/// error|.
+fn production(dir: &Path, geometry: &str, day: u32) -> f64 {
+    std::fs::write(dir.join("day.yaml"), conditions(day, 14.0)).unwrap();
+    let mut e: Vec<f64> = Vec::new();
+    for k in 0..3 {
+        let b = json(&planrun(
+            dir,
+            &[
+                "bend",
+                geometry,
+                "--cell",
+                "day.yaml",
+                "--seed",
+                &(1000 + 10 * day + k).to_string(),
+                "--json",
+            ],
+        ));
+        assert_eq!(b["status"], "completed");
+        let cycles = journal_cycles(&dir.join(b["run_dir"].as_str().unwrap()));
+        e.extend(
+            cycles
+                .iter()
+                .map(|c| c["beta_error_deg"].as_f64().unwrap().abs()),
+        );
+    }
+    e.iter().sum::<f64>() / e.len() as f64
 }
 
 /// A scratch folder for the scheduler: `sched/` holding the one plan
