@@ -11,7 +11,7 @@
 //! each uses only modules of its own layer or below, and none import each
 //! other.
 //!
-//! - L0 `error`, `locate`, `yaml`, `kinematics`, `limits`
+//! - L0 `error`, `locate`, `yaml`, `kinematics`, `limits`, `serde_nan`
 //! - L1 `params`, `offsets`
 //! - L2 `plan` (with the designs' specs)
 //! - L3 `record`

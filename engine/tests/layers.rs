@@ -11,6 +11,7 @@ use std::path::Path;
 /// Layer of each top-level module of engine/src, lowest first.
 const LAYERS: &[(&str, u32)] = &[
     ("error", 0),
+    ("serde_nan", 0),
     ("locate", 0),
     ("yaml", 0),
     ("kinematics", 0),
