@@ -2,7 +2,7 @@
 //! pipeline from a stereo pair to (l, α, β) with its quality (`pipeline`,
 //! with the geometry in `fit` and the B-splines in `bspline`), its `--debug`
 //! images (`debug`), the simulated camera (`render`, `simcam`) and rendered
-//! test sets (`testset`), camera sources (`source`) and the checkerboard
+//! test sets (`testset`), camera sources (`source`, with the folder's pairs in `pairs`) and the checkerboard
 //! calibration (`calibrate`), and the information bound of a measurement on
 //! the simulated camera (`bound`). The simulated camera is the simulated
 //! cell's measurement model (`simcam::model`, for `measurement: {mode:
@@ -28,6 +28,7 @@ mod cvmat;
 #[cfg(feature = "opencv")]
 pub mod debug;
 pub mod fit;
+pub mod pairs;
 pub mod par;
 #[cfg(feature = "opencv")]
 pub mod pipeline;

@@ -68,8 +68,8 @@ pub fn mean_frames(frames: &[Mat]) -> Result<Mat, Error> {
     Ok(out)
 }
 
-/// Pairs `NNNN_left.png` / `NNNN_right.png` (any common prefix) of a folder,
-/// in name order.
+/// The stereo pairs of a folder, by the names `pairs::find_pairs` accepts,
+/// in natural name order.
 pub struct FolderSource {
     dir: PathBuf,
     pairs: Vec<(PathBuf, PathBuf)>,
@@ -78,39 +78,7 @@ pub struct FolderSource {
 
 impl FolderSource {
     pub fn open(dir: &Path) -> Result<FolderSource, Error> {
-        let err = |m: String| Error::Camera {
-            device: dir.display().to_string(),
-            message: m,
-        };
-        let entries =
-            std::fs::read_dir(dir).map_err(|e| err(format!("cannot read the folder: {e}")))?;
-        let mut lefts: Vec<PathBuf> = entries
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| {
-                p.file_name()
-                    .and_then(|n| n.to_str())
-                    .is_some_and(|n| n.ends_with("_left.png"))
-            })
-            .collect();
-        lefts.sort();
-        let mut pairs = Vec::new();
-        for l in lefts {
-            let name = l.file_name().and_then(|n| n.to_str()).unwrap_or_default();
-            let r = l.with_file_name(name.replace("_left.png", "_right.png"));
-            if !r.is_file() {
-                return Err(err(format!(
-                    "{} has no matching {}",
-                    l.display(),
-                    r.display()
-                )));
-            }
-            pairs.push((l, r));
-        }
-        if pairs.is_empty() {
-            return Err(err(
-                "no pairs (NNNN_left.png with NNNN_right.png) in it".into()
-            ));
-        }
+        let pairs = crate::pairs::find_pairs(dir)?;
         Ok(FolderSource {
             dir: dir.to_path_buf(),
             pairs,
