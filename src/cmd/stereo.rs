@@ -63,6 +63,9 @@ pub struct RenderArgs {
     /// 20 mm squares; pair 0 in the supply frame) instead of tapes.
     #[arg(long, conflicts_with_all = ["beta", "empty"])]
     pub boards: bool,
+    /// How many checkerboard pairs `--boards` writes.
+    #[arg(long, default_value_t = 7, requires = "boards", value_parser = clap::value_parser!(u64).range(3..=200))]
+    pub pairs: u64,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
 }
@@ -192,7 +195,7 @@ fn opt(v: Option<f64>, digits: usize) -> String {
 pub fn render(a: &RenderArgs) -> Result<()> {
     let rig = Rig::standard();
     if a.boards {
-        let n = testset::write_boards(&a.out, &rig, a.noise)?;
+        let n = testset::write_boards(&a.out, &rig, a.noise, a.pairs as usize)?;
         println!(
             "wrote {n} checkerboard pairs and true_calib.yaml to {}",
             a.out.display()

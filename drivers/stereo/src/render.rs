@@ -584,6 +584,58 @@ pub fn calibration_boards() -> Vec<Board> {
         .collect()
 }
 
+/// `n` checkerboard poses: the seven of `calibration_boards` (pair 0 in the
+/// supply frame), then poses drawn from a fixed seed, each kept only if the
+/// whole board, with a square's margin, is in view of both cameras of `rig`
+/// (a real calibration set has 15-25 pairs: this lets the timing of
+/// `planrun camera calibrate` be measured on such a set).
+pub fn calibration_boards_n(rig: &Rig, n: usize) -> Vec<Board> {
+    use rand::Rng;
+    let mut boards = calibration_boards();
+    boards.truncate(n);
+    let mut rng = ChaCha8Rng::seed_from_u64(25);
+    let in_view = |b: &Board| {
+        let m = b.square_mm;
+        let (w, h) = (b.cols as f64 * m, b.rows as f64 * m);
+        let corners = [(-m, -m), (w + m, -m), (-m, h + m), (w + m, h + m)];
+        [&rig.left, &rig.right].iter().all(|cam| {
+            corners.iter().all(|&(x, y)| {
+                let p = b.pose.transform_point(&Point3::new(x, y, 0.0)).coords;
+                cam.project(&p).is_some_and(|(u, v)| {
+                    u > 10.0
+                        && v > 10.0
+                        && u < cam.width as f64 - 10.0
+                        && v < cam.height as f64 - 10.0
+                })
+            })
+        })
+    };
+    while boards.len() < n {
+        let pose = Isometry3::from_parts(
+            Translation3::new(
+                rng.random_range(-60.0..20.0),
+                rng.random_range(-110.0..-10.0),
+                rng.random_range(-80.0..80.0),
+            ),
+            UnitQuaternion::from_euler_angles(
+                rng.random_range(-0.4..0.4),
+                rng.random_range(-0.4..0.4),
+                rng.random_range(-0.25..0.25),
+            ),
+        );
+        let b = Board {
+            cols: 10,
+            rows: 7,
+            square_mm: 20.0,
+            pose,
+        };
+        if in_view(&b) {
+            boards.push(b);
+        }
+    }
+    boards
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -48,15 +48,15 @@ pub fn write_set(dir: &Path, rig: &Rig, cases: &[Case], cond: &Conditions) -> Re
     })
 }
 
-/// Writes the standard rig's checkerboard pairs (10x7 squares of 20 mm, so
-/// 9x6 inner corners; pair 0 lies in the supply frame) and the rig's true
+/// Writes `pairs` of the standard rig's checkerboard pairs (10x7 squares of
+/// 20 mm, so 9x6 inner corners; pair 0 lies in the supply frame) and the rig's true
 /// calibration as `true_calib.yaml`, for `planrun camera calibrate`.
-pub fn write_boards(dir: &Path, rig: &Rig, noise_sd: f64) -> Result<usize, Error> {
+pub fn write_boards(dir: &Path, rig: &Rig, noise_sd: f64, pairs: usize) -> Result<usize, Error> {
     std::fs::create_dir_all(dir).map_err(|e| Error::Images {
         message: format!("cannot create {}: {e}", dir.display()),
     })?;
     rig.calibration().write(&dir.join("true_calib.yaml"))?;
-    let boards = crate::render::calibration_boards();
+    let boards = crate::render::calibration_boards_n(rig, pairs);
     for (i, b) in boards.iter().enumerate() {
         let seed = 7000 + 2 * i as u64;
         write_png(
