@@ -78,7 +78,9 @@ pub struct CameraArgs {
 
 #[derive(Debug, Subcommand)]
 pub enum CameraCommand {
-    /// Calibrate the stereo camera from checkerboard pairs (NNNN_left.png, NNNN_right.png in DIR).
+    /// Calibrate the stereo camera from checkerboard pairs in DIR (PNG or JPEG:
+    /// NNNN_left.png and NNNN_right.png, left_01.jpg and right_01.jpg, or
+    /// left/ and right/ subfolders).
     Calibrate(CalibrateArgs),
     /// Grab synchronised pairs from two USB webcams into a folder.
     Grab(GrabArgs),
@@ -249,6 +251,14 @@ pub fn camera(a: &CameraArgs) -> Result<()> {
             let pairs = source::FolderSource::open(&c.dir)?.pairs().to_vec();
             let result = calibrate::calibrate_pairs(&pairs, (cols, rows), c.square, c.supply_pair)?;
             result.calibration.write(&c.out)?;
+            for why in &result.left_out {
+                println!("left out {why}");
+            }
+            let t = &result.timings;
+            println!(
+                "time: corners {:.2} s, cameras {:.2} s, stereo {:.2} s",
+                t.corners_s, t.cameras_s, t.stereo_s
+            );
             println!(
                 "calibrated from {} of {} pairs: reprojection error {:.3} px; wrote {}",
                 result.used,
