@@ -130,7 +130,7 @@ pub fn find_pairs(dir: &Path) -> Result<Vec<(PathBuf, PathBuf)>, Error> {
     }
     pairs.sort_by(|a, b| natural(name(&a.0), name(&b.0)));
     if pairs.is_empty() {
-        return Err(err("no stereo pairs in it (PNG or JPEG images named like \
+        return Err(err("no pairs in it (PNG or JPEG images named like \
              0001_left.png and 0001_right.png, left_01.jpg and right_01.jpg, or \
              left/ and right/ subfolders with images of one name)"
             .into()));
@@ -222,6 +222,6 @@ mod tests {
         let d = folder("none", &["a.png"]);
         let e = find_pairs(&d).unwrap_err().to_string();
         std::fs::remove_dir_all(&d).unwrap();
-        assert!(e.contains("no stereo pairs"), "{e}");
+        assert!(e.contains("no pairs in it"), "{e}");
     }
 }
