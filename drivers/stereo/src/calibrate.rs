@@ -39,9 +39,11 @@ pub struct Timings {
     pub stereo_s: f64,
 }
 
-/// The width the board is first looked for at, px: its squares are still
-/// several pixels wide there, and the search takes a millisecond where the
-/// board is in view and a fifth of a second where it is not.
+/// The width the board is first looked for at, px: the search there takes
+/// a millisecond where it finds the board and a fifth of a second where it
+/// does not. On 1280x720 images it finds only large boards (squares of
+/// 10 px and less are often missed): the others go through
+/// `board_in_view`.
 const SEARCH_WIDTH_PX: i32 = 320;
 
 /// `grey` shrunk by `scale` (area averaging).
