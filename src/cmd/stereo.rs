@@ -63,6 +63,9 @@ pub struct RenderArgs {
     /// 20 mm squares; pair 0 in the supply frame) instead of tapes.
     #[arg(long, conflicts_with_all = ["beta", "empty"])]
     pub boards: bool,
+    /// How many checkerboard pairs `--boards` writes.
+    #[arg(long, default_value_t = 7, requires = "boards", value_parser = clap::value_parser!(u64).range(3..=200))]
+    pub pairs: u64,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
 }
@@ -75,7 +78,9 @@ pub struct CameraArgs {
 
 #[derive(Debug, Subcommand)]
 pub enum CameraCommand {
-    /// Calibrate the stereo camera from checkerboard pairs (NNNN_left.png, NNNN_right.png in DIR).
+    /// Calibrate the stereo camera from checkerboard pairs in DIR (PNG or JPEG:
+    /// NNNN_left.png and NNNN_right.png, left_01.jpg and right_01.jpg, or
+    /// left/ and right/ subfolders).
     Calibrate(CalibrateArgs),
     /// Grab synchronised pairs from two USB webcams into a folder.
     Grab(GrabArgs),
@@ -192,7 +197,7 @@ fn opt(v: Option<f64>, digits: usize) -> String {
 pub fn render(a: &RenderArgs) -> Result<()> {
     let rig = Rig::standard();
     if a.boards {
-        let n = testset::write_boards(&a.out, &rig, a.noise)?;
+        let n = testset::write_boards(&a.out, &rig, a.noise, a.pairs as usize)?;
         println!(
             "wrote {n} checkerboard pairs and true_calib.yaml to {}",
             a.out.display()
@@ -246,6 +251,14 @@ pub fn camera(a: &CameraArgs) -> Result<()> {
             let pairs = source::FolderSource::open(&c.dir)?.pairs().to_vec();
             let result = calibrate::calibrate_pairs(&pairs, (cols, rows), c.square, c.supply_pair)?;
             result.calibration.write(&c.out)?;
+            for why in &result.left_out {
+                println!("left out {why}");
+            }
+            let t = &result.timings;
+            println!(
+                "time: corners {:.2} s, cameras {:.2} s, stereo {:.2} s",
+                t.corners_s, t.cameras_s, t.stereo_s
+            );
             println!(
                 "calibrated from {} of {} pairs: reprojection error {:.3} px; wrote {}",
                 result.used,
