@@ -19,6 +19,7 @@ mod refine;
 mod segment;
 mod sides;
 
+pub(crate) use image::{encode, mat_of};
 pub use image::{image_to_mat, read_image, write_image};
 
 use crate::Error;

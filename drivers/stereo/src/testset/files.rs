@@ -1,5 +1,5 @@
 //! Measuring rendered cases with the pipeline, and writing test sets and
-//! checkerboard pairs as image files (OpenCV).
+//! checkerboard pairs as image files.
 
 use super::Case;
 use crate::Error;
@@ -71,7 +71,13 @@ pub fn write_boards(dir: &Path, rig: &Rig, noise_sd: f64) -> Result<usize, Error
     Ok(boards.len())
 }
 
-/// Writes a rendered image (PNG by the path's extension).
+/// Writes a rendered image (PNG, or JPEG by the path's extension).
 pub fn write_png(path: &Path, img: &Image) -> Result<(), Error> {
-    crate::pipeline::write_image(path, &image_to_mat(img)?)
+    crate::pipeline::encode(
+        path,
+        &img.data,
+        img.width,
+        img.height,
+        ::image::ExtendedColorType::L8,
+    )
 }
