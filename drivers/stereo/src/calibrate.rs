@@ -259,21 +259,7 @@ fn find_boards(
     let mut left_out = Vec::new();
     for (i, ((lp, rp), f)) in pairs.iter().zip(found).enumerate() {
         let (ls, rs, c1, c2) = f?;
-        if ls != rs || size.is_some_and(|s| s != ls) {
-            return Err(bad(format!(
-                "{} ({}x{}) and {} ({}x{}): all images must have one size{}",
-                lp.display(),
-                ls.width,
-                ls.height,
-                rp.display(),
-                rs.width,
-                rs.height,
-                size.map_or(String::new(), |s| format!(
-                    " (the first pair's: {}x{})",
-                    s.width, s.height
-                ))
-            )));
-        }
+        check_size(lp, ls, rp, rs, size)?;
         size = Some(ls);
         let (Some(c1), Some(c2)) = (&c1, &c2) else {
             let why = format!(
@@ -305,19 +291,7 @@ fn find_boards(
         img2.push(c2.clone());
     }
     let size = size.ok_or_else(|| bad("no pairs".into()))?;
-    if obj.len() < 3 {
-        return Err(bad(format!(
-            "the {}x{} board was found in both images of only {} pairs (at least 3 needed){}",
-            pattern.0,
-            pattern.1,
-            obj.len(),
-            if left_out.is_empty() {
-                String::new()
-            } else {
-                format!("; left out: {}", left_out.join("; "))
-            }
-        )));
-    }
+    enough_views(obj.len(), pattern, &left_out)?;
     let supply_corners = supply_corners.ok_or_else(|| {
         bad(format!(
             "there is no pair number {supply_pair} (--supply-pair counts from 0; {} pairs)",
@@ -331,6 +305,48 @@ fn find_boards(
         size,
         supply_corners,
         left_out,
+    })
+}
+
+/// Every image of the set has one size: the first pair's.
+fn check_size(lp: &Path, ls: Size, rp: &Path, rs: Size, first: Option<Size>) -> Result<(), Error> {
+    if ls == rs && first.is_none_or(|s| s == ls) {
+        return Ok(());
+    }
+    Err(Error::Images {
+        message: format!(
+            "{} ({}x{}) and {} ({}x{}): all images must have one size{}",
+            lp.display(),
+            ls.width,
+            ls.height,
+            rp.display(),
+            rs.width,
+            rs.height,
+            first.map_or(String::new(), |s| format!(
+                " (the first pair's: {}x{})",
+                s.width, s.height
+            ))
+        ),
+    })
+}
+
+/// A stereo calibration needs the board in both images of 3 pairs or more.
+fn enough_views(views: usize, pattern: (i32, i32), left_out: &[String]) -> Result<(), Error> {
+    if views >= 3 {
+        return Ok(());
+    }
+    Err(Error::Images {
+        message: format!(
+            "the {}x{} board was found in both images of only {} pairs (at least 3 needed){}",
+            pattern.0,
+            pattern.1,
+            views,
+            if left_out.is_empty() {
+                String::new()
+            } else {
+                format!("; left out: {}", left_out.join("; "))
+            }
+        ),
     })
 }
 
