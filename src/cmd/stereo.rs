@@ -66,6 +66,16 @@ pub struct RenderArgs {
     /// How many checkerboard pairs `--boards` writes.
     #[arg(long, default_value_t = 7, requires = "boards", value_parser = clap::value_parser!(u64).range(3..=200))]
     pub pairs: u64,
+    /// A randomised set of N pairs instead of the accuracy grid: each pair
+    /// draws its own rig, calibration error, look and scene (see
+    /// docs/stereo.md), with its own NNNN_calib.yaml and its factors in
+    /// truth.csv. `--seed` picks the set.
+    #[arg(long, value_name = "N", conflicts_with_all = ["beta", "empty", "boards"], value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    pub random: Option<u64>,
+    /// With `--random`: vary only these factors (comma-separated names), the
+    /// others at their nominal values.
+    #[arg(long, value_name = "NAMES", requires = "random", value_delimiter = ',')]
+    pub vary: Vec<String>,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
 }
@@ -200,6 +210,24 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         let n = testset::write_boards(&a.out, &rig, a.noise, a.pairs as usize)?;
         println!(
             "wrote {n} checkerboard pairs and true_calib.yaml to {}",
+            a.out.display()
+        );
+        return Ok(());
+    }
+    if let Some(n) = a.random {
+        for name in &a.vary {
+            if !testset::FACTORS.iter().any(|f| f.name == name) {
+                let names: Vec<&str> = testset::FACTORS.iter().map(|f| f.name).collect();
+                anyhow::bail!("--vary: no factor `{name}` (factors: {})", names.join(", "));
+            }
+        }
+        let vary: Vec<&str> = a.vary.iter().map(String::as_str).collect();
+        let only = (!vary.is_empty()).then_some(&vary[..]);
+        let bar = indicatif::ProgressBar::new(n);
+        testset::write_random_set(&a.out, n as usize, a.seed, only, &|| bar.inc(1))?;
+        bar.finish_and_clear();
+        println!(
+            "wrote {n} randomised pairs, their calibrations and truth.csv to {}",
             a.out.display()
         );
         return Ok(());

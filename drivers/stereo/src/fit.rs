@@ -30,6 +30,25 @@ impl Plane {
     pub fn distance(&self, p: &P3) -> f64 {
         (p - self.point).dot(&self.normal)
     }
+    /// The line where this plane crosses another: a point on it and its
+    /// unit direction (none for parallel planes).
+    pub fn crossing(&self, other: &Plane) -> Option<(P3, P3)> {
+        let dir = self.normal.cross(&other.normal).try_normalize(1e-9)?;
+        // The point of both planes nearest the midpoint of their points.
+        let a = Matrix3::from_rows(&[
+            self.normal.transpose(),
+            other.normal.transpose(),
+            dir.transpose(),
+        ]);
+        let mid = (self.point + other.point) / 2.0;
+        let b = P3::new(
+            self.normal.dot(&self.point),
+            other.normal.dot(&other.point),
+            dir.dot(&mid),
+        );
+        Some((a.try_inverse()? * b, dir))
+    }
+
     /// The same plane with its normal turned to point along `towards`.
     pub fn oriented(mut self, towards: &P3) -> Plane {
         if self.normal.dot(towards) < 0.0 {

@@ -36,11 +36,7 @@ impl SimCamera {
     /// Photographs and measures a tape of `length_mm` from the clamp edge,
     /// bent as `bend`; `seed` draws the image noise.
     pub fn measure(&mut self, bend: Bend, length_mm: f64, seed: u64) -> Measurement {
-        let s = Specimen {
-            bend,
-            length_mm,
-            width_mm: 30.0,
-        };
+        let s = Specimen::sharp(bend, length_mm, 30.0);
         let (l, r) = render_mean(&self.rig, &s, &self.cond, seed, self.grabs);
         let result = image_to_mat(&l)
             .and_then(|lm| Ok((lm, image_to_mat(&r)?)))

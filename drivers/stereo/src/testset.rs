@@ -1,4 +1,5 @@
 //! Rendered test sets: specimens over a grid of (α, β) at the standard rig,
+//! and randomised sets (`random`) that vary the rig, the look and the scene;
 //! their stereo pairs and truth, measured by the real pipeline. The accuracy
 //! benchmark, the fast accuracy test and `planrun render` share this; the
 //! sets are generated on demand, never stored in the repository. The cases
@@ -10,8 +11,12 @@ use engine::kinematics::Bend;
 
 #[cfg(feature = "opencv")]
 mod files;
+mod random;
 #[cfg(feature = "opencv")]
-pub use files::{measure_case, standard_pipeline, write_boards, write_png, write_set};
+pub use files::{
+    measure_case, standard_pipeline, write_boards, write_png, write_random_set, write_set,
+};
+pub use random::{FACTORS, Factor, RandomCase, random_case, random_set};
 
 /// The β of the paper's Table 3, degrees.
 pub const TABLE3_BETA: [f64; 13] = [
@@ -27,15 +32,15 @@ pub struct Case {
 
 /// The heat-sweep specimen shape (120 mm tape, 30 mm wide) bent at (l, α, β).
 pub fn specimen(l_mm: f64, alpha_deg: f64, beta_deg: f64) -> Specimen {
-    Specimen {
-        bend: Bend {
+    Specimen::sharp(
+        Bend {
             l_mm,
             alpha_deg,
             beta_deg,
         },
-        length_mm: l_mm + 60.0,
-        width_mm: 30.0,
-    }
+        l_mm + 60.0,
+        30.0,
+    )
 }
 
 /// β from -80° to 80° and the paper's Table 3 angles, each at α from -30° to

@@ -1,8 +1,8 @@
 //! The measurement pipeline of one stereo pair (the paper's section 4.3,
 //! made reliable): rectify (only the region the tape can be in), semi-global
 //! block matching over the disparity range that region implies, segmentation
-//! of the dark tape by grey value and position (largest connected region,
-//! median-filtered disparity), sub-pixel refinement of each point's
+//! of the tape by position (the matched points inside the region, the
+//! largest connected region of them, median-filtered disparity), sub-pixel refinement of each point's
 //! disparity, the point cloud in the supply frame, the split
 //! into the two sides and the plane fits (fit.rs), and (l, α, β) with their
 //! quality. A pair it cannot measure reliably gets a status and a reason
@@ -87,8 +87,9 @@ pub enum FitMethod {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Options {
     pub region: Region,
-    /// Tape pixels are darker than this (grey value, on a 5x5 mean).
-    pub grey_max: f64,
+    /// Pixels whose 5x5 mean grey is at least this are saturated (a
+    /// highlight without texture) and left out.
+    pub saturated: f64,
     pub block_size: i32,
     /// Take every Nth pixel (in rows and columns) of the tape into the cloud.
     pub cloud_step: usize,
@@ -99,10 +100,18 @@ pub struct Options {
     pub min_side_points: usize,
     pub fit: FitMethod,
     pub ransac_threshold_mm: f64,
-    /// Points this close to the split line belong to neither side.
+    /// Points this close to the bending line belong to neither side, and
+    /// those of the bend zone (`bend_radius_max_mm`) beyond it.
     pub band_mm: f64,
+    /// The largest radius the cell's bends have (mm; the heated zone makes
+    /// the tape curve over radius·|β|): the bend zone about the bending
+    /// line, whose points lie on neither side, is this radius's tangent
+    /// length at the measured |β| wide on each side, plus the matching
+    /// windows' reach.
+    pub bend_radius_max_mm: f64,
     /// |β| below this (or below 4 standard errors) is reported as too small.
     pub min_beta_deg: f64,
+
     /// Below this |β|, α and l come from the split line, not the normals.
     pub normals_min_beta_deg: f64,
     /// A side whose plane residual is larger than this is no plane.
@@ -119,7 +128,7 @@ impl Default for Options {
     fn default() -> Self {
         Options {
             region: Region::default(),
-            grey_max: 130.0,
+            saturated: 250.0,
             block_size: 5,
             cloud_step: 2,
             steep_slope: 0.2,
@@ -128,7 +137,9 @@ impl Default for Options {
             fit: FitMethod::Robust,
             ransac_threshold_mm: 0.8,
             band_mm: 2.0,
+            bend_radius_max_mm: 5.0,
             min_beta_deg: 3.0,
+
             normals_min_beta_deg: 3.0,
             max_rms_mm: 1.2,
             max_split_ratio: 0.5,

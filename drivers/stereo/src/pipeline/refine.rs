@@ -272,8 +272,8 @@ const REFINE_MAX_GY: f64 = 1.5;
 /// `l` is the left image, `r` the right one's B-spline coefficients
 /// (`bspline_coefficients`, row by row). Returns the disparity and its
 /// information (the inverse of its variance per unit noise variance, the
-/// slopes estimated beside it); `None` where the window has no texture or
-/// the refinement runs away.
+/// slopes estimated beside it) and its mismatch; `None` where the window
+/// has no texture or the refinement runs away.
 pub(super) fn refine_disparity(
     l: &[f32],
     r: &[f32],
@@ -282,7 +282,7 @@ pub(super) fn refine_disparity(
     x: usize,
     y: usize,
     d0: f64,
-) -> Option<(f64, f64)> {
+) -> Option<Refined> {
     const HX: i64 = REFINE_HX;
     const HY: i64 = REFINE_HY;
     let (xi, yi) = (x as i64, y as i64);
@@ -347,7 +347,49 @@ pub(super) fn refine_disparity(
             break;
         }
     }
-    Some((d, info))
+    // How well the two windows agree at the refined disparity, up to gain
+    // and offset (a highlight differs between the cameras): the left
+    // window's variance the right one does not explain. For a true match
+    // it is the noise's variance, whatever the texture; a window matched
+    // at another surface's disparity (the matcher's smoothing carries the
+    // tape's disparity into the background beside it) leaves its texture.
+    let mut m = [0.0f64; 5];
+    for dy in -HY..=HY {
+        let row = ((yi + dy) as usize) * w;
+        for dx in -HX..=HX {
+            let xr = (xi + dx) as f64 - (d + gx * dx as f64 + gy * dy as f64);
+            let x0 = xr.floor();
+            let (wv, _) = bspline_weights(xr - x0);
+            let k = row + x0 as usize;
+            let rv: f64 = (0..4).map(|q| wv[q] * r[k - 1 + q] as f64).sum();
+            let lv = l[row + (xi + dx) as usize] as f64;
+            m[0] += lv;
+            m[1] += rv;
+            m[2] += lv * lv;
+            m[3] += rv * rv;
+            m[4] += lv * rv;
+        }
+    }
+    let n = ((2 * HX + 1) * (2 * HY + 1)) as f64;
+    let (vl, vr) = (m[2] / n - (m[0] / n).powi(2), m[3] / n - (m[1] / n).powi(2));
+    let cov = m[4] / n - m[0] * m[1] / (n * n);
+    let zncc = cov / (vl * vr).sqrt().max(1e-12);
+    Some(Refined {
+        disparity: d,
+        info,
+        mismatch: (1.0 - zncc.clamp(-1.0, 1.0)) * vl,
+    })
+}
+
+/// A refined disparity.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Refined {
+    pub(super) disparity: f64,
+    /// The inverse of its variance per unit noise variance.
+    pub(super) info: f64,
+    /// The left window's variance that the right window, at this
+    /// disparity and up to gain and offset, does not explain (grey²).
+    pub(super) mismatch: f64,
 }
 
 #[cfg(test)]

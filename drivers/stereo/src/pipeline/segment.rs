@@ -1,12 +1,13 @@
-//! Segmentation of the dark tape: the matcher's disparity median-filtered,
-//! the dark matched pixels inside the tape's region, the largest connected
+//! Segmentation of the tape: the matcher's disparity median-filtered, the
+//! matched pixels whose points lie inside the tape's region (by geometry,
+//! not by grey value: the tape need not be the darkest thing in view), the largest connected
 //! region of them (eroded away from its border), the points to refine on a
 //! grid (dense on steep sides), their refined disparities and the point
 //! cloud in the supply frame.
 
 use super::Pipeline;
 use super::image::Grey;
-use super::refine::{FineImages, refine_disparity};
+use super::refine::{FineImages, Refined, refine_disparity};
 use crate::Error;
 use crate::cvmat::cv;
 use crate::fit::P3;
@@ -63,7 +64,7 @@ fn to_point(m: &Matrix4<f64>, w: usize, i: usize, d: f64) -> P3 {
 }
 
 impl Pipeline {
-    /// Tape pixels: dark, matched, inside the region; the largest connected
+    /// Tape pixels: matched, not saturated, inside the region; the largest connected
     /// region of them; their points in the supply frame.
     pub(super) fn segment(
         &self,
@@ -81,7 +82,7 @@ impl Pipeline {
         let valid_min = 0.0f32;
         let mut cand = vec![0u8; w * h];
         for i in 0..w * h {
-            if raw[i] < valid_min || sm[i] < valid_min || (grey[i] as f64) > self.opts.grey_max {
+            if raw[i] < valid_min || sm[i] < valid_min || (grey[i] as f64) >= self.opts.saturated {
                 continue;
             }
             if self.opts.region.contains(&point(i, sm[i] as f64)) {
@@ -235,7 +236,8 @@ fn largest_region(cand: &[u8], w: usize, h: usize) -> Result<(Mat, i32, Mat), Er
     Ok((labels, best.0, inner))
 }
 
-/// Each point's refined disparity and its information, in threads.
+/// Each point's refined disparity and its information, in threads; the
+/// points whose windows do not match (`consistent`) left out.
 fn refine_all(
     fine: &FineImages,
     todo: &[(usize, bool)],
@@ -243,7 +245,7 @@ fn refine_all(
     w: usize,
     h: usize,
 ) -> Vec<Option<(f64, f64)>> {
-    par::map(todo, |&(i, steep)| {
+    let refined = par::map(todo, |&(i, steep)| {
         // A steep side's texture is foreshortened to about the pixel
         // pitch, where the B-spline rectification keeps the part that
         // aliases differently in the two cameras and the bilinear one
@@ -252,8 +254,35 @@ fn refine_all(
         // A refinement that strays from the matcher's (pixel-locked)
         // disparity has found another minimum: an outlier.
         refine_disparity(li, ri, w, h, i % w, i / w, sm[i] as f64)
-            .filter(|(d, _)| (d - sm[i] as f64).abs() < 0.75)
-    })
+            .filter(|r| (r.disparity - sm[i] as f64).abs() < 0.75)
+    });
+    consistent(refined)
+}
+
+/// How many times the pair's noise variance a window's mismatch may be:
+/// a 35-pixel window's variance estimate has a relative sd of about 0.25,
+/// so a true match stays below 2.5 times it but for one in a few hundred.
+const MISMATCH_LIMIT: f64 = 2.5;
+
+/// The refined points whose windows match: the pair's noise variance is
+/// the median mismatch (most points are the tape's, matched), and a point
+/// whose mismatch is well above it belongs to another surface or to none.
+fn consistent(refined: Vec<Option<Refined>>) -> Vec<Option<(f64, f64)>> {
+    let mut m: Vec<f64> = refined.iter().flatten().map(|r| r.mismatch).collect();
+    if m.is_empty() {
+        return vec![None; refined.len()];
+    }
+    let k = m.len() / 2;
+    let noise = *m.select_nth_unstable_by(k, f64::total_cmp).1;
+    // No pair has less noise than the 8-bit rounding's (1/12 grey²).
+    let limit = MISMATCH_LIMIT * noise.max(1.0 / 12.0);
+    refined
+        .into_iter()
+        .map(|r| {
+            r.filter(|r| r.mismatch <= limit)
+                .map(|r| (r.disparity, r.info))
+        })
+        .collect()
 }
 
 /// The refined points (marked 255 in `mask`) with their weights and

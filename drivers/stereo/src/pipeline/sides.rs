@@ -60,7 +60,8 @@ impl Pipeline {
             return (refuse(Status::NoSplit, r, q), None, None);
         };
         q.split_error_ratio = Some(split.error / split.single_error.max(1e-12));
-        let sf = self.fit_sides(seg, &split);
+        let mm_per_px = self.mm_per_px(cloud);
+        let sf = self.fit_sides(seg, &split, mm_per_px);
         q.fixed_points = sf.fixed.len();
         q.free_points = sf.free.len();
         let Some((p1, p2)) = sf.planes else {
@@ -88,7 +89,7 @@ impl Pipeline {
         q.beta_sd_deg = Some(sd.1);
         let points = |pw: Vec<Weighted>| pw.into_iter().map(|(p, _)| p).collect();
         let sides = Some((points(sf.fixed), points(sf.free), p1, p2));
-        match self.checked_bend(cloud, &split, &mut q, &p1, &p2, sd) {
+        match self.checked_bend(cloud, &split, &mut q, (&p1, &p2), sd, mm_per_px) {
             Ok((l, alpha_deg, beta)) => {
                 let m = StereoMeasurement {
                     l_mm: Some(l),
@@ -105,18 +106,40 @@ impl Pipeline {
         }
     }
 
-    /// The sides of the split (points within the band of its line belong
-    /// to neither) and their planes, refitted up to twice with each point
-    /// on the plane it lies on.
-    fn fit_sides(&self, seg: &Seg, split: &Split) -> SideFit {
+    /// The size of a pixel on the tape (mm): the cloud's distance from the
+    /// left camera over its focal length.
+    fn mm_per_px(&self, cloud: &[P3]) -> f64 {
+        let centre = cloud.iter().sum::<P3>() / cloud.len().max(1) as f64;
+        let camera = self
+            .calib
+            .t_supply_cam1
+            .fixed_view::<3, 1>(0, 3)
+            .into_owned();
+        (centre - camera).norm() / self.calib.k1[(0, 0)]
+    }
+
+    /// The bend zone's half-width about the bending line (mm): where the
+    /// tape curves (the largest radius's tangent length at this |β|) and
+    /// where the matching windows reach over the seam. Its points are on
+    /// neither side's plane.
+    fn bend_zone_mm(&self, beta_rad: f64, mm_per_px: f64) -> f64 {
+        let curve = self.opts.bend_radius_max_mm * (beta_rad.abs().min(1.5) / 2.0).tan();
+        self.opts.band_mm.max(SEAM_RADIUS as f64 * mm_per_px) + curve
+    }
+
+    /// The sides of the split (points within the bend zone of its line,
+    /// as wide as the steepest bend's, belong to neither) and their planes,
+    /// refitted up to twice with each point on the plane it lies on.
+    fn fit_sides(&self, seg: &Seg, split: &Split, mm_per_px: f64) -> SideFit {
         let o = &self.opts;
         let cloud = &seg.cloud[..];
+        let band = self.bend_zone_mm(80f64.to_radians(), mm_per_px);
         let mdir = P3::new(split.angle.cos(), split.angle.sin(), 0.0);
         let (mut fixed, mut free): (Vec<Weighted>, Vec<Weighted>) = cloud
             .iter()
             .copied()
             .zip(seg.weight.iter().copied())
-            .filter(|(p, _)| (p.dot(&mdir) - split.offset_mm).abs() > o.band_mm)
+            .filter(|(p, _)| (p.dot(&mdir) - split.offset_mm).abs() > band)
             .partition(|(p, _)| p.dot(&mdir) < split.offset_mm);
         // A steep side's points are denser than the coarse grid, and their
         // windows overlap the more: its standard errors count only the
@@ -125,7 +148,7 @@ impl Pipeline {
         let mut coarse_n = [0usize; 2];
         for (p, &i) in cloud.iter().zip(&seg.pix) {
             let u = p.dot(&mdir) - split.offset_mm;
-            if u.abs() > o.band_mm && seg.coarse(i, step) {
+            if u.abs() > band && seg.coarse(i, step) {
                 coarse_n[usize::from(u >= 0.0)] += 1;
             }
         }
@@ -147,7 +170,8 @@ impl Pipeline {
             if round == 2 || angle < o.normals_min_beta_deg.to_radians() {
                 break;
             }
-            (fixed, free, coarse_n) = reassign(seg, &p1, &p2, step);
+            let zone = self.bend_zone_mm(angle, mm_per_px);
+            (fixed, free, coarse_n) = reassign(seg, &p1, &p2, step, zone);
         }
         SideFit {
             fixed,
@@ -165,13 +189,14 @@ impl Pipeline {
         cloud: &[P3],
         split: &Split,
         q: &mut Quality,
-        p1: &Plane,
-        p2: &Plane,
+        (p1, p2): (&Plane, &Plane),
         (tilt_sd, beta_sd): (f64, f64),
+        mm_per_px: f64,
     ) -> Result<(f64, f64, f64), (Status, String)> {
         let o = &self.opts;
         let cross = p1.normal.cross(&p2.normal).norm();
-        let beta_mag = cross.atan2(p1.normal.dot(&p2.normal)).to_degrees();
+        let beta_rad = cross.atan2(p1.normal.dot(&p2.normal));
+        let beta_mag = beta_rad.to_degrees();
         if p1.rms_mm > o.max_rms_mm || p2.rms_mm > o.max_rms_mm {
             let r = format!(
                 "the sides are not flat: plane residuals {:.2} and {:.2} mm (at most {} mm)",
@@ -180,11 +205,23 @@ impl Pipeline {
             return Err((Status::PoorFit, r));
         }
         let noise = p1.rms_mm.max(p2.rms_mm);
-        let explained = cloud
+        // The bend zone's points lie on neither plane by the geometry.
+        let zone = self.bend_zone_mm(beta_rad, mm_per_px);
+        let outside: Vec<&P3> = match p1.crossing(p2) {
+            Some((at, dir)) => cloud
+                .iter()
+                .filter(|p| {
+                    let r = *p - at;
+                    (r - dir * r.dot(&dir)).norm() > zone
+                })
+                .collect(),
+            None => cloud.iter().collect(),
+        };
+        let explained = outside
             .iter()
             .filter(|p| p1.distance(p).abs().min(p2.distance(p).abs()) < 4.0 * noise)
             .count() as f64
-            / cloud.len() as f64;
+            / outside.len().max(1) as f64;
         if explained < o.min_explained {
             let r = format!(
                 "only {:.0}% of the tape's points lie on either plane (at least {:.0}% expected)",
@@ -247,14 +284,17 @@ fn standard_errors(p1: &Plane, p2: &Plane, coarse_n: [usize; 2]) -> (f64, f64) {
 }
 
 /// With a clear angle between the sides, each point goes to the plane it
-/// lies on; the bend's seam (near both) to neither. The sides' points, and
+/// lies on; the bend zone about the planes' crossing (`zone_mm`) and the
+/// seam (near both) to neither. The sides' points, and
 /// their counts on the coarse grid.
 fn reassign(
     seg: &Seg,
     p1: &Plane,
     p2: &Plane,
     step: usize,
+    zone_mm: f64,
 ) -> (Vec<Weighted>, Vec<Weighted>, [usize; 2]) {
+    let line = p1.crossing(p2);
     let cloud = &seg.cloud[..];
     let noise = p1.rms_mm.max(p2.rms_mm).max(0.05);
     let (mut f1, mut f2) = (Vec::new(), Vec::new());
@@ -273,6 +313,12 @@ fn reassign(
     }
     let classify = |k: usize| {
         let (p, i) = (&cloud[k], seg.pix[k]);
+        if let Some((at, dir)) = &line {
+            let r = p - at;
+            if (r - dir * r.dot(dir)).norm() <= zone_mm {
+                return 0u8;
+            }
+        }
         // A point whose matching windows reach over the bend's seam
         // mixes both sides' depths: on a steep side that is several
         // mm of it, so such points belong to neither.

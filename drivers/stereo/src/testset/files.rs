@@ -48,6 +48,51 @@ pub fn write_set(dir: &Path, rig: &Rig, cases: &[Case], cond: &Conditions) -> Re
     })
 }
 
+/// Writes `n` pairs of the randomised set `seed` (varying only the factors
+/// `only`, if given): `NNNN_left.png`, `NNNN_right.png`, `NNNN_calib.yaml`
+/// (the calibration the pipeline is given, with its drawn error) and
+/// `truth.csv` (index, l_mm, alpha_deg, beta_deg, seed, then every factor).
+/// `progress` is called after each pair.
+pub fn write_random_set(
+    dir: &Path,
+    n: usize,
+    seed: u64,
+    only: Option<&[&str]>,
+    progress: &dyn Fn(),
+) -> Result<(), Error> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::Images {
+        message: format!("cannot create {}: {e}", dir.display()),
+    })?;
+    let mut truth = String::from("index,l_mm,alpha_deg,beta_deg,seed");
+    for f in super::FACTORS {
+        truth.push(',');
+        truth.push_str(f.name);
+    }
+    truth.push('\n');
+    for i in 0..n {
+        let rc = super::random_case(i, seed, only);
+        let c = &rc.case;
+        let (l, r) = render_pair(&rc.rig, &c.specimen, &rc.cond, c.seed);
+        write_png(&dir.join(format!("{i:04}_left.png")), &l)?;
+        write_png(&dir.join(format!("{i:04}_right.png")), &r)?;
+        rc.calibration
+            .write(&dir.join(format!("{i:04}_calib.yaml")))?;
+        let b = &c.specimen.bend;
+        truth.push_str(&format!(
+            "{i},{},{},{},{}",
+            b.l_mm, b.alpha_deg, b.beta_deg, c.seed
+        ));
+        for x in rc.factors {
+            truth.push_str(&format!(",{x}"));
+        }
+        truth.push('\n');
+        progress();
+    }
+    std::fs::write(dir.join("truth.csv"), truth).map_err(|e| Error::Images {
+        message: format!("cannot write {}: {e}", dir.join("truth.csv").display()),
+    })
+}
+
 /// Writes `pairs` of the standard rig's checkerboard pairs (10x7 squares of
 /// 20 mm, so 9x6 inner corners; pair 0 lies in the supply frame) and the rig's true
 /// calibration as `true_calib.yaml`, for `planrun camera calibrate`.

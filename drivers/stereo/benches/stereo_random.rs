@@ -1,0 +1,243 @@
+//! The stereo measurement on a randomised set (testset::random): every pair
+//! with its own rig, calibration error, look and scene. It prints the
+//! figures issue 15 asks for (by group of |β|: share measured, median, 99th
+//! percentile and max |β error|, 99th percentile |α error|), the reasons of
+//! the pairs declined, and the factor table: the same figures for the pairs
+//! with |β| ≥ 10° by thirds of each factor's range, so that a weakness shows
+//! where it is.
+//!
+//!     cargo bench -p planrun-stereo --bench stereo_random -- --pairs 500 --seed 2
+//!
+//! `--seed` picks the set (seed 1 is the set the pipeline was developed on;
+//! report on others); `--cases` prints every pair with its factors;
+//! `--vary NAME,NAME` varies only those factors (the others nominal);
+//! `--debug DIR` writes the debug images of the pairs with |β| ≥ 10° that
+//! were declined or are off by more than 0.5° to DIR/NNNN.
+
+use std::time::Instant;
+use stereo::debug::write_debug;
+use stereo::pipeline::{Options, Pipeline, Status, image_to_mat};
+use stereo::render::render_mean;
+use stereo::testset::{FACTORS, RandomCase, random_case};
+
+/// The value after `--name` on the command line.
+fn flag<T: std::str::FromStr>(args: &[String], name: &str) -> Option<T> {
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1))
+        .and_then(|s| s.parse().ok())
+}
+
+/// One pair's outcome.
+struct Row {
+    case: RandomCase,
+    status: Status,
+    reason: String,
+    beta_err: Option<f64>,
+    alpha_err: Option<f64>,
+    /// The stated standard errors of β and α.
+    sd: (Option<f64>, Option<f64>),
+}
+
+impl Row {
+    fn beta(&self) -> f64 {
+        self.case.case.specimen.bend.beta_deg
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let n: usize = flag(&args, "--pairs").unwrap_or(500);
+    let seed: u64 = flag(&args, "--seed").unwrap_or(2);
+    let show_cases = args.iter().any(|a| a == "--cases");
+    let debug_dir: Option<std::path::PathBuf> = flag(&args, "--debug");
+    let vary: Option<String> = flag(&args, "--vary");
+    let only: Option<Vec<&str>> = vary.as_deref().map(|v| v.split(',').collect());
+    let (mut render_s, mut measure_s) = (0.0, 0.0);
+    let mut rows = Vec::with_capacity(n);
+    for i in 0..n {
+        let case = random_case(i, seed, only.as_deref());
+        let t0 = Instant::now();
+        let (l, r) = render_mean(
+            &case.rig,
+            &case.case.specimen,
+            &case.cond,
+            case.case.seed,
+            1,
+        );
+        let t1 = Instant::now();
+        let mut pipeline =
+            Pipeline::new(case.calibration.clone(), Options::default()).expect("pipeline");
+        let (lm, rm) = (image_to_mat(&l).unwrap(), image_to_mat(&r).unwrap());
+        let t2 = Instant::now();
+        let (m, debug) = pipeline
+            .measure(&lm, &rm, debug_dir.is_some())
+            .expect("measure");
+        measure_s += t2.elapsed().as_secs_f64();
+        render_s += (t1 - t0).as_secs_f64();
+        let b = case.case.specimen.bend;
+        let row = Row {
+            status: m.status,
+            reason: m.reason.clone(),
+            beta_err: m.beta_deg.map(|x| x - b.beta_deg),
+            alpha_err: m.alpha_deg.map(|x| x - b.alpha_deg),
+            sd: (m.quality.beta_sd_deg, m.quality.alpha_sd_deg),
+            case,
+        };
+        let bad = row.beta().abs() >= 10.0
+            && (row.status != Status::Ok || row.beta_err.is_some_and(|e| e.abs() > 0.5));
+        if let (Some(dir), Some(d), true) = (&debug_dir, debug, bad) {
+            write_debug(&dir.join(format!("{i:04}")), &d, &m).expect("debug images");
+        }
+        if show_cases {
+            print_case(&row);
+        }
+        rows.push(row);
+    }
+    println!(
+        "\n{n} randomised pairs (seed {seed}), one grab each; rendering {:.2} s, measuring {:.3} s a pair",
+        render_s / n as f64,
+        measure_s / n as f64
+    );
+    print_groups(&rows);
+    print_declined(&rows);
+    print_factors(&rows);
+}
+
+fn opt(v: Option<f64>) -> String {
+    v.map_or("-".into(), |e| format!("{e:+.3}"))
+}
+
+fn print_case(r: &Row) {
+    let b = r.case.case.specimen.bend;
+    let factors: Vec<String> = FACTORS
+        .iter()
+        .zip(&r.case.factors)
+        .map(|(f, x)| format!("{}={x:.3}", f.name))
+        .collect();
+    println!(
+        "{:04} alpha {:6.1} beta {:6.1} -> {:>14} beta_err {:>7} alpha_err {:>7} sd {:>7} {:>7} | {} | {}",
+        r.case.index,
+        b.alpha_deg,
+        b.beta_deg,
+        r.status.as_str(),
+        opt(r.beta_err),
+        opt(r.alpha_err),
+        opt(r.sd.0),
+        opt(r.sd.1),
+        factors.join(" "),
+        r.reason
+    );
+}
+
+/// The `q` quantile (nearest rank) of some values.
+fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let k = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len());
+    v[k - 1]
+}
+
+/// Pairs, share measured, median / 99th percentile / max |β error|, 99th
+/// percentile |α error| of some rows.
+fn figures(rows: &[&Row]) -> String {
+    let eb: Vec<f64> = rows
+        .iter()
+        .filter_map(|r| r.beta_err.map(f64::abs))
+        .collect();
+    let ea: Vec<f64> = rows
+        .iter()
+        .filter_map(|r| r.alpha_err.map(f64::abs))
+        .collect();
+    format!(
+        "{:>5} {:>6.1}% {:>9.3} {:>9.3} {:>9.3} {:>9.3}",
+        rows.len(),
+        100.0 * eb.len() as f64 / rows.len().max(1) as f64,
+        quantile(eb.clone(), 0.5),
+        quantile(eb.clone(), 0.99),
+        quantile(eb, 1.0),
+        quantile(ea, 0.99),
+    )
+}
+
+const HEADER: &str = "pairs measured  med|b e|  p99|b e|  max|b e|  p99|a e|";
+
+fn print_groups(rows: &[Row]) {
+    println!("\n{:<20} {HEADER}", "|beta| group");
+    for (label, lo, hi) in [
+        ("|b| < 3", 0.0, 3.0),
+        ("3 <= |b| < 10", 3.0, 10.0),
+        ("10 <= |b| < 20", 10.0, 20.0),
+        ("20 <= |b| < 60", 20.0, 60.0),
+        ("60 <= |b| <= 80", 60.0, 80.1),
+        ("|b| >= 10", 10.0, 80.1),
+    ] {
+        let sel: Vec<&Row> = rows
+            .iter()
+            .filter(|r| r.beta().abs() >= lo && r.beta().abs() < hi)
+            .collect();
+        println!("{label:<20} {}", figures(&sel));
+    }
+    let over: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.beta_err.is_some_and(|e| e.abs() > 1.0))
+        .collect();
+    println!("pairs reported with |beta error| > 1.0 deg: {}", over.len());
+    for r in over {
+        print_case(r);
+    }
+}
+
+/// How many pairs each status declined, by |β| ≥ 10° or below.
+fn print_declined(rows: &[Row]) {
+    println!("\n{:<16} {:>9} {:>9}", "declined", "|b| >= 10", "|b| < 10");
+    for status in [
+        Status::TooFewPoints,
+        Status::NoSplit,
+        Status::BetaTooSmall,
+        Status::PoorFit,
+    ] {
+        let count = |big: bool| {
+            rows.iter()
+                .filter(|r| r.status == status && (r.beta().abs() >= 10.0) == big)
+                .count()
+        };
+        println!(
+            "{:<16} {:>9} {:>9}",
+            status.as_str(),
+            count(true),
+            count(false)
+        );
+    }
+}
+
+/// The figures of the |β| ≥ 10° pairs by thirds of each factor's range.
+fn print_factors(rows: &[Row]) {
+    println!(
+        "\nBy factor, pairs with |beta| >= 10 deg, each factor's range in thirds:\n{:<18} {:>17} {HEADER}",
+        "factor", "range"
+    );
+    let big: Vec<&Row> = rows.iter().filter(|r| r.beta().abs() >= 10.0).collect();
+    for (k, f) in FACTORS.iter().enumerate() {
+        for third in 0..3 {
+            let w = (f.hi - f.lo) / 3.0;
+            let (lo, hi) = (f.lo + w * third as f64, f.lo + w * (third + 1) as f64);
+            let sel: Vec<&Row> = big
+                .iter()
+                .copied()
+                .filter(|r| {
+                    let x = r.case.factors[k];
+                    x >= lo && (x < hi || third == 2)
+                })
+                .collect();
+            let name = if third == 0 { f.name } else { "" };
+            println!(
+                "{name:<18} {:>17} {}",
+                format!("{lo:.3}..{hi:.3}"),
+                figures(&sel)
+            );
+        }
+    }
+}

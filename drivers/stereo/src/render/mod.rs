@@ -1,0 +1,181 @@
+//! The simulated stereo camera: a pure-Rust ray caster that renders what the
+//! cell's camera would see of a bent specimen, from its own camera model
+//! (pinhole with OpenCV's distortion model, two toed-in cameras below the
+//! tape). `camera` has the optics and the rig, `scene` the tape (bent per
+//! docs/geometry.md by engine's `kinematics::Bend`, lit by a speckle
+//! projector beside the cameras), the supply unit and the background,
+//! `board` the checkerboards for testing `planrun camera calibrate`. This
+//! module makes images: the camera's response (vignetting, optical blur,
+//! gamma) and its sensor noise (`render_mean` averages several grabs of one
+//! still specimen). A rig's calibration is exactly what a calibration of its
+//! cameras should find, in the docs/geometry.md file format.
+
+mod board;
+mod camera;
+mod scene;
+
+pub use board::{Board, calibration_boards, calibration_boards_n, render_board};
+pub use camera::{Camera, Rig, RigGeometry};
+pub use scene::{Conditions, Specimen};
+pub(crate) use scene::{Scene, Surface, shade, surface_at};
+
+use super::par;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+/// An 8-bit grey image, row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Image {
+    pub width: u32,
+    pub height: u32,
+    pub data: Vec<u8>,
+}
+
+/// A camera's noiseless image from a function of the pixel, its rows split
+/// over the cores (`par`).
+fn noiseless(cam: &Camera, grey_at: impl Fn(u32, u32) -> f64 + Sync) -> Vec<f64> {
+    let w = cam.width;
+    let grey_at = &grey_at;
+    par::ranges(cam.height as usize, |rows| {
+        rows.flat_map(|v| (0..w).map(move |u| grey_at(u, v as u32)))
+            .collect::<Vec<f64>>()
+    })
+    .concat()
+}
+
+/// The lens and the camera's response to a noiseless irradiance image:
+/// vignetting, then optical blur, then the output gamma.
+fn respond(cam: &Camera, c: &Conditions, mut grey: Vec<f64>) -> Vec<f64> {
+    let (w, h) = (cam.width as usize, cam.height as usize);
+    if c.vignetting > 0.0 {
+        let corner2 = (w * w + h * h) as f64 / 4.0;
+        for (i, g) in grey.iter_mut().enumerate() {
+            let (x, y) = ((i % w) as f64 - cam.cx, (i / w) as f64 - cam.cy);
+            *g *= 1.0 - c.vignetting * (x * x + y * y) / corner2;
+        }
+    }
+    if c.blur_px > 0.0 {
+        grey = blur(&grey, w, h, c.blur_px);
+    }
+    if c.gamma != 1.0 {
+        for g in &mut grey {
+            *g = 255.0 * (g.max(0.0) / 255.0).powf(1.0 / c.gamma);
+        }
+    }
+    grey
+}
+
+/// A separable Gaussian blur (sd in px), the border replicated.
+fn blur(img: &[f64], w: usize, h: usize, sd: f64) -> Vec<f64> {
+    let r = (3.0 * sd).ceil() as isize;
+    let mut k: Vec<f64> = (-r..=r)
+        .map(|i| (-0.5 * (i as f64 / sd).powi(2)).exp())
+        .collect();
+    let sum: f64 = k.iter().sum();
+    k.iter_mut().for_each(|x| *x /= sum);
+    let pass = |src: &[f64], along_rows: bool| {
+        let (n, len) = if along_rows { (h, w) } else { (w, h) };
+        let at = |line: usize, j: usize| {
+            if along_rows {
+                line * w + j
+            } else {
+                j * w + line
+            }
+        };
+        let mut out = vec![0.0; src.len()];
+        for line in 0..n {
+            for j in 0..len {
+                let mut acc = 0.0;
+                for (t, &kt) in k.iter().enumerate() {
+                    let jj = (j as isize + t as isize - r).clamp(0, len as isize - 1) as usize;
+                    acc += kt * src[at(line, jj)];
+                }
+                out[at(line, j)] = acc;
+            }
+        }
+        out
+    };
+    pass(&pass(img, true), false)
+}
+
+/// One grab of a noiseless image: sensor noise, rounded to 8 bits. Each
+/// row's noise has its own seed, so the image does not depend on threads.
+fn grab(cam: &Camera, grey: &[f64], seed: u64, noise_sd: f64) -> Image {
+    let w = cam.width as usize;
+    let mut data = vec![0u8; grey.len()];
+    for (v, (out, g)) in data.chunks_mut(w).zip(grey.chunks(w)).enumerate() {
+        let mut rng =
+            ChaCha8Rng::seed_from_u64(seed ^ (v as u64).wrapping_mul(0x2545_F491_4F6C_DD1D));
+        for (px, &g) in out.iter_mut().zip(g) {
+            let z: f64 = StandardNormal.sample(&mut rng);
+            *px = (g + noise_sd * z).round().clamp(0.0, 255.0) as u8;
+        }
+    }
+    Image {
+        width: cam.width,
+        height: cam.height,
+        data,
+    }
+}
+
+/// An image from a function of the pixel (its noiseless grey value), with
+/// sensor noise.
+fn render_rows(
+    cam: &Camera,
+    seed: u64,
+    noise_sd: f64,
+    grey_at: impl Fn(u32, u32) -> f64 + Sync,
+) -> Image {
+    grab(cam, &noiseless(cam, grey_at), seed, noise_sd)
+}
+
+fn render_noiseless(rig: &Rig, cam: &Camera, s: &Specimen, c: &Conditions) -> Vec<f64> {
+    let scene = Scene::new(s);
+    let grey = noiseless(cam, |u, v| shade(rig, &scene, c, cam, u as f64, v as f64));
+    respond(cam, c, grey)
+}
+
+/// Renders one camera's image of a specimen.
+pub fn render(rig: &Rig, cam: &Camera, s: &Specimen, c: &Conditions, seed: u64) -> Image {
+    grab(cam, &render_noiseless(rig, cam, s, c), seed, c.noise_sd)
+}
+
+/// Renders the left and right images of a specimen.
+pub fn render_pair(rig: &Rig, s: &Specimen, c: &Conditions, seed: u64) -> (Image, Image) {
+    render_mean(rig, s, c, seed, 1)
+}
+
+/// The mean of `grabs` renderings of one still specimen, each with its own
+/// sensor noise (grab g draws with `seed` + g), rounded to 8 bits as a
+/// camera source's mean is. The scene is traced once: only the noise differs
+/// between grabs.
+pub fn render_mean(
+    rig: &Rig,
+    s: &Specimen,
+    cond: &Conditions,
+    seed: u64,
+    grabs: u32,
+) -> (Image, Image) {
+    let n = grabs.max(1);
+    let mean = |cam: &Camera, seed_of: &dyn Fn(u64) -> u64| {
+        let grey = render_noiseless(rig, cam, s, cond);
+        let mut sum = vec![0u32; grey.len()];
+        let mut last = None;
+        for g in 0..n as u64 {
+            let img = grab(cam, &grey, seed_of(seed.wrapping_add(g)), cond.noise_sd);
+            for (a, &b) in sum.iter_mut().zip(&img.data) {
+                *a += b as u32;
+            }
+            last = Some(img);
+        }
+        let mut img = last.expect("at least one grab");
+        if n > 1 {
+            for (px, &a) in img.data.iter_mut().zip(&sum) {
+                *px = ((a + n / 2) / n) as u8;
+            }
+        }
+        img
+    };
+    (mean(&rig.left, &|s| s), mean(&rig.right, &|s| s ^ 0x5EED))
+}
