@@ -184,6 +184,64 @@ fn bad_inputs_give_clear_errors_and_exit_codes() {
     std::fs::remove_dir_all(&d).unwrap();
 }
 
+/// `planrun render --random` writes pairs that each carry their own
+/// calibration and their truth with every factor; `planrun measure` on
+/// them either gives a number within 1° or declines with its reason.
+#[test]
+fn a_randomised_set_carries_its_calibrations_and_factors_and_is_measured() {
+    let d = scratch("random");
+    render(&d, &["--random", "3", "--seed", "5"]);
+    let truth = std::fs::read_to_string(d.join("truth.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = truth.lines().map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 4, "{truth}");
+    for col in [
+        "beta_deg",
+        "contrast",
+        "blur_px",
+        "calib_error",
+        "radius_mm",
+    ] {
+        assert!(rows[0].contains(&col), "{col}: {truth}");
+    }
+    let beta_col = rows[0].iter().position(|c| *c == "beta_deg").unwrap();
+    for (i, row) in rows[1..].iter().enumerate() {
+        assert_eq!(row.len(), rows[0].len());
+        let o = measure(
+            &d,
+            &d.join(format!("{i:04}_calib.yaml")),
+            &d.join(format!("{i:04}_left.png")),
+            &d.join(format!("{i:04}_right.png")),
+            &["--json"],
+        );
+        let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+        if v["status"] == "ok" {
+            let beta: f64 = row[beta_col].parse().unwrap();
+            let err = v["beta_deg"].as_f64().unwrap() - beta;
+            assert!(err.abs() < 1.0, "pair {i}: {v}");
+        } else {
+            assert_eq!(o.status.code(), Some(8), "{}", stderr(&o));
+            assert!(!v["reason"].as_str().unwrap().is_empty(), "{v}");
+        }
+    }
+    // A factor that does not exist is named, with the ones that do.
+    let o = planrun(&[
+        "render",
+        "--out",
+        &s(&d),
+        "--random",
+        "1",
+        "--vary",
+        "sharpness",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("sharpness") && stderr(&o).contains("blur_px"),
+        "{}",
+        stderr(&o)
+    );
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
 #[test]
 fn a_scene_without_tape_is_a_status_not_a_number() {
     let d = scratch("empty");

@@ -218,7 +218,10 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         for name in &a.vary {
             if !testset::FACTORS.iter().any(|f| f.name == name) {
                 let names: Vec<&str> = testset::FACTORS.iter().map(|f| f.name).collect();
-                anyhow::bail!("--vary: no factor `{name}` (factors: {})", names.join(", "));
+                return Err(crate::cmd::simulate::usage(format!(
+                    "--vary: no factor `{name}` (factors: {})",
+                    names.join(", ")
+                )));
             }
         }
         let vary: Vec<&str> = a.vary.iter().map(String::as_str).collect();

@@ -37,6 +37,8 @@ struct Row {
     alpha_err: Option<f64>,
     /// The stated standard errors of β and α.
     sd: (Option<f64>, Option<f64>),
+    /// The cloud's points, and the fixed and free sides'.
+    points: [usize; 3],
 }
 
 impl Row {
@@ -82,6 +84,11 @@ fn main() {
             beta_err: m.beta_deg.map(|x| x - b.beta_deg),
             alpha_err: m.alpha_deg.map(|x| x - b.alpha_deg),
             sd: (m.quality.beta_sd_deg, m.quality.alpha_sd_deg),
+            points: [
+                m.quality.points,
+                m.quality.fixed_points,
+                m.quality.free_points,
+            ],
             case,
         };
         let bad = row.beta().abs() >= 10.0
@@ -116,7 +123,7 @@ fn print_case(r: &Row) {
         .map(|(f, x)| format!("{}={x:.3}", f.name))
         .collect();
     println!(
-        "{:04} alpha {:6.1} beta {:6.1} -> {:>14} beta_err {:>7} alpha_err {:>7} sd {:>7} {:>7} | {} | {}",
+        "{:04} alpha {:6.1} beta {:6.1} -> {:>14} beta_err {:>7} alpha_err {:>7} sd {:>7} {:>7} pts {:?} | {} | {}",
         r.case.index,
         b.alpha_deg,
         b.beta_deg,
@@ -125,6 +132,7 @@ fn print_case(r: &Row) {
         opt(r.alpha_err),
         opt(r.sd.0),
         opt(r.sd.1),
+        r.points,
         factors.join(" "),
         r.reason
     );
