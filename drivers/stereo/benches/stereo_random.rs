@@ -206,6 +206,7 @@ fn print_declined(rows: &[Row]) {
         Status::NoSplit,
         Status::BetaTooSmall,
         Status::PoorFit,
+        Status::Uncertain,
     ] {
         let count = |big: bool| {
             rows.iter()

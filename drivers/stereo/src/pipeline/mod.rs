@@ -111,6 +111,10 @@ pub struct Options {
     pub bend_radius_max_mm: f64,
     /// |β| below this (or below 4 standard errors) is reported as too small.
     pub min_beta_deg: f64,
+    /// A measurement whose β standard error is above this is declined as
+    /// uncertain: three standard errors must stay within the 1° that no
+    /// measurement may miss by.
+    pub max_beta_sd_deg: f64,
 
     /// Below this |β|, α and l come from the split line, not the normals.
     pub normals_min_beta_deg: f64,
@@ -139,6 +143,7 @@ impl Default for Options {
             band_mm: 2.0,
             bend_radius_max_mm: 5.0,
             min_beta_deg: 3.0,
+            max_beta_sd_deg: 1.0 / 3.0,
 
             normals_min_beta_deg: 3.0,
             max_rms_mm: 1.2,
@@ -156,6 +161,7 @@ pub enum Status {
     NoSplit,
     BetaTooSmall,
     PoorFit,
+    Uncertain,
 }
 
 impl Status {
@@ -166,6 +172,7 @@ impl Status {
             Status::NoSplit => "no_split",
             Status::BetaTooSmall => "beta_too_small",
             Status::PoorFit => "poor_fit",
+            Status::Uncertain => "uncertain",
         }
     }
 }

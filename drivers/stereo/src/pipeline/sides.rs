@@ -243,6 +243,13 @@ impl Pipeline {
                 format!("|β| ≈ {beta_mag:.1}° is too small to resolve (below {resolvable:.1}°)");
             return Err((Status::BetaTooSmall, r));
         }
+        if beta_sd > o.max_beta_sd_deg {
+            let r = format!(
+                "β's standard error is {beta_sd:.2}° (at most {:.2}°): the images are too noisy, blurred or weakly textured for a reliable β",
+                o.max_beta_sd_deg
+            );
+            return Err((Status::Uncertain, r));
+        }
         let (l, alpha) = if beta_mag >= o.normals_min_beta_deg {
             q.direction_from = Some("normals");
             let Some((l, a, _)) = bend else {
