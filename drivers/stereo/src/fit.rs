@@ -49,6 +49,13 @@ impl Plane {
         Some((a.try_inverse()? * b, dir))
     }
 
+    /// A point's distance from the line where this plane crosses another
+    /// (`crossing`'s point and unit direction).
+    pub fn off_line(p: &P3, (at, dir): &(P3, P3)) -> f64 {
+        let r = p - at;
+        (r - dir * r.dot(dir)).norm()
+    }
+
     /// The same plane with its normal turned to point along `towards`.
     pub fn oriented(mut self, towards: &P3) -> Plane {
         if self.normal.dot(towards) < 0.0 {

@@ -2,8 +2,9 @@
 //! made reliable): rectify (only the region the tape can be in), semi-global
 //! block matching over the disparity range that region implies, segmentation
 //! of the tape by position (the matched points inside the region, the
-//! largest connected region of them, median-filtered disparity), sub-pixel refinement of each point's
-//! disparity, the point cloud in the supply frame, the split
+//! largest connected region of them, median-filtered disparity), sub-pixel
+//! refinement of each point's disparity, the point cloud in the supply
+//! frame, the split
 //! into the two sides and the plane fits (fit.rs), and (l, α, β) with their
 //! quality. A pair it cannot measure reliably gets a status and a reason
 //! instead of numbers.
@@ -115,7 +116,6 @@ pub struct Options {
     /// uncertain: three standard errors must stay within the 1° that no
     /// measurement may miss by.
     pub max_beta_sd_deg: f64,
-
     /// Below this |β|, α and l come from the split line, not the normals.
     pub normals_min_beta_deg: f64,
     /// A side whose plane residual is larger than this is no plane.
@@ -144,7 +144,6 @@ impl Default for Options {
             bend_radius_max_mm: 5.0,
             min_beta_deg: 3.0,
             max_beta_sd_deg: 1.0 / 3.0,
-
             normals_min_beta_deg: 3.0,
             max_rms_mm: 1.2,
             max_split_ratio: 0.5,

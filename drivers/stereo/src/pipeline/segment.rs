@@ -1,9 +1,10 @@
 //! Segmentation of the tape: the matcher's disparity median-filtered, the
 //! matched pixels whose points lie inside the tape's region (by geometry,
-//! not by grey value: the tape need not be the darkest thing in view), the largest connected
-//! region of them (eroded away from its border), the points to refine on a
-//! grid (dense on steep sides), their refined disparities and the point
-//! cloud in the supply frame.
+//! not by grey value: the tape need not be the darkest thing in view), the
+//! largest connected region of them (eroded away from its border), the
+//! points to refine on a grid (dense on steep sides), their refined
+//! disparities, kept where the two windows agree, and the point cloud in
+//! the supply frame.
 
 use super::Pipeline;
 use super::image::Grey;
@@ -64,8 +65,8 @@ fn to_point(m: &Matrix4<f64>, w: usize, i: usize, d: f64) -> P3 {
 }
 
 impl Pipeline {
-    /// Tape pixels: matched, not saturated, inside the region; the largest connected
-    /// region of them; their points in the supply frame.
+    /// Tape pixels: matched, not saturated, inside the region; the largest
+    /// connected region of them; their points in the supply frame.
     pub(super) fn segment(
         &self,
         left: &Mat,

@@ -207,16 +207,11 @@ impl Pipeline {
         let noise = p1.rms_mm.max(p2.rms_mm);
         // The bend zone's points lie on neither plane by the geometry.
         let zone = self.bend_zone_mm(beta_rad, mm_per_px);
-        let outside: Vec<&P3> = match p1.crossing(p2) {
-            Some((at, dir)) => cloud
-                .iter()
-                .filter(|p| {
-                    let r = *p - at;
-                    (r - dir * r.dot(&dir)).norm() > zone
-                })
-                .collect(),
-            None => cloud.iter().collect(),
-        };
+        let line = p1.crossing(p2);
+        let outside: Vec<&P3> = cloud
+            .iter()
+            .filter(|p| line.as_ref().is_none_or(|l| Plane::off_line(p, l) > zone))
+            .collect();
         let explained = outside
             .iter()
             .filter(|p| p1.distance(p).abs().min(p2.distance(p).abs()) < 4.0 * noise)
@@ -292,8 +287,8 @@ fn standard_errors(p1: &Plane, p2: &Plane, coarse_n: [usize; 2]) -> (f64, f64) {
 
 /// With a clear angle between the sides, each point goes to the plane it
 /// lies on; the bend zone about the planes' crossing (`zone_mm`) and the
-/// seam (near both) to neither. The sides' points, and
-/// their counts on the coarse grid.
+/// seam (near both) to neither. The sides' points, and their counts on the
+/// coarse grid.
 fn reassign(
     seg: &Seg,
     p1: &Plane,
@@ -320,11 +315,11 @@ fn reassign(
     }
     let classify = |k: usize| {
         let (p, i) = (&cloud[k], seg.pix[k]);
-        if let Some((at, dir)) = &line {
-            let r = p - at;
-            if (r - dir * r.dot(dir)).norm() <= zone_mm {
-                return 0u8;
-            }
+        if line
+            .as_ref()
+            .is_some_and(|l| Plane::off_line(p, l) <= zone_mm)
+        {
+            return 0u8;
         }
         // A point whose matching windows reach over the bend's seam
         // mixes both sides' depths: on a steep side that is several
