@@ -11,7 +11,7 @@ use sim::{SimCell, load_cell};
 use std::time::Instant;
 
 fn main() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/factorial_100k.yaml");
+    let path = "benches/factorial_100k.yaml";
     let plan = engine::plan::parse(path, &std::fs::read_to_string(path).unwrap()).unwrap();
     let cell_file = load_cell("sim").unwrap();
     engine::plan::check_against_cell(&plan, &cell_file.limits).unwrap();

@@ -269,7 +269,7 @@ fn a_scene_without_tape_is_a_status_not_a_number() {
 #[test]
 fn the_heat_sweep_on_the_stereo_sim_cell_chooses_as_the_ideal_one() {
     let d = scratch("sweep");
-    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let repo = std::env::current_dir().expect("the working directory");
     let sim = std::fs::read_to_string(repo.join("cells/sim.yaml")).unwrap();
     assert!(
         sim.contains("  mode: ideal "),

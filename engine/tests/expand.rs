@@ -33,7 +33,7 @@ fn render(file: &str) -> String {
 
 #[test]
 fn schedules_match_their_snapshots() {
-    let mut files: Vec<_> = std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/cases"))
+    let mut files: Vec<_> = std::fs::read_dir("tests/cases")
         .unwrap()
         .map(|e| e.unwrap().path())
         .filter(|p| p.extension().is_some_and(|e| e == "yaml"))
@@ -49,10 +49,7 @@ fn schedules_match_their_snapshots() {
 /// Properties every static design keeps, whatever its order.
 #[test]
 fn expansion_is_complete_balanced_and_reproducible() {
-    let file = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/cases/factorial_randomised.yaml"
-    );
+    let file = "tests/cases/factorial_randomised.yaml";
     let plan = parse(file, &std::fs::read_to_string(file).unwrap()).unwrap();
     let pts = points(&plan);
     assert_eq!(pts.len(), 2 * 4 * 2);

@@ -165,9 +165,9 @@ fn sources(root: &Path, dir: &Path, out: &mut Vec<(String, String)>) {
 
 #[test]
 fn engine_modules_use_only_their_layer_and_below_without_cycles() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let root = Path::new("src");
     let mut files = Vec::new();
-    sources(&root, &root, &mut files);
+    sources(root, root, &mut files);
     assert!(files.len() > 20, "read engine/src: {} files", files.len());
     let bad = violations(&files);
     assert!(bad.is_empty(), "layer violations:\n{}", bad.join("\n"));

@@ -14,13 +14,15 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 
 fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+    std::env::current_dir()
+        .expect("the working directory")
+        .join("..")
 }
 
 /// The fixture's run folder whose id ends with `-{name}-s3`.
 fn fixture(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/v1");
-    std::fs::read_dir(&dir)
+    let dir = Path::new("tests/fixtures/v1");
+    std::fs::read_dir(dir)
         .unwrap()
         .map(|e| e.unwrap().path())
         .find(|p| p.to_string_lossy().ends_with(&format!("-{name}-s3")))

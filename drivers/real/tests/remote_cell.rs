@@ -22,7 +22,7 @@ const FAST: &str =
     "connect_s: 1.0, reply_s: 0.5, ack_s: 0.5, motion_margin_s: 1.0, keepalive_period_s: 0.05";
 
 fn heat_sweep(on_fault: Option<&str>) -> Plan {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../plans/heat_sweep.yaml");
+    let path = "../../plans/heat_sweep.yaml";
     let mut text = std::fs::read_to_string(path).unwrap();
     if let Some(p) = on_fault {
         text = text.replace("on_fault: abort", &format!("on_fault: {p}"));

@@ -11,7 +11,7 @@ use sim::load_cell;
 use sim::simulate::{Options, simulate, summarise};
 
 fn plan_file(name: &str) -> String {
-    let path = format!("{}/../../plans/{name}", env!("CARGO_MANIFEST_DIR"));
+    let path = format!("../../plans/{name}");
     std::fs::read_to_string(path).unwrap()
 }
 

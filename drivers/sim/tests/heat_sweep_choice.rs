@@ -11,7 +11,7 @@ use sim::process::expected_beta;
 use sim::{SimCell, load_cell};
 
 fn plan() -> engine::plan::Plan {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../plans/heat_sweep.yaml");
+    let path = "../../plans/heat_sweep.yaml";
     parse(path, &std::fs::read_to_string(path).unwrap()).unwrap()
 }
 

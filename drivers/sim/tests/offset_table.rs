@@ -23,11 +23,8 @@ enum Variant {
 
 fn plan(v: Variant) -> Plan {
     let path = match v {
-        Variant::Auto => concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../plans/offset_table_auto.yaml"
-        ),
-        _ => concat!(env!("CARGO_MANIFEST_DIR"), "/../../plans/offset_table.yaml"),
+        Variant::Auto => "../../plans/offset_table_auto.yaml",
+        _ => "../../plans/offset_table.yaml",
     };
     let mut text = std::fs::read_to_string(path).unwrap();
     if v == Variant::Paper {
