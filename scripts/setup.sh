@@ -7,8 +7,8 @@
 #                             OpenCV's development files and clang for the
 #                             stereo measurement's opencv crate)
 #   scripts/setup.sh --test   also Chromium (Debian's), and Python with Polars,
-#                             pyarrow, DuckDB, jsonschema, PyYAML, Playwright
-#                             and python-can (its socketcand client)
+#                             pyarrow, DuckDB, jsonschema, PyYAML, Playwright,
+#                             python-can (its socketcand client) and cantools (the DBC test)
 #                             (driving that Chromium; it downloads no browser)
 #                             in a virtual environment, for the tests
 #
@@ -22,6 +22,8 @@ want_test=0
 need_apt=()
 command -v cc >/dev/null 2>&1 || need_apt+=(build-essential)
 command -v pkg-config >/dev/null 2>&1 || need_apt+=(pkg-config)
+# The Debian package (scripts/package.sh) declares its libraries with dpkg-shlibdeps.
+command -v dpkg-shlibdeps >/dev/null 2>&1 || need_apt+=(dpkg-dev)
 # The opencv crate binds Debian's OpenCV through libclang.
 pkg-config --exists opencv4 2>/dev/null || need_apt+=(libopencv-dev)
 command -v clang >/dev/null 2>&1 || need_apt+=(clang)
@@ -53,8 +55,8 @@ if [ "$want_test" = 1 ]; then
     echo "setup: creating the Python environment $venv" >&2
     python3 -m venv "$venv"
   fi
-  if ! "$venv/bin/python" -c "import polars, pyarrow, duckdb, jsonschema, yaml, playwright, can" >/dev/null 2>&1; then
-    echo "setup: installing polars, pyarrow, duckdb, jsonschema, pyyaml, playwright, python-can into $venv" >&2
-    "$venv/bin/python" -m pip install -q --disable-pip-version-check polars pyarrow duckdb jsonschema pyyaml playwright python-can
+  if ! "$venv/bin/python" -c "import polars, pyarrow, duckdb, jsonschema, yaml, playwright, can, cantools" >/dev/null 2>&1; then
+    echo "setup: installing polars, pyarrow, duckdb, jsonschema, pyyaml, playwright, python-can, cantools into $venv" >&2
+    "$venv/bin/python" -m pip install -q --disable-pip-version-check polars pyarrow duckdb jsonschema pyyaml playwright python-can cantools
   fi
 fi

@@ -4,10 +4,18 @@ use clap::{Args, Parser, Subcommand};
 use std::ffi::OsString;
 use std::path::PathBuf;
 
+/// `planrun --version`: the release and the commit it was built from.
+const LONG_VERSION: &str = concat!(
+    env!("CARGO_PKG_VERSION"),
+    " (commit ",
+    env!("PLANRUN_COMMIT"),
+    ")"
+);
+
 #[derive(Debug, Parser)]
 #[command(
     name = "planrun",
-    version,
+    version = LONG_VERSION,
     about = "Run declarative experiment plans on a CFRP tape bending cell"
 )]
 #[command(
@@ -16,6 +24,8 @@ use std::path::PathBuf;
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
+    #[command(flatten)]
+    pub log: crate::log::LogArgs,
 }
 
 #[derive(Debug, Subcommand)]
@@ -56,6 +66,16 @@ pub enum Command {
     Schema {
         #[arg(value_enum)]
         kind: SchemaKind,
+    },
+    /// Print the shell completion script for SHELL (e.g. `planrun completions bash > ~/.local/share/bash-completion/completions/planrun`).
+    Completions {
+        #[arg(value_enum)]
+        shell: clap_complete::Shell,
+    },
+    /// Write the man pages (planrun.1 and one per subcommand) into DIR.
+    Man {
+        #[arg(value_hint = clap::ValueHint::DirPath)]
+        dir: PathBuf,
     },
 }
 
@@ -154,6 +174,7 @@ pub struct ResumeArgs {
 #[derive(Debug, Args)]
 pub struct BendArgs {
     /// The geometry-file (YAML): bends in production order.
+    #[arg(value_hint = clap::ValueHint::FilePath)]
     pub geometry: PathBuf,
     /// Cell file (default: the embedded simulated cell).
     #[arg(long, value_name = "FILE")]
@@ -181,6 +202,7 @@ pub struct BendArgs {
 #[derive(Debug, Args)]
 pub struct ScheduleArgs {
     /// Folder of plans; those with a `schedule:` are run when due.
+    #[arg(value_hint = clap::ValueHint::DirPath)]
     pub dir: PathBuf,
     #[arg(long, value_name = "DIR", default_value = "runs")]
     pub out: PathBuf,
@@ -224,6 +246,7 @@ pub struct RunsArgs {
 #[derive(Debug, Args)]
 pub struct PlanArgs {
     /// The plan file (YAML).
+    #[arg(value_hint = clap::ValueHint::FilePath)]
     pub plan: PathBuf,
     /// Cell file to use instead of the plan's `cell:` (`sim` for the embedded simulated cell).
     #[arg(long, value_name = "FILE")]
@@ -251,7 +274,18 @@ pub struct RunArgs {
 /// `planrun PLAN ...` means `planrun run PLAN ...`.
 pub fn with_default_subcommand(args: impl Iterator<Item = OsString>) -> Vec<OsString> {
     let mut args: Vec<OsString> = args.collect();
-    if let Some(first) = args.get(1).and_then(|a| a.to_str()) {
+    // The log's options may come before the plan (`planrun -v PLAN`).
+    let mut at = 1;
+    while let Some(a) = args.get(at).and_then(|a| a.to_str()) {
+        match a {
+            "--log-format" => at += 2,
+            "-q" | "--quiet" | "--verbose" => at += 1,
+            _ if a.starts_with("--log-format=") => at += 1,
+            _ if a.len() > 1 && a.starts_with('-') && a[1..].chars().all(|c| c == 'v') => at += 1,
+            _ => break,
+        }
+    }
+    if let Some(first) = args.get(at).and_then(|a| a.to_str()) {
         // The subcommands' names, from their definitions, so a new one is
         // never mistaken for a plan file.
         let cmd = <Cli as clap::CommandFactory>::command();
@@ -261,8 +295,60 @@ pub fn with_default_subcommand(args: impl Iterator<Item = OsString>) -> Vec<OsSt
             .chain(["help"])
             .collect();
         if !first.starts_with('-') && !known.contains(&first) {
-            args.insert(1, "run".into());
+            args.insert(at, "run".into());
         }
     }
     args
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn expand(args: &[&str]) -> Vec<String> {
+        with_default_subcommand(args.iter().map(OsString::from))
+            .into_iter()
+            .map(|a| a.into_string().unwrap())
+            .collect()
+    }
+
+    #[test]
+    fn a_plan_as_first_word_is_run_also_after_the_log_options() {
+        assert_eq!(expand(&["planrun", "p.yaml"]), ["planrun", "run", "p.yaml"]);
+        assert_eq!(
+            expand(&[
+                "planrun",
+                "-vv",
+                "--log-format",
+                "json",
+                "-q",
+                "p.yaml",
+                "--json"
+            ]),
+            [
+                "planrun",
+                "-vv",
+                "--log-format",
+                "json",
+                "-q",
+                "run",
+                "p.yaml",
+                "--json"
+            ]
+        );
+        assert_eq!(
+            expand(&["planrun", "--log-format=text", "p.yaml"]),
+            ["planrun", "--log-format=text", "run", "p.yaml"]
+        );
+        // Subcommands and other options are left alone.
+        assert_eq!(
+            expand(&["planrun", "-v", "show", "p.yaml"]),
+            ["planrun", "-v", "show", "p.yaml"]
+        );
+        assert_eq!(expand(&["planrun", "--version"]), ["planrun", "--version"]);
+        // The expanded line parses.
+        let cli = Cli::try_parse_from(expand(&["planrun", "-v", "p.yaml"])).unwrap();
+        assert!(matches!(cli.command, Command::Run(_)));
+        assert_eq!(cli.log.verbose, 1);
+    }
 }

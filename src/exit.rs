@@ -27,12 +27,17 @@ pub fn finish(result: anyhow::Result<()>) -> ExitCode {
     let Err(e) = result else {
         return ExitCode::SUCCESS;
     };
-    if let Some(ended) = e.downcast_ref::<RunEnded>() {
-        eprintln!("planrun: {}", ended.message);
-        return ExitCode::from(ended.code);
+    let (code, message) = match e.downcast_ref::<RunEnded>() {
+        Some(ended) => (ended.code, ended.message.clone()),
+        None => (code_of(&e), format!("{e:#}")),
+    };
+    // Under a service manager the error is one more JSON line of the log.
+    if crate::log::is_json() {
+        tracing::error!(target: "planrun", exit_code = code, "{message}");
+    } else {
+        eprintln!("planrun: {message}");
     }
-    eprintln!("planrun: {e:#}");
-    ExitCode::from(code_of(&e))
+    ExitCode::from(code)
 }
 
 /// The exit code an error maps to (a run's own end carries its code).

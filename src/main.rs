@@ -5,6 +5,7 @@
 mod cli;
 mod cmd;
 mod exit;
+mod log;
 mod measurement;
 mod open;
 mod output;
@@ -15,6 +16,7 @@ use clap::Parser;
 
 fn main() -> std::process::ExitCode {
     let args = cli::Cli::parse_from(cli::with_default_subcommand(std::env::args_os()));
+    log::init(&args.log);
     // The one place stop signals are caught; see `stop`.
     let stop = if cmd::moves_cell(&args.command) {
         stop::Stop::install()

@@ -79,7 +79,7 @@ pub fn run_folder(run: &Path, out: &Path) -> anyhow::Result<RunDir> {
 
 /// The cell a cell file names, ready to run cycles on.
 pub fn cell(cfg: &CellFile, seed: u64) -> anyhow::Result<Box<dyn Cell>> {
-    Ok(match cfg.kind {
+    let cell: Box<dyn Cell> = match cfg.kind {
         CellKind::Sim => Box::new(SimCell::with_models(cfg.clone(), seed, &models())),
         CellKind::Remote => {
             Box::new(
@@ -89,7 +89,8 @@ pub fn cell(cfg: &CellFile, seed: u64) -> anyhow::Result<Box<dyn Cell>> {
                 })?,
             )
         }
-    })
+    };
+    Ok(Box::new(crate::log::LoggedCell(cell)))
 }
 
 /// A seed for runs that name none; it is recorded in the manifest, so the run

@@ -14,6 +14,8 @@ use sim::CellFile;
 use std::path::Path;
 
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+/// The commit this binary was built from (build.rs).
+pub const COMMIT: &str = env!("PLANRUN_COMMIT");
 
 /// How often a running run's report is refreshed.
 const REPORT_EVERY: std::time::Duration = std::time::Duration::from_secs(10);
@@ -25,8 +27,41 @@ pub struct Hooks {
     last_report: std::time::Instant,
 }
 
+/// A cycle's outcome in the log: a warning when it failed.
+fn log_cycle(c: &CycleRecord) {
+    use engine::record::CycleStatus;
+    macro_rules! cycle_event {
+        ($level:ident) => {
+            tracing::$level!(
+                target: "planrun::cycle",
+                cycle = c.seq,
+                point = c.point,
+                replicate = c.replicate,
+                status = c.status.as_str(),
+                phase = c.phase.as_str(),
+                preheat_s = c.preheat_s,
+                heating_s = c.heating_s,
+                beta_target_deg = c.beta_target_deg,
+                beta_measured_deg = c.measured_beta_deg,
+                beta_error_deg = c.beta_error_deg,
+                reason = c.reason.as_deref(),
+                "cycle {}: {}",
+                c.seq,
+                c.status.as_str()
+            )
+        };
+    }
+    match c.status {
+        CycleStatus::Ok | CycleStatus::Overheated => cycle_event!(info),
+        CycleStatus::MeasurementFailed | CycleStatus::Fault | CycleStatus::Scrap => {
+            cycle_event!(warn)
+        }
+    }
+}
+
 impl RunHooks for Hooks {
-    fn cycle_done(&mut self, _cycle: &CycleRecord) {
+    fn cycle_done(&mut self, cycle: &CycleRecord) {
+        log_cycle(cycle);
         self.bar.inc(1);
         // A long run keeps its report current, so it can be watched while it
         // runs; a report that cannot be written now is not worth stopping for.
@@ -59,6 +94,8 @@ pub struct Session {
     started: time::OffsetDateTime,
     pub journal: Journal,
     pub hooks: Hooks,
+    /// The run in the log: every line logged inside it names the run.
+    span: tracing::Span,
     /// Held while the run goes: one run per cell at a time.
     _lock: rundir::CellLock,
 }
@@ -88,6 +125,7 @@ impl Session {
             format_version: results::formats::FORMAT_VERSION,
             run_id: id.to_string(),
             program_version: VERSION.into(),
+            program_commit: Some(COMMIT.into()),
             plan_name: src.name.into(),
             plan_file: src.file.into(),
             plan_hash: src.hash.into(),
@@ -160,7 +198,7 @@ impl Session {
         json: bool,
         stop: &Stop,
     ) -> Session {
-        let bar = if json {
+        let bar = if json || crate::log::is_quiet() {
             ProgressBar::hidden()
         } else {
             ProgressBar::new(manifest.planned_cycles.unwrap_or(0) as u64)
@@ -173,6 +211,20 @@ impl Session {
             .progress_chars("=> "),
         );
         bar.set_message(manifest.plan_name.clone());
+        crate::log::set_bar(&bar);
+        let span = tracing::info_span!("run", run_id = %dir.id);
+        span.in_scope(|| {
+            tracing::info!(
+                target: "planrun::run",
+                plan = %manifest.plan_name,
+                cell = %manifest.cell_name,
+                seed = manifest.seed,
+                planned = manifest.planned_cycles,
+                resumed_after = manifest.cycles,
+                "run {} started",
+                dir.id
+            )
+        });
         let hooks = Hooks {
             bar,
             stop: stop.clone(),
@@ -185,8 +237,15 @@ impl Session {
             started,
             journal,
             hooks,
+            span,
             _lock: lock,
         }
+    }
+
+    /// Enters the run's span: until the guard drops, every log line names
+    /// the run (also what its end writes, after [`Session::record_cycles`]).
+    pub fn enter(&self) -> tracing::span::EnteredSpan {
+        self.span.clone().entered()
     }
 
     /// Syncs the journal and writes the cycle table: the cycles, and the
@@ -195,6 +254,7 @@ impl Session {
         self,
     ) -> anyhow::Result<(RunDir, Manifest, Vec<CycleRecord>, rundir::CellLock)> {
         self.hooks.bar.finish_and_clear();
+        crate::log::drop_bar();
         let cycles = self.journal.finish()?;
         let m = &self.manifest;
         let columns = RunColumns {
@@ -230,6 +290,18 @@ pub fn close(
     manifest.failed = summary.failed;
     manifest.write(&dir.file(rundir::MANIFEST))?;
     results::report::write(&dir.path)?;
+    tracing::info!(
+        target: "planrun::run",
+        status = %manifest.status,
+        reason = manifest.reason.as_deref(),
+        cycles = manifest.cycles,
+        measured = manifest.measured,
+        failed = manifest.failed,
+        params_written = manifest.params_written.as_deref(),
+        "run {} ended: {}",
+        dir.id,
+        manifest.status
+    );
     Ok(())
 }
 

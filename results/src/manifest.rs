@@ -17,6 +17,11 @@ pub struct Manifest {
     pub format_version: u32,
     pub run_id: String,
     pub program_version: String,
+    /// The commit planrun was built from (`-modified` when its sources were
+    /// not as committed; `unknown` when built without git). Absent in
+    /// manifests of older versions.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub program_commit: Option<String>,
     pub plan_name: String,
     pub plan_file: String,
     pub plan_hash: String,

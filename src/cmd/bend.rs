@@ -65,6 +65,7 @@ pub fn bend(args: &BendArgs, stop: &Stop) -> anyhow::Result<()> {
     };
     let mut sim = open::cell(&cell, seed)?;
     let mut session = Session::start(&args.out, &src, &cell, seed, args.json, stop)?;
+    let _run = session.enter();
     let summary = interpreter::run_program(
         &program,
         &mut *sim,

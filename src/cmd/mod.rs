@@ -12,6 +12,7 @@ pub mod resume;
 pub mod run;
 pub mod runs;
 pub mod schedule;
+pub mod shell;
 pub mod simulate;
 pub mod stereo;
 
@@ -46,5 +47,7 @@ pub fn dispatch(command: Command, stop: &Stop) -> anyhow::Result<()> {
         Command::Render(a) => stereo::render(&a),
         Command::Camera(a) => stereo::camera(&a),
         Command::Schema { kind } => runs::schema(kind),
+        Command::Completions { shell } => shell::completions(shell),
+        Command::Man { dir } => shell::man(&dir),
     }
 }

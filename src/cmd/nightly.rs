@@ -19,7 +19,6 @@ pub fn after_control_night(
     manifest: &Manifest,
     cycles: &[CycleRecord],
     summary: &RunSummary,
-    json: bool,
     stop: &Stop,
 ) -> anyhow::Result<()> {
     let out = dir.path.parent().unwrap_or(Path::new(".")).to_path_buf();
@@ -37,12 +36,15 @@ pub fn after_control_night(
         engine::design::rules::recalibration(c, &point, summary.status == RunStatus::Completed);
     if !recalibrate.is_empty() {
         for p in &recalibrate {
-            if !json {
-                eprintln!(
-                    "drift: EWMA {:+.2}° beyond ±{:.2}°: recalibrating with {p}",
-                    point.ewma_deg, point.limit_deg
-                );
-            }
+            tracing::warn!(
+                target: "planrun::control",
+                ewma_deg = point.ewma_deg,
+                limit_deg = point.limit_deg,
+                plan = %p,
+                "drift: EWMA {:+.2}° beyond ±{:.2}°: recalibrating with {p}",
+                point.ewma_deg,
+                point.limit_deg
+            );
             let before: Vec<String> = rundir::list(&out)?.into_iter().map(|(d, _)| d.id).collect();
             let args = RunArgs {
                 plan: PlanArgs {
@@ -71,22 +73,26 @@ pub fn after_control_night(
         point.recalibrated = failed.is_none();
     }
     results::ControlFile::write(&dir.path, &point)?;
-    if !json {
-        eprintln!(
-            "control: mean error {:+.2}° (n {}), EWMA {:+.2}° against ±{:.2}°: {}",
-            point.mean_error_deg,
-            point.n,
-            point.ewma_deg,
-            point.limit_deg,
-            if point.recalibrated {
-                "drift, recalibrated"
-            } else if point.signal {
-                "drift"
-            } else {
-                "in control"
-            }
-        );
-    }
+    let verdict = if point.recalibrated {
+        "drift, recalibrated"
+    } else if point.signal {
+        "drift"
+    } else {
+        "in control"
+    };
+    tracing::info!(
+        target: "planrun::control",
+        mean_error_deg = point.mean_error_deg,
+        n = point.n,
+        ewma_deg = point.ewma_deg,
+        limit_deg = point.limit_deg,
+        verdict,
+        "control: mean error {:+.2}° (n {}), EWMA {:+.2}° against ±{:.2}°: {verdict}",
+        point.mean_error_deg,
+        point.n,
+        point.ewma_deg,
+        point.limit_deg,
+    );
     match failed {
         Some(e) => Err(e),
         None => Ok(()),

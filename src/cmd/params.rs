@@ -25,6 +25,14 @@ pub fn params(args: &crate::cli::ParamsArgs) -> anyhow::Result<()> {
                 rundir::stamp(time::OffsetDateTime::now_utc())
             );
             let up = results::params::rollback(file, to.as_deref(), &stamp)?;
+            tracing::info!(
+                target: "planrun::params",
+                file = %up.path.display(),
+                to = to.as_deref(),
+                previous = up.previous.as_ref().map(|p| p.display().to_string()),
+                "{} rolled back",
+                up.path.display()
+            );
             println!(
                 "{} rolled back{}; the replaced version is kept as {}",
                 up.path.display(),

@@ -48,6 +48,7 @@ pub fn resume(args: &ResumeArgs, stop: &Stop) -> anyhow::Result<()> {
         .unwrap_or(0);
     let done = contents.cycles.len();
     let mut session = Session::resume(dir, manifest, &cell, contents.cycles, args.json, stop)?;
+    let _run = session.enter();
     for c in &scrapped {
         session.journal.add(c)?;
     }
@@ -90,7 +91,8 @@ fn cell_where_it_stopped(
             let mut sim = SimCell::with_models(cell.clone(), seed, &crate::measurement::models());
             engine::resume::replay(plan, ended, &mut sim)
                 .map_err(|e| anyhow::anyhow!("cannot resume {run_id}: {e}"))?;
-            Box::new(sim)
+            // The replay is not logged: its cycles ran, and were logged, before.
+            Box::new(crate::log::LoggedCell(Box::new(sim)))
         }
         sim::cellfile::CellKind::Remote => open::cell(cell, seed)?,
     })

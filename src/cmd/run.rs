@@ -38,6 +38,7 @@ pub fn run(args: &RunArgs, stop: &Stop) -> anyhow::Result<()> {
     // Opened before the run folder: a cell that cannot be reached leaves none.
     let mut sim = open::cell(&cell, seed)?;
     let mut session = Session::start(&args.out, &src, &cell, seed, args.json, stop)?;
+    let _run = session.enter();
     let summary = interpreter::run(
         &plan,
         &mut design,
@@ -89,6 +90,7 @@ impl End<'_> {
             results::OffsetsFile::write(&dir.path, &table, search.rounds())?;
             if let Some(target) = rules::offset_table_to_write(plan, search, completed) {
                 let up = results::params::write_offsets(Path::new(target), &table, &dir.id)?;
+                log_written("offset table", &up, &dir.id);
                 manifest.params_written = Some(up.path.display().to_string());
             }
         }
@@ -105,7 +107,6 @@ impl End<'_> {
                 &manifest,
                 &cycles,
                 &summary,
-                self.json,
                 self.stop,
             );
         }
@@ -176,7 +177,21 @@ fn write_params(
     let entries = rules::param_entries(plan, r, &dir.id, at);
     if !entries.is_empty() {
         let up = results::params::update(Path::new(target), &plan.material, entries, &dir.id)?;
+        log_written("parameter-file", &up, &dir.id);
         manifest.params_written = Some(up.path.display().to_string());
     }
     Ok(())
+}
+
+/// A parameter-file or offset table changed: the production program bends
+/// with it from now on.
+fn log_written(what: &str, up: &results::params::Updated, run_id: &str) {
+    tracing::info!(
+        target: "planrun::params",
+        file = %up.path.display(),
+        previous = up.previous.as_ref().map(|p| p.display().to_string()),
+        run_id,
+        "{what} {} written by run {run_id}",
+        up.path.display()
+    );
 }

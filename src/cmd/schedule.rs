@@ -70,14 +70,14 @@ fn scheduled(dir: &Path, out: &Path) -> anyhow::Result<Vec<Due>> {
         let text = match crate::open::read_text(&path) {
             Ok(t) => t,
             Err(e) => {
-                eprintln!("planrun schedule: skipping {e}");
+                tracing::warn!(target: "planrun::schedule", file = %path.display(), "skipping {e}");
                 continue;
             }
         };
         let plan = match engine::plan::parse(&path.display().to_string(), &text) {
             Ok(p) => p,
             Err(e) => {
-                eprintln!("planrun schedule: skipping {e}");
+                tracing::warn!(target: "planrun::schedule", file = %path.display(), "skipping {e}");
                 continue;
             }
         };
@@ -119,13 +119,24 @@ pub fn schedule(args: &ScheduleArgs, stop: &Stop) -> anyhow::Result<()> {
                     }
                     continue;
                 }
-                Some(at) => println!(
+                Some(at) => tracing::info!(
+                    target: "planrun::schedule",
+                    plan = %plan.name,
+                    due = %at.to_rfc3339(),
+                    schedule = %plan.expr,
                     "{}: due {} ({}): running",
                     plan.name,
                     at.to_rfc3339(),
                     plan.expr
                 ),
-                None => println!("{}: never ran ({}): running", plan.name, plan.expr),
+                None => tracing::info!(
+                    target: "planrun::schedule",
+                    plan = %plan.name,
+                    schedule = %plan.expr,
+                    "{}: never ran ({}): running",
+                    plan.name,
+                    plan.expr
+                ),
             }
             let run_args = RunArgs {
                 plan: PlanArgs {
@@ -143,7 +154,13 @@ pub fn schedule(args: &ScheduleArgs, stop: &Stop) -> anyhow::Result<()> {
             }
             // One plan failing does not stop the others, nor the service.
             if let Err(e) = result {
-                eprintln!("planrun schedule: {}: {e:#}", plan.name);
+                tracing::error!(
+                    target: "planrun::schedule",
+                    plan = %plan.name,
+                    exit_code = exit::code(&e),
+                    "{}: {e:#}",
+                    plan.name
+                );
                 failed.push((plan.name, e));
             }
         }

@@ -11,8 +11,11 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Output, Stdio};
 use std::time::{Duration, Instant};
 
+/// The repository: the package's folder, where cargo runs its tests. Not
+/// the compile-time `CARGO_MANIFEST_DIR`: clones that share a build folder
+/// (.ci/run) may reuse a test binary built in another clone.
 pub fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+    std::env::current_dir().expect("the working directory")
 }
 
 /// An empty folder of its own for test `name` (of the test file `file`).
@@ -284,4 +287,23 @@ impl Drop for Background {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
+}
+
+/// Whether the program `tool` is on PATH; a test that needs it skips itself
+/// when it is not, unless `required` and `PLANRUN_REQUIRE_ALL=1` (then the
+/// skip is a failure).
+pub fn tool_or_skip(test: &str, tool: &str, required: bool) -> bool {
+    let found = Command::new("sh")
+        .args(["-c", &format!("command -v {tool}")])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if found {
+        return true;
+    }
+    let message = format!("{test}: needs {tool}");
+    if required && std::env::var("PLANRUN_REQUIRE_ALL").is_ok_and(|v| v == "1") {
+        panic!("PLANRUN_REQUIRE_ALL=1 but {message}");
+    }
+    eprintln!("skipped: {message}");
+    false
 }

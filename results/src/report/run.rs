@@ -80,7 +80,10 @@ fn summary_table(o: &mut String, m: &Manifest, cycles: &[CycleRecord]) {
         esc(&m.material),
         esc(m.tape_batch.as_deref().unwrap_or("–")),
         m.seed,
-        esc(&m.program_version),
+        esc(&match &m.program_commit {
+            Some(c) => format!("{} ({c})", m.program_version),
+            None => m.program_version.clone(),
+        }),
         esc(m.params_written.as_deref().unwrap_or("not written"))
     );
 }
