@@ -25,6 +25,10 @@ limits:
   l_mm: {min: 20.0, max: 250.0}
   length_mm: {min: 40.0, max: 300.0}
 
+# The tape the supply unit is loaded with (cross-section, mm): a CAD shape's
+# width must match it (`planrun geometry from-cad`); exported preforms have it.
+tape: {width_mm: 30.0, thickness_mm: 0.25}
+
 # Planned durations of the motions, s: each step's deadline is its planned
 # duration plus the timeouts below. Measure them on the cell.
 timing:

@@ -19,6 +19,10 @@ limits:
   l_mm: {min: 20.0, max: 250.0}
   length_mm: {min: 40.0, max: 300.0}
 
+# The tape the supply unit is loaded with (cross-section, mm): a CAD shape's
+# width must match it (`planrun geometry from-cad`); exported preforms have it.
+tape: {width_mm: 30.0, thickness_mm: 0.25}
+
 # Wall-clock seconds per simulated second: 0 runs as fast as it can, 1 in
 # real time (for demonstrations, and tests that must catch a run mid-cycle).
 real_time: 0.0

@@ -8,7 +8,8 @@
 #                             stereo measurement's opencv crate)
 #   scripts/setup.sh --test   also Chromium (Debian's), and Python with Polars,
 #                             pyarrow, DuckDB, jsonschema, PyYAML, Playwright,
-#                             python-can (its socketcand client) and cantools (the DBC test)
+#                             python-can (its socketcand client), cantools (the DBC test)
+#                             and CadQuery (OpenCascade, for the STEP tests)
 #                             (driving that Chromium; it downloads no browser)
 #                             in a virtual environment, for the tests
 #
@@ -34,6 +35,9 @@ if [ "$want_test" = 1 ]; then
   python3 -c "import ensurepip, venv" >/dev/null 2>&1 || need_apt+=(python3-venv)
   # The report tests render pages in Debian's Chromium.
   [ -x /usr/bin/chromium ] || need_apt+=(chromium)
+  # CadQuery's OpenCascade (the STEP tests) links libGL and libX11.
+  dpkg-query -W -f='${Status}' libgl1 2>/dev/null | grep -q "install ok installed" || need_apt+=(libgl1)
+  dpkg-query -W -f='${Status}' libx11-6 2>/dev/null | grep -q "install ok installed" || need_apt+=(libx11-6)
 fi
 
 if [ ${#need_apt[@]} -gt 0 ]; then
@@ -55,8 +59,8 @@ if [ "$want_test" = 1 ]; then
     echo "setup: creating the Python environment $venv" >&2
     python3 -m venv "$venv"
   fi
-  if ! "$venv/bin/python" -c "import polars, pyarrow, duckdb, jsonschema, yaml, playwright, can, cantools" >/dev/null 2>&1; then
-    echo "setup: installing polars, pyarrow, duckdb, jsonschema, pyyaml, playwright, python-can, cantools into $venv" >&2
-    "$venv/bin/python" -m pip install -q --disable-pip-version-check polars pyarrow duckdb jsonschema pyyaml playwright python-can cantools
+  if ! "$venv/bin/python" -c "import polars, pyarrow, duckdb, jsonschema, yaml, playwright, can, cantools, cadquery" >/dev/null 2>&1; then
+    echo "setup: installing polars, pyarrow, duckdb, jsonschema, pyyaml, playwright, python-can, cantools, cadquery into $venv" >&2
+    "$venv/bin/python" -m pip install -q --disable-pip-version-check polars pyarrow duckdb jsonschema pyyaml playwright python-can cantools cadquery
   fi
 fi

@@ -40,6 +40,8 @@ pub enum Command {
     Resume(ResumeArgs),
     /// The production bending program: bend a preform from a geometry-file.
     Bend(BendArgs),
+    /// Geometry-files and CAD: `from-cad` makes one from a STEP file or a centre line, `export` writes a preform to STEP or STL.
+    Geometry(GeometryArgs),
     /// List the runs: id, plan, start, specimens, status, choice.
     Runs(RunsArgs),
     /// The parameter-file's (or offset table's) versions: history and rollback.
@@ -197,6 +199,61 @@ pub struct BendArgs {
     pub out: PathBuf,
     #[arg(long)]
     pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct GeometryArgs {
+    #[command(subcommand)]
+    pub command: GeometryCommand,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum GeometryCommand {
+    /// A geometry-file from the tape's mid-surface in CAD: a STEP file (a sheet of planar faces) or a centre line with normals (CSV, JSON).
+    FromCad(FromCadArgs),
+    /// The preform of a geometry-file as CAD: its mid-surface as STEP, the tape with its thickness as STL.
+    Export(ExportArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct FromCadArgs {
+    /// The CAD file: `.step`/`.stp`, or a centre line `.csv`/`.json`.
+    #[arg(value_hint = clap::ValueHint::FilePath)]
+    pub input: PathBuf,
+    /// The geometry-file to write.
+    #[arg(long, value_name = "FILE", value_hint = clap::ValueHint::FilePath)]
+    pub out: PathBuf,
+    /// The tape's material (the parameter-file it is bent with: params/MATERIAL.yaml).
+    #[arg(long)]
+    pub material: String,
+    /// The geometry's name (default: the output file's name).
+    #[arg(long)]
+    pub name: Option<String>,
+    /// Cell file whose tape and limits the shape must fit (default: the embedded simulated cell).
+    #[arg(long, value_name = "FILE")]
+    pub cell: Option<String>,
+    /// The STEP face (its entity number, e.g. 123 for #123) the tape starts with (default: the end face listed first).
+    #[arg(long, value_name = "ID")]
+    pub start: Option<u64>,
+    /// How far the preform of the bends found may be from the CAD tape, mm.
+    #[arg(long, default_value_t = 0.05, value_name = "MM")]
+    pub tolerance_mm: f64,
+}
+
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// The geometry-file (YAML).
+    #[arg(value_hint = clap::ValueHint::FilePath)]
+    pub geometry: PathBuf,
+    /// Write the preform's mid-surface as a STEP file (AP214).
+    #[arg(long, value_name = "FILE", value_hint = clap::ValueHint::FilePath)]
+    pub step: Option<PathBuf>,
+    /// Write the preform, with the tape's thickness, as an STL file.
+    #[arg(long, value_name = "FILE", value_hint = clap::ValueHint::FilePath)]
+    pub stl: Option<PathBuf>,
+    /// Cell file whose tape (width, thickness) the preform has (default: the embedded simulated cell).
+    #[arg(long, value_name = "FILE")]
+    pub cell: Option<String>,
 }
 
 #[derive(Debug, Args)]

@@ -59,6 +59,9 @@ fn code_of(e: &anyhow::Error) -> u8 {
                 sim::Error::CellFile(_) | sim::Error::Unavailable { .. } => INVALID,
             };
         }
+        if cause.downcast_ref::<cad::Error>().is_some() {
+            return INVALID;
+        }
         if let Some(real::Error::Open { .. }) = cause.downcast_ref::<real::Error>() {
             return CELL;
         }

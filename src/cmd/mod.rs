@@ -5,6 +5,7 @@
 pub mod bend;
 pub mod cell;
 pub mod choose;
+pub mod geometry;
 pub mod nightly;
 pub mod params;
 pub mod plan;
@@ -35,6 +36,7 @@ pub fn dispatch(command: Command, stop: &Stop) -> anyhow::Result<()> {
         Command::Show(a) => plan::show(&a),
         Command::Resume(a) => resume::resume(&a, stop),
         Command::Bend(a) => bend::bend(&a, stop),
+        Command::Geometry(a) => geometry::geometry(&a),
         Command::Runs(a) => runs::runs(&a),
         Command::Params(a) => params::params(&a),
         Command::Schedule(a) => schedule::schedule(&a, stop),

@@ -28,6 +28,10 @@ pub struct CellFile {
     pub kind: CellKind,
     #[serde(default)]
     pub limits: CellLimits,
+    /// The tape the supply unit is loaded with: what a CAD shape's width
+    /// must match (`planrun geometry from-cad`) and exported preforms have.
+    #[serde(default)]
+    pub tape: Tape,
     #[serde(default)]
     pub timing: Timing,
     #[serde(default)]
@@ -253,6 +257,27 @@ impl Default for Environment {
     }
 }
 
+/// The tape's cross-section, mm.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Tape {
+    /// Default 30 (the source paper's UD tape).
+    #[schemars(extend("exclusiveMinimum" = 0))]
+    pub width_mm: f64,
+    /// Default 0.25.
+    #[schemars(extend("exclusiveMinimum" = 0))]
+    pub thickness_mm: f64,
+}
+
+impl Default for Tape {
+    fn default() -> Self {
+        Tape {
+            width_mm: 30.0,
+            thickness_mm: 0.25,
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Batch {
@@ -368,6 +393,14 @@ fn check(c: &CellFile, text: &str) -> Vec<Issue> {
         );
     }
     check_limits(c, &mut bad);
+    for (k, v) in [
+        ("width_mm", c.tape.width_mm),
+        ("thickness_mm", c.tape.thickness_mm),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            bad(&format!("tape.{k}"), format!("must be positive (got {v})"));
+        }
+    }
     check_timing(c, &mut bad);
     check_process(c, &mut bad);
     check_environment(c, &mut bad);
