@@ -238,6 +238,9 @@ pub struct FromCadArgs {
     /// How far the preform of the bends found may be from the CAD tape, mm.
     #[arg(long, default_value_t = 0.05, value_name = "MM")]
     pub tolerance_mm: f64,
+    /// Also write an HTML page: the CAD tape and the preform in 3-D, the bends, the distance.
+    #[arg(long, value_name = "FILE", value_hint = clap::ValueHint::FilePath)]
+    pub report: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]

@@ -457,8 +457,21 @@ fn a_tape_folded_by_opencascade_gives_its_bends() {
                 "occ.yaml",
                 "--material",
                 "TC960",
+                "--report",
+                "occ.html",
             ],
         ));
+        // The page draws the CAD tape and the preform found, a facet each
+        // per segment, and says how far apart they are.
+        let page = std::fs::read_to_string(dir.join("occ.html")).unwrap();
+        for class in ["planned", "measured"] {
+            assert_eq!(
+                page.matches(&format!("<polygon class=\"{class}\"")).count(),
+                want.len() + 1,
+                "{i}: {class}"
+            );
+        }
+        assert!(page.contains("mm</b> from the CAD tape"), "{i}");
         let (got, got_tail) = bends_of(&dir.join("occ.yaml"));
         assert_eq!(got.len(), want.len(), "{i}: {said}");
         for (a, w) in got.iter().zip(want) {
@@ -518,4 +531,103 @@ fn opencascade_reads_an_exported_preform_as_one_shell_of_the_tapes_area() {
             30.0 * length
         );
     }
+}
+
+/// A preform made from STEP is bent on the simulated cell: the run writes
+/// the measured preform as STEP (read back, it is the bends as measured), and
+/// its report draws both preforms in 3-D with their distance and the
+/// per-bend figures, as Chromium shows it.
+#[test]
+fn a_preform_from_step_is_bent_and_its_report_draws_it() {
+    let dir = scratch("bend");
+    common::write_params(&dir);
+    let zigzag = repo()
+        .join("plans/geometry/zigzag.yaml")
+        .display()
+        .to_string();
+    ok(&planrun(
+        &dir,
+        &["geometry", "export", &zigzag, "--step", "zigzag.step"],
+    ));
+    ok(&planrun(
+        &dir,
+        &[
+            "geometry",
+            "from-cad",
+            "zigzag.step",
+            "--out",
+            "part.yaml",
+            "--material",
+            "TC960",
+        ],
+    ));
+    let j = common::json(&planrun(
+        &dir,
+        &["bend", "part.yaml", "--seed", "3", "--json"],
+    ));
+    assert_eq!(j["status"], "completed");
+    let run = dir.join(j["run_dir"].as_str().unwrap());
+    // The measured preform, read back, is the journal's measured bends
+    // (on a cell that takes its tape: measured, it may be a little longer
+    // than the 300 mm planned).
+    let measured = run.join("measured.step").display().to_string();
+    let sim = std::fs::read_to_string(repo().join("cells/sim.yaml")).unwrap();
+    let long = sim.replace(
+        "length_mm: {min: 40.0, max: 300.0}",
+        "length_mm: {min: 40.0, max: 400.0}",
+    );
+    assert_ne!(sim, long);
+    std::fs::write(dir.join("long.yaml"), long).unwrap();
+    ok(&planrun(
+        &dir,
+        &[
+            "geometry",
+            "from-cad",
+            &measured,
+            "--out",
+            "measured.yaml",
+            "--material",
+            "TC960",
+            "--cell",
+            "long.yaml",
+            "--tolerance-mm",
+            "0.01",
+        ],
+    ));
+    let (got, _) = bends_of(&dir.join("measured.yaml"));
+    let cycles = common::journal_cycles(&run);
+    assert_eq!(got.len(), cycles.len());
+    for (g, c) in got.iter().zip(&cycles) {
+        for (v, key) in [
+            (g.l_mm, "measured_l_mm"),
+            (g.alpha_deg, "measured_alpha_deg"),
+            (g.beta_deg, "measured_beta_deg"),
+        ] {
+            let want = c[key].as_f64().unwrap();
+            assert!(
+                (v - want).abs() < 1e-3,
+                "{key}: {v} from measured.step, {want} measured"
+            );
+        }
+    }
+    let Some(py) = common::python_or_skip("geometry: the bend run's report") else {
+        return;
+    };
+    let report = run.join("report.html");
+    let out = std::process::Command::new(py)
+        .arg(repo().join("tests/report_check.py"))
+        .arg(format!(
+            "{}:1:{}:{}",
+            report.display(),
+            cycles.len(),
+            cycles.len() + 1
+        ))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
 }

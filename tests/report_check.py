@@ -3,7 +3,10 @@ and checks each page: no console errors, no request leaving the page (no
 network), its plots and its cycle table present; a screenshot of each is
 saved beside the report.
 
-usage: python3 tests/report_check.py REPORT.html:MIN_PLOTS:CYCLES ...
+usage: python3 tests/report_check.py REPORT.html:MIN_PLOTS:CYCLES[:FACETS] ...
+
+With FACETS (a bend run's), the page also draws the preform in 3-D, planned
+and measured with FACETS facets each, and states their distance.
 Prints one line per report; exits non-zero on the first failure.
 """
 import sys
@@ -17,7 +20,7 @@ failures = []
 with sync_playwright() as p:
     browser = p.chromium.launch(executable_path="/usr/bin/chromium", headless=True, args=ARGS)
     for spec in sys.argv[1:]:
-        path, min_plots, cycles = spec.rsplit(":", 2)
+        path, min_plots, cycles, *facets = spec.split(":")
         page = browser.new_page(viewport={"width": 1200, "height": 900})
         errors, external = [], []
         page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
@@ -39,6 +42,19 @@ with sync_playwright() as p:
             problems.append(f"{plots} plots ({drawn} marks), want at least {min_plots}")
         if rows != int(cycles):
             problems.append(f"{rows} cycle rows, want {cycles}")
+        if facets:
+            for kind in ("planned", "measured"):
+                n = page.locator(f"svg.preform3d polygon.{kind}").count()
+                if n != int(facets[0]):
+                    problems.append(f"{n} {kind} facets in the 3-D preform, want {facets[0]}")
+            box = page.locator("svg.preform3d").bounding_box()
+            if not box or box["width"] < 300:
+                problems.append(f"the 3-D preform is not shown ({box})")
+            said = page.locator("p.preform-distance").inner_text() if page.locator("p.preform-distance").count() else ""
+            if "from the planned one" not in said:
+                problems.append(f"no distance between the preforms: {said!r}")
+            if page.locator("table.preform tr").count() != int(facets[0]):
+                problems.append("the per-bend table lacks rows")
         print(f"{path}: {plots} plots, {rows} cycle rows, screenshot {shot}" + (f" FAILED {problems}" if problems else ""))
         failures += problems
         page.close()

@@ -28,6 +28,8 @@ pub struct FromCad {
     /// vertex), to name in messages.
     pub sources: Vec<Where>,
     pub faces: usize,
+    /// The CAD file's facets, in order from the tape's start.
+    pub facets: Vec<crate::Facet>,
 }
 
 fn is_polyline(file: &str) -> bool {
@@ -116,6 +118,7 @@ pub fn from_cad(file: &str, text: &str, o: &Options) -> Result<FromCad, Error> {
         extracted,
         sources,
         faces: c.facets.len(),
+        facets: c.facets,
     })
 }
 

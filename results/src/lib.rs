@@ -9,6 +9,7 @@ pub mod formats;
 pub mod journal;
 pub mod manifest;
 pub mod params;
+pub mod preform;
 pub mod report;
 pub mod rundir;
 pub mod simtable;

@@ -73,6 +73,18 @@ pub fn bend(args: &BendArgs, stop: &Stop) -> anyhow::Result<()> {
         &mut session.hooks,
     );
     let (dir, mut manifest, cycles, _lock) = session.record_cycles()?;
+    // The preform as bent, from each bend's measured l, α, β, for the
+    // designer to lay against the CAD.
+    if let Some(r) = results::preform::of_bend_run(&file, &text, &cell.source, &cycles) {
+        let now = results::rfc3339(time::OffsetDateTime::now_utc());
+        let step = cad::step::write(
+            &format!("{}-measured", geometry.name),
+            &r.measured,
+            &format!("planrun {}", crate::session::VERSION),
+            &now,
+        );
+        results::rundir::write_atomic(&dir.file("measured.step"), step.as_bytes())?;
+    }
     session::close(
         &dir,
         &mut manifest,

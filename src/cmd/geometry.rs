@@ -69,6 +69,12 @@ fn from_cad(a: &FromCadArgs) -> anyhow::Result<()> {
     engine::geometry::parse(&a.out.display().to_string(), &yaml)
         .context("the geometry-file made from the CAD file")?;
     results::rundir::write_atomic(&a.out, yaml.as_bytes())?;
+    if let Some(page) = &a.report {
+        results::rundir::write_atomic(
+            page,
+            results::report::from_cad_page(&file, &found).as_bytes(),
+        )?;
+    }
     let e = &found.extracted;
     println!(
         "{}: {} faces, tape {:.3} mm wide, {:.3} mm long: {} bends",
@@ -94,6 +100,9 @@ fn from_cad(a: &FromCadArgs) -> anyhow::Result<()> {
         e.tail_mm, e.distance_mm
     );
     println!("written: {}", a.out.display());
+    if let Some(page) = &a.report {
+        println!("report: {}", page.display());
+    }
     Ok(())
 }
 

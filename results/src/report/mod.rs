@@ -9,9 +9,11 @@
 mod history;
 mod html;
 mod plots;
+mod preform;
 mod run;
 
 pub use history::write_history;
+pub use preform::from_cad_page;
 pub use run::render;
 
 use crate::formats::{ChoiceFile, ControlFile, OffsetsFile};

@@ -37,6 +37,11 @@ pub fn render(d: &RunData) -> String {
     if let Some(c) = &d.choice {
         fits_section(&mut o, c);
     }
+    if let Some(r) =
+        crate::preform::of_bend_run(&m.plan_file, &m.plan_text, &m.cell_text, &d.cycles)
+    {
+        super::preform::section(&mut o, &r);
+    }
     cycles_section(&mut o, &d.cycles);
     let _ = write!(
         o,
