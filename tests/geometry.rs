@@ -567,6 +567,7 @@ fn a_preform_from_step_is_bent_and_its_report_draws_it() {
     ));
     assert_eq!(j["status"], "completed");
     let run = dir.join(j["run_dir"].as_str().unwrap());
+    assert!(run.join("measured.stl").is_file());
     // The measured preform, read back, is the journal's measured bends
     // (on a cell that takes its tape: measured, it may be a little longer
     // than the 300 mm planned).

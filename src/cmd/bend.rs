@@ -84,6 +84,8 @@ pub fn bend(args: &BendArgs, stop: &Stop) -> anyhow::Result<()> {
             &now,
         );
         results::rundir::write_atomic(&dir.file("measured.step"), step.as_bytes())?;
+        let stl = cad::stl::write(&geometry.name, &r.measured, r.thickness_mm);
+        results::rundir::write_atomic(&dir.file("measured.stl"), stl.as_bytes())?;
     }
     session::close(
         &dir,
