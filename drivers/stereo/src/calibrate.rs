@@ -39,11 +39,10 @@ pub struct Timings {
     pub stereo_s: f64,
 }
 
-/// The width the board is first looked for at, px: the search there takes
-/// a millisecond where it finds the board and a fifth of a second where it
-/// does not. On 1280x720 images it finds only large boards (squares of
-/// 10 px and less are often missed): the others go through
-/// `board_in_view`.
+/// The width the board is first looked for at, px, by the sector-based
+/// search (about 20 ms on a 1280x720 image shrunk to it); where it does not
+/// find the whole board there, it looks at twice the width, up to the full
+/// image (`board_in_view`).
 const SEARCH_WIDTH_PX: i32 = 320;
 
 /// `grey` shrunk by `scale` (area averaging).
@@ -97,12 +96,12 @@ fn board_in_view(grey: &Mat, pattern: Size, mut scale: f64) -> Result<bool, Erro
 }
 
 /// The board's inner corners, refined to a tenth of a pixel, or None if the
-/// whole board is not in view. They are searched for on the image shrunk to
-/// `SEARCH_WIDTH_PX` and refined on the full image (cv::cornerSubPix
-/// converges from the shrunk image's few pixels off). Where the shrunk image
-/// shows no board, the full image is searched only if the sector-based
-/// search finds one, since the classic search is slow where the board is
-/// partly in view.
+/// whole board is not in view. The sector-based search decides that first:
+/// the classic search, whose corner order the supply frame's pose follows,
+/// can take seconds on an image showing part of the board, and a fifth of a
+/// second to give up on a board too small for it; on a whole board in view
+/// it takes a few milliseconds on the image halved. cv::cornerSubPix then
+/// refines the corners on the full image.
 fn corners(img: &Mat, pattern: Size) -> Result<Option<Vector<Point2f>>, Error> {
     let grey = match img.channels() {
         3 | 4 => {
@@ -118,21 +117,20 @@ fn corners(img: &Mat, pattern: Size) -> Result<Option<Vector<Point2f>>, Error> {
         _ => img.try_clone().map_err(cv)?,
     };
     let scale = (SEARCH_WIDTH_PX as f64 / grey.cols() as f64).min(1.0);
-    let mut pts = if scale < 1.0 {
-        let small = shrink(&grey, scale)?;
-        let (sx, sy) = (
-            grey.cols() as f32 / small.cols() as f32,
-            grey.rows() as f32 / small.rows() as f32,
-        );
-        classic(&small, pattern)?.map(|p| {
+    if !board_in_view(&grey, pattern, scale)? {
+        return Ok(None);
+    }
+    // The whole board is in view: the classic search is quick, and quicker
+    // on the image halved (its squares still a dozen pixels and more).
+    let mut pts = None;
+    if grey.cols() >= 2 * SEARCH_WIDTH_PX {
+        pts = classic(&shrink(&grey, 0.5)?, pattern)?.map(|p| {
             p.iter()
-                .map(|q| Point2f::new((q.x + 0.5) * sx - 0.5, (q.y + 0.5) * sy - 0.5))
+                .map(|q| Point2f::new((q.x + 0.5) * 2.0 - 0.5, (q.y + 0.5) * 2.0 - 0.5))
                 .collect::<Vector<Point2f>>()
-        })
-    } else {
-        classic(&grey, pattern)?
-    };
-    if pts.is_none() && scale < 1.0 && board_in_view(&grey, pattern, scale)? {
+        });
+    }
+    if pts.is_none() {
         pts = classic(&grey, pattern)?;
     }
     let Some(mut pts) = pts else {
