@@ -42,7 +42,13 @@ fi
 [ -x "$bin" ] || { echo "package: $bin is not an executable" >&2; exit 1; }
 out="${out:-$target/debian}"
 
-version="$(sed -n 's/^version = "\(.*\)"/\1/p' Cargo.toml | head -1)-1"
+# The release, and in a git clone the commit's time and id, so that each
+# build of a later commit is an upgrade to apt (0.1.0+git20261219.232418.c3d1a8d-1).
+version="$(sed -n 's/^version = "\(.*\)"/\1/p' Cargo.toml | head -1)"
+if commit="$(git rev-parse --short HEAD 2>/dev/null)"; then
+  version="$version+git$(TZ=UTC git log -1 --format=%cd --date=format-local:%Y%m%d.%H%M%S).$commit"
+fi
+version="$version-1"
 arch="$(dpkg --print-architecture)"
 stage="$(mktemp -d)"
 trap 'rm -rf "$stage"' EXIT

@@ -164,6 +164,25 @@ fn subcommands() -> Vec<String> {
 fn the_package_declares_opencv_and_keeps_the_state_folder() {
     let Some(pkg) = package() else { return };
     assert_eq!(field(pkg, "Package"), "planrun");
+    // The release, and in a clone the commit (time and id): a later commit's
+    // package upgrades an earlier one's.
+    let version = field(pkg, "Version");
+    assert!(
+        version.starts_with(env!("CARGO_PKG_VERSION")) && version.ends_with("-1"),
+        "{version}"
+    );
+    if repo().join(".git").exists() {
+        let head = std::process::Command::new("git")
+            .args(["rev-parse", "--short", "HEAD"])
+            .current_dir(repo())
+            .output()
+            .unwrap();
+        let head = String::from_utf8_lossy(&head.stdout).trim().to_string();
+        assert!(
+            version.contains(&format!(".{head}-1")),
+            "{version} names no {head}"
+        );
+    }
     let depends = field(pkg, "Depends");
     // Linked, so declared by dpkg-shlibdeps with their versions; the
     // OpenCV modules planrun does not link (videoio, imgcodecs) are not.
