@@ -2,7 +2,11 @@
 //! `main`, into a [`Stop`] token that every command which moves the cell
 //! hands to its runs: a stop ends the current cycle, switches the lamp off,
 //! marks the run interrupted (resumable) and exits 130, and the scheduler
-//! stops with it.
+//! stops with it. A second signal ends the process at once (exit 130), for
+//! an operator who cannot wait for a cycle whose parts do not answer: the
+//! journal has every entry already (each reaches the OS before the cell
+//! moves on), `planrun resume` scraps the specimen that was in the cell,
+//! and the supply unit switches the lamp off at its keep-alive timeout.
 //!
 //! Only commands that move the cell catch the signals: the others (servers
 //! such as `cell-sim`, measurements, reports) keep the default, so Ctrl-C
@@ -24,8 +28,15 @@ impl Stop {
         let installed = ctrlc::set_handler(move || {
             if !flag.swap(true, Ordering::SeqCst) {
                 eprintln!(
-                    "planrun: stop requested: ending the current cycle, then the run (lamp off); it can be resumed"
+                    "planrun: stop requested: ending the current cycle, then the run (lamp off); it can be resumed (a second Ctrl-C ends at once)"
                 );
+            } else {
+                // ctrlc runs this on a thread of its own, not in the signal
+                // handler: exiting here is safe.
+                eprintln!(
+                    "planrun: second stop: ending at once, mid-cycle; the supply unit switches the lamp off at its keep-alive timeout; `planrun resume RUN` goes on (the specimen in the cell is scrapped)"
+                );
+                std::process::exit(i32::from(crate::exit::INTERRUPTED));
             }
         });
         if let Err(e) = installed {

@@ -341,3 +341,51 @@ fn a_killed_offset_table_resumes() {
 fn a_killed_nightly_control_resumes() {
     a_killed_run_of_this_kind_resumes("nightly.yaml");
 }
+
+/// A second Ctrl-C ends the run at once, mid-cycle (exit 130), instead of
+/// waiting for the cycle to end; `planrun resume` scraps the specimen that
+/// was in the cell and completes the run.
+#[test]
+fn a_second_ctrl_c_ends_at_once_and_the_run_resumes() {
+    let dir = scratch("second-ctrl-c");
+    copy_plans(&dir);
+    // A cycle of about 12 simulated seconds takes 6 s here: the signals
+    // land mid-cycle.
+    let cell = paced_cell(&dir, 0.5);
+    // Three specimens: the resumed rest runs at the same pace.
+    let text = plan_on_cell("heat_sweep.yaml", &cell)
+        .replace("step: 0.5", "step: 1.25")
+        .replace("replicates: 2", "replicates: 1");
+    assert!(text.contains("step: 1.25") && text.contains("replicates: 1"));
+    std::fs::write(dir.join("plans/paced.yaml"), text).unwrap();
+    let mut child = Background::start(&dir, &["plans/paced.yaml", "--seed", "4"]);
+    let Some(run) = wait_for_cycles(&dir.join("runs"), 1, Duration::from_secs(60)) else {
+        panic!("no cycle within 60 s: {}", child.stderr());
+    };
+    std::thread::sleep(Duration::from_millis(500));
+    child.signal("INT");
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(
+        child.wait_for(Duration::ZERO).is_none(),
+        "one Ctrl-C waits for the cycle"
+    );
+    child.signal("INT");
+    let status = child.wait_for(Duration::from_secs(2));
+    let err = child.stderr();
+    let Some(status) = status else {
+        panic!("still running 2 s after the second Ctrl-C: {err}");
+    };
+    assert_eq!(status.code(), Some(130), "{err}");
+    assert!(err.contains("second stop: ending at once"), "{err}");
+    let before = journal_cycles(&run).len();
+    assert!(before < 3, "{before} cycles: the run was not cut short");
+
+    let j = json(&planrun(&dir, &["resume", run.to_str().unwrap(), "--json"]));
+    assert_eq!(j["status"], "completed");
+    let cycles = journal_cycles(&run);
+    // The specimen in the cell is scrapped if it was heated (the signal may
+    // come before its lamp went on); every planned specimen is measured.
+    assert!(cycles.iter().filter(|c| c["status"] == "scrap").count() <= 1);
+    assert_eq!(cycles.iter().filter(|c| c["status"] != "scrap").count(), 3);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
