@@ -6,7 +6,7 @@
 
 use cad::{Facet, Preform};
 use engine::kinematics::Bend;
-use nalgebra::{Point3, Unit, Vector3};
+use nalgebra::Unit;
 use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
 
@@ -19,16 +19,7 @@ fn scratch(name: &str) -> PathBuf {
 
 fn bends_of(path: &Path) -> (Vec<Bend>, f64) {
     let g = engine::geometry::parse("g", &std::fs::read_to_string(path).unwrap()).unwrap();
-    let bends = g
-        .bends
-        .iter()
-        .map(|b| Bend {
-            l_mm: b.l_mm,
-            alpha_deg: b.alpha_deg,
-            beta_deg: b.beta_deg,
-        })
-        .collect();
-    (bends, g.tail_mm)
+    (g.bends.iter().map(|b| b.bend()).collect(), g.tail_mm)
 }
 
 fn ok(out: &std::process::Output) -> String {
@@ -147,25 +138,12 @@ fn random_preforms_within_the_cells_limits_go_to_step_and_back() {
     }
 }
 
-/// The centre line of a preform: the tape's start, each bending line's
-/// crossing of the middle axis, its end; each segment's normal.
-fn centre_line(p: &Preform, tail: f64) -> Vec<(Point3<f64>, Vector3<f64>)> {
-    let mut v: Vec<(Point3<f64>, Vector3<f64>)> = p
-        .frames
-        .iter()
-        .map(|f| (f * Point3::origin(), f * Vector3::z()))
-        .collect();
-    let last = p.frames.last().unwrap();
-    v.push((last * Point3::new(tail, 0.0, 0.0), last * Vector3::z()));
-    v
-}
-
 #[test]
 fn a_centre_line_as_csv_or_json_gives_its_bends() {
     let dir = scratch("polyline");
     let (want, tail) = bends_of(&repo().join("plans/geometry/skewed.yaml"));
     let p = Preform::from_bends("t", &want, tail, 30.0).unwrap();
-    let v = centre_line(&p, tail);
+    let v = p.centre_line();
     let mut csv = String::from("x,y,z,nx,ny,nz\n");
     for (q, n) in &v {
         csv += &format!("{},{},{},{},{},{}\n", q.x, q.y, q.z, n.x, n.y, n.z);
@@ -233,6 +211,7 @@ fn step_of(facets: Vec<Facet>) -> String {
         frames: Vec::new(),
         width_mm: 30.0,
         length_mm: 0.0,
+        tail_mm: 0.0,
     };
     cad::step::write("bad", &p, "test", "2026-12-19T00:00:00Z")
 }

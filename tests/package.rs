@@ -118,11 +118,16 @@ fn the_package_holds_the_binary_the_shared_files_units_man_pages_and_completions
         "usr/share/doc/planrun/operating.md".into(),
         "usr/share/doc/planrun/copyright".into(),
     ]);
-    // A man page for the command and each of its subcommands, as --help
-    // lists them.
+    // A man page for the command and each of its subcommands (down to
+    // `planrun-params-history.1`), as --help lists them.
     want.push("usr/share/man/man1/planrun.1.gz".into());
-    for sub in subcommands() {
-        want.push(format!("usr/share/man/man1/planrun-{sub}.1.gz"));
+    let commands = common::subcommands(&[]);
+    assert!(commands.len() > 15, "{commands:?}");
+    for words in commands {
+        want.push(format!(
+            "usr/share/man/man1/planrun-{}.1.gz",
+            words.join("-")
+        ));
     }
     let missing: Vec<&String> = want.iter().filter(|f| !has.contains(*f)).collect();
     assert!(missing.is_empty(), "the package lacks {missing:?}");
@@ -138,26 +143,6 @@ fn the_package_holds_the_binary_the_shared_files_units_man_pages_and_completions
             "{f}"
         );
     }
-}
-
-/// The subcommands `planrun --help` lists.
-fn subcommands() -> Vec<String> {
-    let out = common::planrun(&repo(), &["--help"]);
-    let help = String::from_utf8_lossy(&out.stdout).into_owned();
-    let subs: Vec<String> = help
-        .split("Commands:")
-        .nth(1)
-        .unwrap()
-        .split("Options:")
-        .next()
-        .unwrap()
-        .lines()
-        .filter_map(|l| l.split_whitespace().next())
-        .filter(|w| *w != "help")
-        .map(str::to_string)
-        .collect();
-    assert!(subs.len() > 15, "{subs:?}");
-    subs
 }
 
 #[test]

@@ -11,7 +11,7 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 
 mod common;
-use common::{copy_plans, journal_cycles, manifest, planrun, repo, write_params};
+use common::{copy_plans, journal_cycles, manifest, planrun, repo, subcommands, write_params};
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch_for("shipped", name)
@@ -427,27 +427,6 @@ fn show_prints_the_offset_tables_fulcrum_targets_not_zero() {
     let problems = offset_table_show_problems(file, &yaml(&dir.join(file)), &text);
     assert!(problems.is_empty(), "{problems:?}\n{text}");
     std::fs::remove_dir_all(&dir).unwrap();
-}
-
-/// The subcommands `planrun --help` lists, with their own subcommands
-/// (`cell check`, ...), as words.
-fn subcommands(prefix: &[&str]) -> Vec<Vec<String>> {
-    let mut args: Vec<&str> = prefix.to_vec();
-    args.push("--help");
-    let help = String::from_utf8(planrun(&repo(), &args).stdout).unwrap();
-    let Some(list) = help.split("Commands:\n").nth(1) else {
-        return vec![prefix.iter().map(|s| s.to_string()).collect()];
-    };
-    list.lines()
-        .take_while(|l| l.starts_with("  "))
-        .filter_map(|l| l.split_whitespace().next())
-        .filter(|c| *c != "help")
-        .flat_map(|c| {
-            let mut p = prefix.to_vec();
-            p.push(c);
-            subcommands(&p)
-        })
-        .collect()
 }
 
 /// Every subcommand (and sub-subcommand) is run by some end-to-end test in

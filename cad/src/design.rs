@@ -71,7 +71,7 @@ pub fn from_cad(file: &str, text: &str, o: &Options) -> Result<FromCad, Error> {
         Some(id) if !polyline => Where::Entity(id),
         _ => Where::Vertex(0),
     };
-    let w = extracted.width_mm;
+    let w = extracted.preform.width_mm;
     if (w - o.tape.width_mm).abs() > o.width_tol_mm {
         return Err(Error::refused(
             file,
@@ -132,7 +132,7 @@ pub fn geometry_yaml(name: &str, material: &str, from: &str, r: &FromCad) -> Str
         r.faces, e.distance_mm
     );
     let _ = writeln!(o, "version: 1\nname: {name}\nmaterial: {material}");
-    let _ = writeln!(o, "tail_mm: {}", round(e.tail_mm));
+    let _ = writeln!(o, "tail_mm: {}", round(e.preform.tail_mm));
     o.push_str("bends:\n");
     for b in &e.bends {
         let _ = writeln!(

@@ -187,27 +187,6 @@ mod tests {
     use crate::preform::{Preform, Tolerance, bends_of};
     use engine::kinematics::Bend;
 
-    /// The centre line of a preform: its frames' origins and normals.
-    fn polyline(p: &Preform) -> Vec<(Point3<f64>, Vector3<f64>)> {
-        let mut v: Vec<(Point3<f64>, Vector3<f64>)> = p
-            .frames
-            .iter()
-            .map(|f| (f * Point3::origin(), f * Vector3::z()))
-            .collect();
-        let last = p.frames.last().unwrap();
-        v.push((last * Point3::new(p.tail(), 0.0, 0.0), last * Vector3::z()));
-        v
-    }
-
-    impl Preform {
-        fn tail(&self) -> f64 {
-            let f = self.facets.last().unwrap();
-            let inv = self.frames.last().unwrap().inverse();
-            let (a, b) = (inv * f.corners[1], inv * f.corners[2]);
-            (a.x + b.x) / 2.0
-        }
-    }
-
     #[test]
     fn a_centre_line_with_normals_gives_its_bends() {
         let bends = [
@@ -228,7 +207,7 @@ mod tests {
             },
         ];
         let p = Preform::from_bends("t", &bends, 30.0, 30.0).unwrap();
-        let v = polyline(&p);
+        let v = p.centre_line();
         let csv: String = std::iter::once("x,y,z,nx,ny,nz\n".to_string())
             .chain(
                 v.iter()
@@ -243,7 +222,7 @@ mod tests {
             assert!((got.alpha_deg - want.alpha_deg).abs() < 1e-6, "{got:?}");
             assert!((got.beta_deg - want.beta_deg).abs() < 1e-6, "{got:?}");
         }
-        assert!((e.tail_mm - 30.0).abs() < 1e-6);
+        assert!((e.preform.tail_mm - 30.0).abs() < 1e-6);
         // The same as JSON.
         let json = serde_json::json!({
             "points": v.iter().map(|(q, _)| [q.x, q.y, q.z]).collect::<Vec<_>>(),
@@ -261,7 +240,7 @@ mod tests {
             beta_deg: -60.0,
         }];
         let p = Preform::from_bends("t", &bends, 30.0, 30.0).unwrap();
-        let mut v = polyline(&p);
+        let mut v = p.centre_line();
         // The end turned sideways in the segment's plane: not a fold.
         let (x, n) = (v[2].0 - v[1].0, v[1].1);
         v[2].0 = v[1].0 + nalgebra::Rotation3::from_axis_angle(&Unit::new_normalize(n), 0.3) * x;
@@ -274,7 +253,7 @@ mod tests {
             "{e}"
         );
         // Parallel normals: no bend at the vertex.
-        let mut flat = polyline(&p);
+        let mut flat = p.centre_line();
         flat[1].1 = flat[0].1;
         flat[2].1 = flat[0].1;
         let straight = flat[1].0 + (flat[1].0 - flat[0].0);

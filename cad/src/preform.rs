@@ -15,15 +15,9 @@
 //! by building their preform and measuring its distance to the facets.
 
 use crate::{Error, Where};
+pub use engine::cell::Tape;
 use engine::kinematics::Bend;
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
-
-/// The tape a cell is loaded with.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Tape {
-    pub width_mm: f64,
-    pub thickness_mm: f64,
-}
 
 /// A planar polygon of the mid-surface: its corners in order, counter-clockwise
 /// seen from the side its normal points to, and where it came from.
@@ -46,6 +40,8 @@ pub struct Preform {
     pub width_mm: f64,
     /// Along the middle axis: Σ l + tail.
     pub length_mm: f64,
+    /// Beyond the last bending line.
+    pub tail_mm: f64,
 }
 
 /// How closely a CAD shape must match: edges that join, faces that are flat,
@@ -149,7 +145,25 @@ impl Preform {
             frames,
             width_mm,
             length_mm,
+            tail_mm,
         })
+    }
+
+    /// The end of the tape's middle axis.
+    pub fn end(&self) -> Point3<f64> {
+        self.frames.last().expect("F_0") * Point3::new(self.tail_mm, 0.0, 0.0)
+    }
+
+    /// The preform as a centre line (docs/cad.md): the tape's start, where
+    /// each bending line crosses the middle axis, the end; each segment's
+    /// normal.
+    pub fn centre_line(&self) -> Vec<crate::polyline::Vertex> {
+        let last = self.frames.last().expect("F_0") * Vector3::z();
+        self.frames
+            .iter()
+            .map(|f| (f * Point3::origin(), f * Vector3::z()))
+            .chain([(self.end(), last)])
+            .collect()
     }
 
     /// The largest distance between these facets and `other`'s, facet by
@@ -339,11 +353,10 @@ pub fn chain(
 #[derive(Debug, Clone)]
 pub struct Extracted {
     pub bends: Vec<Bend>,
-    pub tail_mm: f64,
-    pub width_mm: f64,
     /// The largest distance between the facets and the preform of `bends`.
     pub distance_mm: f64,
-    /// The preform of `bends`, in the frame of the CAD file.
+    /// The preform of `bends` (with the tail and width found), in the frame
+    /// of the CAD file.
     pub preform: Preform,
 }
 
@@ -362,12 +375,7 @@ fn edge_where(f: &Facet, i: usize, k: usize) -> Where {
 /// The frame of the first facet: x along its side edges (towards `fold`,
 /// or along its longest edges when it is the only facet), z its normal,
 /// origin the middle of its start edge; and the tape's width.
-fn first_frame(
-    file: &str,
-    f: &Facet,
-    fold: Option<usize>,
-    tol: &Tolerance,
-) -> Result<(Isometry3<f64>, f64), Error> {
+fn first_frame(file: &str, f: &Facet, fold: Option<usize>) -> Result<(Isometry3<f64>, f64), Error> {
     let n = f.corners.len();
     let here = Where::Entity(id_of(f, 0));
     if n != 4 {
@@ -404,7 +412,6 @@ fn first_frame(
     let width = (b1 - a0).dot(&y).abs();
     let (s0, s1) = edge(f, (i + 2) % 4);
     let origin = Point3::from((s0.coords + s1.coords) / 2.0);
-    let _ = tol;
     let rot = UnitQuaternion::from_basis_unchecked(&[x, y, z]);
     Ok((
         Isometry3::from_parts(Translation3::from(origin.coords), rot),
@@ -416,7 +423,8 @@ fn first_frame(
 pub fn bends_of(file: &str, c: &Chain, tol: &Tolerance) -> Result<Extracted, Error> {
     let facets = &c.facets;
     let first_fold = c.folds.first().map(|f| f.0);
-    let (mut frame, width) = first_frame(file, &facets[0], first_fold, tol)?;
+    let (start, width) = first_frame(file, &facets[0], first_fold)?;
+    let mut frame = start;
     let mut bends = Vec::new();
     for (k, &(fi, fj)) in c.folds.iter().enumerate() {
         let inv = frame.inverse();
@@ -427,22 +435,14 @@ pub fn bends_of(file: &str, c: &Chain, tol: &Tolerance) -> Result<Extracted, Err
             let (p, q) = (inv * p, inv * q);
             p.y.max(q.y) - p.y.min(q.y)
         };
-        let (side, si) = if span(&facets[k + 1], fj) < span(&facets[k], fi) {
-            (&facets[k + 1], fj)
+        let (sk, si) = if span(&facets[k + 1], fj) < span(&facets[k], fi) {
+            (k + 1, fj)
         } else {
-            (&facets[k], fi)
+            (k, fi)
         };
-        let (p, q) = edge(side, si);
+        let (p, q) = edge(&facets[sk], si);
         let (p, q) = (inv * p, inv * q);
-        let at = edge_where(
-            side,
-            si,
-            if std::ptr::eq(side, &facets[k]) {
-                k
-            } else {
-                k + 1
-            },
-        );
+        let at = edge_where(&facets[sk], si, sk);
         let mut d = q - p;
         d.z = 0.0;
         if d.y < 0.0 {
@@ -519,7 +519,6 @@ pub fn bends_of(file: &str, c: &Chain, tol: &Tolerance) -> Result<Extracted, Err
             .map(|p| (inv * p).x)
             .fold(f64::NEG_INFINITY, f64::max),
     };
-    let start = first_frame(file, &facets[0], first_fold, tol)?.0;
     let mut preform = Preform::from_bends(file, &bends, tail, width)?;
     for f in &mut preform.facets {
         for p in &mut f.corners {
@@ -543,8 +542,6 @@ pub fn bends_of(file: &str, c: &Chain, tol: &Tolerance) -> Result<Extracted, Err
     }
     Ok(Extracted {
         bends,
-        tail_mm: tail,
-        width_mm: width,
         distance_mm,
         preform,
     })
@@ -621,8 +618,8 @@ mod tests {
                 "{got:?} {want:?}"
             );
         }
-        assert!((e.tail_mm - tail).abs() < 1e-6);
-        assert!((e.width_mm - 30.0).abs() < 1e-9);
+        assert!((e.preform.tail_mm - tail).abs() < 1e-6);
+        assert!((e.preform.width_mm - 30.0).abs() < 1e-9);
         assert!(e.distance_mm < 1e-6);
     }
 

@@ -255,14 +255,10 @@ fn face(e: &Entities, id: u64, mm: f64, tol: &Tolerance) -> Result<Facet, Error>
         edge_ids.push(Some(ec));
     }
     if !bound_sense {
-        corners.reverse();
-        // Edge i ran from corner i to i+1; reversed, it runs between the
-        // new corners n-2-i and n-1-i.
-        edge_ids.reverse();
-        edge_ids.rotate_left(1);
+        reverse_loop(&mut corners, &mut edge_ids);
     }
     let normal = surface_normal(e, id, surface, same_sense, &corners, mm, tol)?;
-    let (corners, edge_ids) = simplify(corners, edge_ids, tol.join_mm);
+    let (mut corners, mut edge_ids) = simplify(corners, edge_ids, tol.join_mm);
     if corners.len() < 3 {
         return Err(Error::refused(
             e.file,
@@ -271,16 +267,9 @@ fn face(e: &Entities, id: u64, mm: f64, tol: &Tolerance) -> Result<Facet, Error>
         ));
     }
     // Counter-clockwise about its normal, as the preform's facets are.
-    let (corners, edge_ids) = if newell(&corners).dot(&normal) < 0.0 {
-        let mut c = corners;
-        let mut ids = edge_ids;
-        c.reverse();
-        ids.reverse();
-        ids.rotate_left(1);
-        (c, ids)
-    } else {
-        (corners, edge_ids)
-    };
+    if newell(&corners).dot(&normal) < 0.0 {
+        reverse_loop(&mut corners, &mut edge_ids);
+    }
     Ok(Facet {
         corners,
         normal: Unit::new_normalize(normal),
@@ -348,10 +337,7 @@ fn surface_normal(
                 newell(corners).normalize()
             };
             let c = centroid(&pts);
-            let dev = pts
-                .iter()
-                .map(|p| (p - c).dot(&n).abs())
-                .fold(0.0, f64::max);
+            let dev = off_plane(&pts, &c, &n);
             if dev > tol.planar_mm {
                 return Err(Error::refused(
                     e.file,
@@ -366,10 +352,7 @@ fn surface_normal(
             (c, n * sense)
         }
     };
-    let dev = corners
-        .iter()
-        .map(|p| (p - origin).dot(&normal).abs())
-        .fold(0.0, f64::max);
+    let dev = off_plane(corners, &origin, &normal);
     if dev > tol.planar_mm {
         return Err(Error::refused(
             e.file,
@@ -381,6 +364,23 @@ fn surface_normal(
         ));
     }
     Ok(normal)
+}
+
+/// A loop run the other way: edge i ran from corner i to i+1; reversed, it
+/// runs between the new corners n-2-i and n-1-i.
+fn reverse_loop(corners: &mut [Point3<f64>], edge_ids: &mut [Option<u64>]) {
+    corners.reverse();
+    edge_ids.reverse();
+    edge_ids.rotate_left(1);
+}
+
+/// How far the farthest of `points` is from the plane through `origin`
+/// normal to `normal` (a unit vector).
+fn off_plane(points: &[Point3<f64>], origin: &Point3<f64>, normal: &Vector3<f64>) -> f64 {
+    points
+        .iter()
+        .map(|p| (p - origin).dot(normal).abs())
+        .fold(0.0, f64::max)
 }
 
 fn centroid(p: &[Point3<f64>]) -> Point3<f64> {

@@ -3,7 +3,7 @@
 //! itself (limits, timing), and the port through which cycles are recorded.
 //! Drivers implement [`Cell`]; the recording layer implements [`Recorder`].
 
-pub use crate::limits::{CellLimits, Interval, Timing};
+pub use crate::limits::{CellLimits, Interval, Tape, Timing};
 
 use crate::kinematics::{Bend, HingeTrajectory};
 use crate::record::{CyclePoint, CycleRecord, Phase};

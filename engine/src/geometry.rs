@@ -50,6 +50,17 @@ pub struct Geometry {
     pub text: String,
 }
 
+impl RawBend {
+    /// The bend in the kinematic model's terms.
+    pub fn bend(&self) -> crate::kinematics::Bend {
+        crate::kinematics::Bend {
+            l_mm: self.l_mm,
+            alpha_deg: self.alpha_deg,
+            beta_deg: self.beta_deg,
+        }
+    }
+}
+
 impl PartialEq for RawBend {
     fn eq(&self, o: &Self) -> bool {
         self.l_mm == o.l_mm && self.alpha_deg == o.alpha_deg && self.beta_deg == o.beta_deg

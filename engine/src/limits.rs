@@ -118,3 +118,25 @@ impl Timing {
             + self.return_s
     }
 }
+
+/// The tape a cell is loaded with, its cross-section in mm: what a CAD
+/// shape's width must match and exported preforms have.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Tape {
+    /// Default 30 (the source paper's UD tape).
+    #[schemars(extend("exclusiveMinimum" = 0))]
+    pub width_mm: f64,
+    /// Default 0.25.
+    #[schemars(extend("exclusiveMinimum" = 0))]
+    pub thickness_mm: f64,
+}
+
+impl Default for Tape {
+    fn default() -> Self {
+        Tape {
+            width_mm: 30.0,
+            thickness_mm: 0.25,
+        }
+    }
+}

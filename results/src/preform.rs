@@ -5,7 +5,7 @@
 //! millimetres the end moves per degree of β at each bend. The report draws
 //! them; `planrun bend` writes the measured one as STEP.
 
-use cad::Preform;
+use cad::{Preform, Tape};
 use engine::kinematics::Bend;
 use engine::record::CycleRecord;
 use nalgebra::{Point3, Vector3};
@@ -40,26 +40,16 @@ pub struct BendRun {
     pub thickness_mm: f64,
 }
 
+/// The part of a cell file that names its tape.
 #[derive(Deserialize, Default)]
 struct CellTape {
     #[serde(default)]
-    tape: Option<TapeKeys>,
-}
-
-#[derive(Deserialize)]
-struct TapeKeys {
-    width_mm: f64,
-    thickness_mm: f64,
-}
-
-/// The end of the preform's middle axis.
-fn end(p: &Preform, tail: f64) -> Point3<f64> {
-    p.frames.last().expect("F_0") * Point3::new(tail, 0.0, 0.0)
+    tape: Tape,
 }
 
 /// A bend run's preforms, when `plan_text` is a geometry-file (a bend run)
-/// and its preform can be built; `cell_text` gives the tape (30 × 0.25 mm
-/// when it names none).
+/// and its preform can be built; `cell_text` gives the tape (the default
+/// tape when it names none).
 pub fn of_bend_run(
     plan_file: &str,
     plan_text: &str,
@@ -68,19 +58,9 @@ pub fn of_bend_run(
 ) -> Option<BendRun> {
     let g = engine::geometry::parse(plan_file, plan_text).ok()?;
     let tape = engine::yaml::from_str::<CellTape>(cell_text)
-        .ok()
-        .and_then(|c| c.tape)
-        .map(|t| (t.width_mm, t.thickness_mm))
-        .unwrap_or((30.0, 0.25));
-    let planned: Vec<Bend> = g
-        .bends
-        .iter()
-        .map(|b| Bend {
-            l_mm: b.l_mm,
-            alpha_deg: b.alpha_deg,
-            beta_deg: b.beta_deg,
-        })
-        .collect();
+        .unwrap_or_default()
+        .tape;
+    let planned: Vec<Bend> = g.bends.iter().map(|b| b.bend()).collect();
     // The last record of each bend (a retried one is run again).
     let mut measured_of: Vec<Option<&CycleRecord>> = vec![None; planned.len()];
     for c in cycles {
@@ -104,16 +84,16 @@ pub fn of_bend_run(
         .zip(&measured)
         .map(|(p, m)| m.unwrap_or(*p))
         .collect();
-    let (w, t) = tape;
+    let w = tape.width_mm;
     let planned_p = Preform::from_bends(plan_file, &planned, g.tail_mm, w).ok()?;
     let measured_p = Preform::from_bends(plan_file, &as_built, g.tail_mm, w).ok()?;
-    let planned_end = end(&planned_p, g.tail_mm);
+    let planned_end = planned_p.end();
     let mut bends = Vec::with_capacity(planned.len());
     for (k, p) in planned.iter().enumerate() {
         let mut one = planned.clone();
         one[k] = as_built[k];
         let end_moved_mm = Preform::from_bends(plan_file, &one, g.tail_mm, w)
-            .map(|q| (end(&q, g.tail_mm) - planned_end).norm())
+            .map(|q| (q.end() - planned_end).norm())
             .unwrap_or(f64::NAN);
         // The end turns about bending line k: per degree, its distance
         // from the line times π/180.
@@ -131,7 +111,7 @@ pub fn of_bend_run(
         });
     }
     let (distance_mm, distance_at) = measured_p.distance(&planned_p.facets);
-    let end_error_mm = (end(&measured_p, g.tail_mm) - planned_end).norm();
+    let end_error_mm = (measured_p.end() - planned_end).norm();
     Some(BendRun {
         planned: planned_p,
         measured: measured_p,
@@ -139,7 +119,7 @@ pub fn of_bend_run(
         distance_mm,
         distance_at,
         end_error_mm,
-        thickness_mm: t,
+        thickness_mm: tape.thickness_mm,
     })
 }
 

@@ -18,13 +18,6 @@ pub fn geometry(args: &GeometryArgs) -> anyhow::Result<()> {
     }
 }
 
-fn tape_of(cell: &sim::CellFile) -> cad::Tape {
-    cad::Tape {
-        width_mm: cell.tape.width_mm,
-        thickness_mm: cell.tape.thickness_mm,
-    }
-}
-
 /// A name a geometry-file accepts, from a file's stem.
 fn name_from(path: &Path) -> String {
     let stem = path
@@ -53,7 +46,7 @@ fn from_cad(a: &FromCadArgs) -> anyhow::Result<()> {
     let text = open::read_text(&a.input)?;
     let cell = load_cell(a.cell.as_deref().unwrap_or("sim"))?;
     let o = Options {
-        tape: tape_of(&cell),
+        tape: cell.tape,
         limits: cell.limits.clone(),
         start: a.start,
         tol: Tolerance {
@@ -80,7 +73,7 @@ fn from_cad(a: &FromCadArgs) -> anyhow::Result<()> {
         "{}: {} faces, tape {:.3} mm wide, {:.3} mm long: {} bends",
         file,
         found.faces,
-        e.width_mm,
+        e.preform.width_mm,
         e.preform.length_mm,
         e.bends.len()
     );
@@ -97,7 +90,7 @@ fn from_cad(a: &FromCadArgs) -> anyhow::Result<()> {
     }
     println!(
         "  tail {:.3} mm; the preform of these bends is {:.4} mm from the CAD tape at most",
-        e.tail_mm, e.distance_mm
+        e.preform.tail_mm, e.distance_mm
     );
     println!("written: {}", a.out.display());
     if let Some(page) = &a.report {
@@ -117,16 +110,8 @@ fn export(a: &ExportArgs) -> anyhow::Result<()> {
     let text = open::read_text(&a.geometry)?;
     let g = engine::geometry::parse(&file, &text)?;
     let cell = load_cell(a.cell.as_deref().unwrap_or("sim"))?;
-    let tape = tape_of(&cell);
-    let bends: Vec<engine::kinematics::Bend> = g
-        .bends
-        .iter()
-        .map(|b| engine::kinematics::Bend {
-            l_mm: b.l_mm,
-            alpha_deg: b.alpha_deg,
-            beta_deg: b.beta_deg,
-        })
-        .collect();
+    let tape = cell.tape;
+    let bends: Vec<engine::kinematics::Bend> = g.bends.iter().map(|b| b.bend()).collect();
     let preform = cad::Preform::from_bends(&file, &bends, g.tail_mm, tape.width_mm)?;
     let program = format!("planrun {}", env!("CARGO_PKG_VERSION"));
     if let Some(out) = &a.step {

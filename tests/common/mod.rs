@@ -307,3 +307,24 @@ pub fn tool_or_skip(test: &str, tool: &str, required: bool) -> bool {
     eprintln!("skipped: {message}");
     false
 }
+
+/// The subcommands `planrun --help` lists, with their own subcommands
+/// (`cell check`, ...), as words: every command a user can run.
+pub fn subcommands(prefix: &[&str]) -> Vec<Vec<String>> {
+    let mut args: Vec<&str> = prefix.to_vec();
+    args.push("--help");
+    let help = String::from_utf8(planrun(&repo(), &args).stdout).unwrap();
+    let Some(list) = help.split("Commands:\n").nth(1) else {
+        return vec![prefix.iter().map(|s| s.to_string()).collect()];
+    };
+    list.lines()
+        .take_while(|l| l.starts_with("  "))
+        .filter_map(|l| l.split_whitespace().next())
+        .filter(|c| *c != "help")
+        .flat_map(|c| {
+            let mut p = prefix.to_vec();
+            p.push(c);
+            subcommands(&p)
+        })
+        .collect()
+}

@@ -6,7 +6,7 @@
 //! names only what it changes; unknown keys are refused.
 
 use crate::Error;
-use engine::cell::{CellLimits, Timing};
+use engine::cell::{CellLimits, Tape, Timing};
 use engine::error::Issue;
 use engine::locate::issue_at;
 use schemars::JsonSchema;
@@ -253,27 +253,6 @@ impl Default for Environment {
             ambient_daily_c: 0.0,
             ambient_walk_c_per_sqrt_h: 0.0,
             start_hour: 8.0,
-        }
-    }
-}
-
-/// The tape's cross-section, mm.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct Tape {
-    /// Default 30 (the source paper's UD tape).
-    #[schemars(extend("exclusiveMinimum" = 0))]
-    pub width_mm: f64,
-    /// Default 0.25.
-    #[schemars(extend("exclusiveMinimum" = 0))]
-    pub thickness_mm: f64,
-}
-
-impl Default for Tape {
-    fn default() -> Self {
-        Tape {
-            width_mm: 30.0,
-            thickness_mm: 0.25,
         }
     }
 }

@@ -162,7 +162,7 @@ pub fn from_cad_page(file: &str, found: &cad::design::FromCad) -> String {
         "<h1>From CAD <span class=\"note\">{}</span></h1><p class=\"preform-distance\">{} faces, a tape {:.3} mm wide and {:.3} mm long. The preform of these bends is at most <b>{:.4} mm</b> from the CAD tape.</p>",
         crate::svg::esc(file),
         found.faces,
-        e.width_mm,
+        e.preform.width_mm,
         e.preform.length_mm,
         e.distance_mm
     );
@@ -186,7 +186,7 @@ pub fn from_cad_page(file: &str, found: &cad::design::FromCad) -> String {
     let _ = writeln!(
         o,
         "</table><p class=\"note\">Tail {:.3} mm.</p></body></html>",
-        e.tail_mm
+        e.preform.tail_mm
     );
     o
 }
