@@ -11,14 +11,22 @@
 //! `--seed` picks the set (seed 1 is the set the pipeline was developed on;
 //! report on others); `--cases` prints every pair with its factors;
 //! `--vary NAME,NAME` varies only those factors (the others nominal);
+//! `--only 3,17` measures only those pairs (and writes their debug images);
+//! `--set fibre=0,blur_px=0.5` fixes those factors (to see what one does);
 //! `--debug DIR` writes the debug images of the pairs with |β| ≥ 10° that
-//! were declined or are off by more than 0.5° to DIR/NNNN.
+//! were declined or are off by more than 0.5° to DIR/NNNN; `--grabs N`
+//! averages N grabs per pair (1 by default, as `planrun measure` on one
+//! pair; a cell takes 4); `--cache DIR` keeps the rendered pairs in DIR and
+//! reads them back on the next run, since rendering takes 50 times longer
+//! than measuring.
 
+use std::path::Path;
 use std::time::Instant;
+use stereo::bound::{Bound, Sd, bound_from_image};
 use stereo::debug::write_debug;
 use stereo::pipeline::{Options, Pipeline, Status, image_to_mat};
-use stereo::render::render_mean;
-use stereo::testset::{FACTORS, RandomCase, random_case};
+use stereo::render::{Noiseless, grab_pair, render_noiseless_pair};
+use stereo::testset::{FACTORS, RandomCase, random_case_with};
 
 /// The value after `--name` on the command line.
 fn flag<T: std::str::FromStr>(args: &[String], name: &str) -> Option<T> {
@@ -39,11 +47,24 @@ struct Row {
     sd: (Option<f64>, Option<f64>),
     /// The cloud's points, and the fixed and free sides'.
     points: [usize; 3],
+    /// The information bound's sds for this pair's noise and grabs.
+    bound: Option<Sd>,
 }
+
+/// A pair is resolvable if even a method that reaches the information
+/// bound would keep β's and α's errors within 0.5° at three standard
+/// deviations; beyond it, the images do not hold a bend to that accuracy
+/// and the measurement should decline.
+const RESOLVABLE_SD_DEG: f64 = 0.5 / 3.0;
 
 impl Row {
     fn beta(&self) -> f64 {
         self.case.case.specimen.bend.beta_deg
+    }
+
+    fn resolvable(&self) -> bool {
+        self.bound
+            .is_some_and(|b| b.beta_deg <= RESOLVABLE_SD_DEG && b.alpha_deg <= RESOLVABLE_SD_DEG)
     }
 }
 
@@ -55,18 +76,65 @@ fn main() {
     let debug_dir: Option<std::path::PathBuf> = flag(&args, "--debug");
     let vary: Option<String> = flag(&args, "--vary");
     let only: Option<Vec<&str>> = vary.as_deref().map(|v| v.split(',').collect());
+    let grabs: u32 = flag(&args, "--grabs").unwrap_or(4);
+    let noise_seed: u64 = flag(&args, "--noise-seed").unwrap_or(0);
+    let cache: Option<std::path::PathBuf> = flag(&args, "--cache");
+    if let Some(names) = &only {
+        for name in names {
+            assert!(
+                FACTORS.iter().any(|f| f.name == *name),
+                "--vary: no factor {name:?} (the factors: {})",
+                FACTORS.map(|f| f.name).join(", ")
+            );
+        }
+    }
     let (mut render_s, mut measure_s) = (0.0, 0.0);
     let mut rows = Vec::with_capacity(n);
-    for i in 0..n {
-        let case = random_case(i, seed, only.as_deref());
-        let t0 = Instant::now();
-        let (l, r) = render_mean(
-            &case.rig,
-            &case.case.specimen,
-            &case.cond,
-            case.case.seed,
-            1,
+    // `--set name=value,name=value`: those factors fixed.
+    let set: Vec<(String, f64)> = flag::<String>(&args, "--set")
+        .map(|s| {
+            s.split(',')
+                .filter_map(|kv| {
+                    let (k, v) = kv.split_once('=')?;
+                    Some((k.to_string(), v.parse().ok()?))
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    for (name, _) in &set {
+        assert!(
+            FACTORS.iter().any(|f| f.name == *name),
+            "--set: no factor {name:?}"
         );
+    }
+    let picked: Option<String> = flag(&args, "--only");
+    let picked: Option<Vec<usize>> =
+        picked.map(|p| p.split(',').filter_map(|x| x.parse().ok()).collect());
+    for i in 0..n {
+        if picked.as_ref().is_some_and(|p| !p.contains(&i)) {
+            continue;
+        }
+        let case = random_case_with(i, seed, only.as_deref(), &set);
+        let t0 = Instant::now();
+        let key = format!(
+            "s{seed}_i{i}_{}{}",
+            vary.as_deref().unwrap_or("all"),
+            // The calibration and the sensor noise are not in the
+            // noiseless images.
+            set.iter()
+                .filter(|(k, _)| k != "calib_error" && k != "noise_sd")
+                .map(|(k, v)| format!("_{k}={v}"))
+                .collect::<String>()
+        );
+        let scene = rendered(cache.as_deref(), &key, &case);
+        let (l, r) = grab_pair(
+            &scene.left,
+            &scene.right,
+            case.cond.noise_sd,
+            case.case.seed.wrapping_add(noise_seed.wrapping_mul(1000)),
+            grabs,
+        );
+        let bound_sd = scene.bound.map(|b| b.sd(case.cond.noise_sd, grabs));
         let t1 = Instant::now();
         let mut pipeline =
             Pipeline::new(case.calibration.clone(), Options::default()).expect("pipeline");
@@ -89,10 +157,12 @@ fn main() {
                 m.quality.fixed_points,
                 m.quality.free_points,
             ],
+            bound: bound_sd,
             case,
         };
-        let bad = row.beta().abs() >= 10.0
-            && (row.status != Status::Ok || row.beta_err.is_some_and(|e| e.abs() > 0.5));
+        let bad = picked.is_some()
+            || row.beta().abs() >= 10.0
+                && (row.status != Status::Ok || row.beta_err.is_some_and(|e| e.abs() > 0.5));
         if let (Some(dir), Some(d), true) = (&debug_dir, debug, bad) {
             write_debug(&dir.join(format!("{i:04}")), &d, &m).expect("debug images");
         }
@@ -102,13 +172,80 @@ fn main() {
         rows.push(row);
     }
     println!(
-        "\n{n} randomised pairs (seed {seed}), one grab each; rendering {:.2} s, measuring {:.3} s a pair",
+        "\n{n} randomised pairs (seed {seed}), {grabs} grab(s) each; rendering {:.2} s, measuring {:.3} s a pair",
         render_s / n as f64,
         measure_s / n as f64
     );
-    print_groups(&rows);
+    let resolvable = rows.iter().filter(|r| r.resolvable()).count();
+    println!(
+        "resolvable (the information bound's sd of beta and alpha at most {RESOLVABLE_SD_DEG:.3} deg): {resolvable} of {}",
+        rows.len()
+    );
+    println!("\nAll pairs:");
+    print_groups(&rows.iter().collect::<Vec<_>>());
+    println!("\nResolvable pairs:");
+    print_groups(&rows.iter().filter(|r| r.resolvable()).collect::<Vec<_>>());
+    println!("\nNot resolvable pairs:");
+    print_groups(&rows.iter().filter(|r| !r.resolvable()).collect::<Vec<_>>());
     print_declined(&rows);
     print_factors(&rows);
+}
+
+/// A rendered case: the noiseless pair and the information bound of its
+/// left image (`None` where the tape leaves too little in view).
+struct Rendered {
+    left: Noiseless,
+    right: Noiseless,
+    bound: Option<Bound>,
+}
+
+/// A case's noiseless pair and bound from the cache folder, or rendered
+/// (and kept there). The file holds the width and height, the bound (NaN
+/// for none) and the two images' grey values, all little-endian.
+fn rendered(dir: Option<&Path>, key: &str, case: &RandomCase) -> Rendered {
+    let path = dir.map(|d| d.join(format!("{key}.bin")));
+    if let Some(bytes) = path.as_ref().and_then(|p| std::fs::read(p).ok()) {
+        let word = |k: usize| u32::from_le_bytes(bytes[4 * k..4 * k + 4].try_into().unwrap());
+        let float = |k: usize| f32::from_le_bytes(bytes[4 * k..4 * k + 4].try_into().unwrap());
+        let (width, height) = (word(0), word(1));
+        let n = (width * height) as usize;
+        if bytes.len() == 4 * (6 + 2 * n) {
+            let image = |k: usize| Noiseless {
+                width,
+                height,
+                grey: (0..n).map(|i| float(6 + k * n + i)).collect(),
+            };
+            let bound = (!float(2).is_nan()).then(|| Bound {
+                alpha_deg: float(2) as f64,
+                beta_deg: float(3) as f64,
+                l_mm: float(4) as f64,
+                pixels: word(5) as usize,
+            });
+            return Rendered {
+                left: image(0),
+                right: image(1),
+                bound,
+            };
+        }
+    }
+    let (left, right) = render_noiseless_pair(&case.rig, &case.case.specimen, &case.cond);
+    let bound = bound_from_image(&case.rig, &case.case.specimen, &case.cond, &left);
+    if let (Some(path), Some(dir)) = (path, dir) {
+        let mut bytes = Vec::with_capacity(4 * (6 + 2 * left.grey.len()));
+        bytes.extend(left.width.to_le_bytes());
+        bytes.extend(left.height.to_le_bytes());
+        let b = bound.map_or([f32::NAN; 3], |b| {
+            [b.alpha_deg as f32, b.beta_deg as f32, b.l_mm as f32]
+        });
+        b.iter().for_each(|x| bytes.extend(x.to_le_bytes()));
+        bytes.extend((bound.map_or(0, |b| b.pixels) as u32).to_le_bytes());
+        for g in left.grey.iter().chain(&right.grey) {
+            bytes.extend(g.to_le_bytes());
+        }
+        std::fs::create_dir_all(dir).expect("cache folder");
+        std::fs::write(&path, bytes).expect("cache file");
+    }
+    Rendered { left, right, bound }
 }
 
 fn opt(v: Option<f64>) -> String {
@@ -122,8 +259,11 @@ fn print_case(r: &Row) {
         .zip(&r.case.factors)
         .map(|(f, x)| format!("{}={x:.3}", f.name))
         .collect();
+    let bound = r.bound.map_or("-".into(), |b| {
+        format!("{:.3} {:.3}", b.beta_deg, b.alpha_deg)
+    });
     println!(
-        "{:04} alpha {:6.1} beta {:6.1} -> {:>14} beta_err {:>7} alpha_err {:>7} sd {:>7} {:>7} pts {:?} | {} | {}",
+        "{:04} alpha {:6.1} beta {:6.1} -> {:>14} beta_err {:>7} alpha_err {:>7} sd {:>7} {:>7} bound {bound} pts {:?} | {} | {}",
         r.case.index,
         b.alpha_deg,
         b.beta_deg,
@@ -172,7 +312,7 @@ fn figures(rows: &[&Row]) -> String {
 
 const HEADER: &str = "pairs measured  med|b e|  p99|b e|  max|b e|  p99|a e|";
 
-fn print_groups(rows: &[Row]) {
+fn print_groups(rows: &[&Row]) {
     println!("\n{:<20} {HEADER}", "|beta| group");
     for (label, lo, hi) in [
         ("|b| < 3", 0.0, 3.0),
@@ -184,12 +324,14 @@ fn print_groups(rows: &[Row]) {
     ] {
         let sel: Vec<&Row> = rows
             .iter()
+            .copied()
             .filter(|r| r.beta().abs() >= lo && r.beta().abs() < hi)
             .collect();
         println!("{label:<20} {}", figures(&sel));
     }
     let over: Vec<&Row> = rows
         .iter()
+        .copied()
         .filter(|r| r.beta_err.is_some_and(|e| e.abs() > 1.0))
         .collect();
     println!("pairs reported with |beta error| > 1.0 deg: {}", over.len());

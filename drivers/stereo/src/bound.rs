@@ -17,7 +17,9 @@
 //! seam are left out, as the pipeline leaves them out.
 
 use super::fit::P3;
-use super::render::{Camera, Conditions, Rig, Scene, Specimen, Surface, shade, surface_at};
+use super::render::{
+    Camera, Conditions, Noiseless, Rig, Scene, Specimen, Surface, scene_for, shade, surface_at,
+};
 use engine::kinematics::Bend;
 use nalgebra::{Isometry3, Point3, SMatrix, SVector, Translation3, UnitQuaternion};
 
@@ -136,13 +138,55 @@ fn tape_labels(scene: &Scene, c: &Conditions, cam: &Camera) -> Option<Labels> {
 }
 
 /// The bound for one specimen seen by the rig under `c` (its noise_sd is
-/// not used: see `Bound::sd`). `None` if the tape leaves too little of
-/// itself in view to bound all six parameters.
+/// not used: see `Bound::sd`), from the scene's radiance before the lens
+/// and the camera's response (blur, gamma and clipping are not in it).
+/// `None` if the tape leaves too little of itself in view to bound all six
+/// parameters.
 pub fn bound(rig: &Rig, s: &Specimen, c: &Conditions) -> Option<Bound> {
-    let scene = Scene::new(s);
+    let scene = scene_for(rig, s);
+    let hpx = 0.05;
+    let cam = &rig.left;
+    let gradient = |u: f64, v: f64| {
+        (shade(rig, &scene, c, cam, u + hpx, v) - shade(rig, &scene, c, cam, u - hpx, v))
+            / (2.0 * hpx)
+    };
+    bound_with(rig, s, c, &scene, gradient)
+}
+
+/// The bound from the left camera's noiseless image as the camera gives it
+/// (`render::render_noiseless_pair`): with its optical blur, gamma,
+/// vignetting and clipping at full scale, which take information away.
+/// A pixel's gradient is the central difference of its neighbours.
+pub fn bound_from_image(
+    rig: &Rig,
+    s: &Specimen,
+    c: &Conditions,
+    left: &Noiseless,
+) -> Option<Bound> {
+    let scene = scene_for(rig, s);
+    let (w, h) = (left.width as i64, left.height as i64);
+    let at = |u: i64, v: i64| {
+        left.grey[(v.clamp(0, h - 1) * w + u.clamp(0, w - 1)) as usize].clamp(0.0, 255.0) as f64
+    };
+    let gradient = |u: f64, v: f64| {
+        let (u, v) = (u as i64, v as i64);
+        (at(u + 1, v) - at(u - 1, v)) / 2.0
+    };
+    bound_with(rig, s, c, &scene, gradient)
+}
+
+/// The bound with the left image's gradient along the baseline at each
+/// pixel given by `gradient`.
+fn bound_with(
+    rig: &Rig,
+    s: &Specimen,
+    c: &Conditions,
+    scene: &Scene,
+    gradient: impl Fn(f64, f64) -> f64,
+) -> Option<Bound> {
     let cam = &rig.left;
     let (w, h) = (cam.width as i64, cam.height as i64);
-    let (labels, (u0, u1, v0, v1)) = tape_labels(&scene, c, cam)?;
+    let (labels, (u0, u1, v0, v1)) = tape_labels(scene, c, cam)?;
     let at = |u: i64, v: i64| {
         (u >= 0 && v >= 0 && u < w && v < h)
             .then(|| labels[(v * w + u) as usize])
@@ -152,7 +196,6 @@ pub fn bound(rig: &Rig, s: &Specimen, c: &Conditions) -> Option<Bound> {
     let theta = V6::new(0.0, 0.0, 0.0, b.l_mm, b.alpha_deg, b.beta_deg);
     // Steps of the central differences: mm, degrees, and pixels.
     let steps = [0.01, 0.01, 0.01, 0.01, 0.01, 0.01];
-    let hpx = 0.05;
     let mut info = M6::zeros();
     let mut pixels = 0;
     for v in v0..=v1 {
@@ -164,9 +207,7 @@ pub fn bound(rig: &Rig, s: &Specimen, c: &Conditions) -> Option<Bound> {
                 continue;
             }
             let (uf, vf) = (u as f64, v as f64);
-            let g = (shade(rig, &scene, c, cam, uf + hpx, vf)
-                - shade(rig, &scene, c, cam, uf - hpx, vf))
-                / (2.0 * hpx);
+            let g = gradient(uf, vf);
             let free = side == Surface::FreeSide;
             let mut j = V6::zeros();
             for (k, step) in steps.iter().enumerate() {

@@ -214,10 +214,15 @@ pub fn fit_robust_weighted(
     }
     let (_, mut normal, mut point) = best?;
     let mut plane = None;
-    for _ in 0..2 {
+    // The consensus threshold only finds the plane. The inliers are then
+    // the points within three of the cloud's own noise sd of it (from the
+    // residuals' median, which the outliers barely move), so that a noisy
+    // pair keeps its true points and a clean one drops the near outliers.
+    let mut inlier_mm = threshold_mm;
+    for _ in 0..3 {
         let mut m = Moments::default();
         for (p, &w) in points.iter().zip(weights) {
-            if (p - point).dot(&normal).abs() < threshold_mm {
+            if (p - point).dot(&normal).abs() < inlier_mm {
                 m.add_weighted(p, w);
             }
         }
@@ -225,9 +230,20 @@ pub fn fit_robust_weighted(
         normal = p.normal;
         point = p.point;
         plane = Some(p);
+        let mut r: Vec<f64> = probe
+            .iter()
+            .map(|q| (**q - point).dot(&normal).abs())
+            .collect();
+        let k = r.len() / 2;
+        let sd = 1.4826 * *r.select_nth_unstable_by(k, f64::total_cmp).1;
+        inlier_mm = (3.0 * sd).clamp(MIN_INLIER_MM, 1.5 * threshold_mm);
     }
     plane
 }
+
+/// The narrowest inlier band (mm): below it, the 8-bit images' depth
+/// quantisation, not the noise, sets the residuals.
+const MIN_INLIER_MM: f64 = 0.1;
 
 /// (split position mm, normalised error mm²) pairs.
 pub type Curve = Vec<(f64, f64)>;

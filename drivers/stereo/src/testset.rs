@@ -16,7 +16,7 @@ mod random;
 pub use files::{
     measure_case, standard_pipeline, write_boards, write_png, write_random_set, write_set,
 };
-pub use random::{FACTORS, Factor, RandomCase, random_case, random_set};
+pub use random::{FACTORS, Factor, RandomCase, random_case, random_case_with, random_set};
 
 /// The β of the paper's Table 3, degrees.
 pub const TABLE3_BETA: [f64; 13] = [

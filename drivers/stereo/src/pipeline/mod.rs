@@ -123,10 +123,14 @@ pub struct Options {
     /// A split is a bend only if two planes' error is at most this fraction
     /// of one plane's.
     pub max_split_ratio: f64,
-    /// At least this fraction of the tape's points must lie on one of the
-    /// two planes.
+    /// At least this fraction of the tape's points (outside the bend zone)
+    /// must lie in cells of the tape that are on one of the two planes
+    /// (`sides::off_plane_share`).
     pub min_explained: f64,
 }
+
+/// The cloud's default grid (px): `Options::cloud_step`.
+pub(super) const DEFAULT_CLOUD_STEP: usize = 2;
 
 impl Default for Options {
     fn default() -> Self {
@@ -134,7 +138,7 @@ impl Default for Options {
             region: Region::default(),
             saturated: 250.0,
             block_size: 5,
-            cloud_step: 2,
+            cloud_step: DEFAULT_CLOUD_STEP,
             steep_slope: 0.2,
             min_points: 400,
             min_side_points: 80,

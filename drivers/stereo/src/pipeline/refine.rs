@@ -256,8 +256,10 @@ fn remap_bspline(grey: &Grey, (mx, my): &(Vec<f32>, Vec<f32>), spans: &Spans) ->
 }
 
 /// The refinement's window: (2 `REFINE_HX` + 1) x (2 `REFINE_HY` + 1) px.
-const REFINE_HX: i64 = 2;
-const REFINE_HY: i64 = 3;
+const REFINE_HX: i64 = 4;
+const REFINE_HY: i64 = 4;
+/// The window's pixels.
+pub(super) const REFINE_WINDOW_PX: f64 = ((2 * REFINE_HX + 1) * (2 * REFINE_HY + 1)) as f64;
 /// The most the refinement moves a disparity from the matcher's (px).
 const REFINE_MAX_SHIFT: f64 = 1.5;
 /// Its bounds on the disparity's slopes along and across the rows (px/px).
@@ -289,13 +291,20 @@ pub(super) fn refine_disparity(
     if yi < HY || yi + HY >= h as i64 || xi < HX || xi + HX >= w as i64 {
         return None;
     }
-    // d(i, j) = d + gx i + gy j over the window's offsets (i, j).
+    // d(i, j) = d + gx i + gy j over the window's offsets (i, j), and the
+    // left window ≈ gain · right + offset: the cameras see a highlight,
+    // the vignetting and their own exposure differently, and a
+    // disparity fitted without them is drawn towards the brighter side.
     let (mut d, mut gx, mut gy) = (d0, 0.0f64, 0.0f64);
+    let (mut gain, mut offset) = (1.0f64, 0.0f64);
     let mut info = 0.0;
-    for _ in 0..5 {
-        // The normal equations' six distinct entries and right-hand side,
-        // for the unknowns' weights v = (1, dx, dy).
-        let (mut s, mut b) = ([0.0f64; 6], [0.0f64; 3]);
+    for _ in 0..6 {
+        // The normal equations (upper triangle) and right-hand side for
+        // the unknowns (d, gx, gy, gain, offset).
+        let (mut s, mut b) = (
+            nalgebra::Matrix5::<f64>::zeros(),
+            nalgebra::Vector5::<f64>::zeros(),
+        );
         for dy in -HY..=HY {
             let row = ((yi + dy) as usize) * w;
             let fy = dy as f64;
@@ -315,35 +324,39 @@ pub(super) fn refine_disparity(
                     rv += wv[q] * c[q] as f64;
                     g += wd[q] * c[q] as f64;
                 }
-                let e = l[row + (xi + dx) as usize] as f64 - rv;
-                let (gg, ge) = (g * g, g * e);
-                s[0] += gg;
-                s[1] += fx * gg;
-                s[2] += fy * gg;
-                s[3] += (fx * fx) * gg;
-                s[4] += (fx * fy) * gg;
-                s[5] += (fy * fy) * gg;
-                b[0] += ge;
-                b[1] += fx * ge;
-                b[2] += fy * ge;
+                let e = l[row + (xi + dx) as usize] as f64 - (gain * rv + offset);
+                let ag = gain * g;
+                let j = [ag, ag * fx, ag * fy, -rv, -1.0];
+                for p in 0..5 {
+                    for q in p..5 {
+                        s[(p, q)] += j[p] * j[q];
+                    }
+                    b[p] += j[p] * e;
+                }
             }
         }
-        let a = nalgebra::Matrix3::new(s[0], s[1], s[2], s[1], s[3], s[4], s[2], s[4], s[5]);
-        let b = nalgebra::Vector3::new(b[0], b[1], b[2]);
-        if a[(0, 0)] < 50.0 {
+        for p in 0..5 {
+            for q in 0..p {
+                s[(p, q)] = s[(q, p)];
+            }
+        }
+        if s[(0, 0)] < 50.0 {
             return None;
         }
-        let inv = a.try_inverse()?;
-        // The disparity's variance, with the slopes estimated beside it.
+        let inv = s.try_inverse()?;
+        // The disparity's variance, with the slopes, gain and offset
+        // estimated beside it.
         info = 1.0 / inv[(0, 0)].max(1e-12);
         let step = inv * (-b);
-        d += step.x;
-        gx = (gx + step.y).clamp(-REFINE_MAX_GX, REFINE_MAX_GX);
-        gy = (gy + step.z).clamp(-REFINE_MAX_GY, REFINE_MAX_GY);
+        d += step[0];
+        gx = (gx + step[1]).clamp(-REFINE_MAX_GX, REFINE_MAX_GX);
+        gy = (gy + step[2]).clamp(-REFINE_MAX_GY, REFINE_MAX_GY);
+        gain = (gain + step[3]).clamp(0.5, 2.0);
+        offset += step[4];
         if (d - d0).abs() > REFINE_MAX_SHIFT {
             return None;
         }
-        if step.x.abs() < 0.003 {
+        if step[0].abs() < 0.003 {
             break;
         }
     }

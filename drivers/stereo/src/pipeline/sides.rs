@@ -3,8 +3,12 @@
 //! on, and (l, α, β) with their quality, or a status and its reason where a
 //! check fails.
 
+use super::refine::REFINE_WINDOW_PX;
 use super::segment::{Seg, Weighted};
-use super::{FitMethod, Options, Pipeline, Quality, Sides, Status, StereoMeasurement, Timings};
+use super::{
+    DEFAULT_CLOUD_STEP, FitMethod, Options, Pipeline, Quality, Sides, Status, StereoMeasurement,
+    Timings,
+};
 use crate::fit::{self, P3, Plane, Split};
 use crate::par;
 
@@ -34,6 +38,7 @@ fn refuse(status: Status, reason: String, q: Quality) -> StereoMeasurement {
 struct SideFit {
     fixed: Vec<Weighted>,
     free: Vec<Weighted>,
+
     coarse_n: [usize; 2],
     planes: Option<(Plane, Plane)>,
 }
@@ -135,12 +140,17 @@ impl Pipeline {
         let cloud = &seg.cloud[..];
         let band = self.bend_zone_mm(80f64.to_radians(), mm_per_px);
         let mdir = P3::new(split.angle.cos(), split.angle.sin(), 0.0);
-        let (mut fixed, mut free): (Vec<Weighted>, Vec<Weighted>) = cloud
-            .iter()
-            .copied()
-            .zip(seg.weight.iter().copied())
-            .filter(|(p, _)| (p.dot(&mdir) - split.offset_mm).abs() > band)
-            .partition(|(p, _)| p.dot(&mdir) < split.offset_mm);
+        let mut idx: [Vec<usize>; 2] = [Vec::new(), Vec::new()];
+        for (k, p) in cloud.iter().enumerate() {
+            let u = p.dot(&mdir) - split.offset_mm;
+            if u.abs() > band {
+                idx[usize::from(u >= 0.0)].push(k);
+            }
+        }
+        let pick = |ks: &[usize]| -> Vec<Weighted> {
+            ks.iter().map(|&k| (cloud[k], seg.weight[k])).collect()
+        };
+        let (mut fixed, mut free) = (pick(&idx[0]), pick(&idx[1]));
         // A steep side's points are denser than the coarse grid, and their
         // windows overlap the more: its standard errors count only the
         // points on the coarse grid.
@@ -171,7 +181,8 @@ impl Pipeline {
                 break;
             }
             let zone = self.bend_zone_mm(angle, mm_per_px);
-            (fixed, free, coarse_n) = reassign(seg, &p1, &p2, step, zone);
+            (idx, coarse_n) = reassign(seg, &p1, &p2, step, zone);
+            (fixed, free) = (pick(&idx[0]), pick(&idx[1]));
         }
         SideFit {
             fixed,
@@ -204,7 +215,6 @@ impl Pipeline {
             );
             return Err((Status::PoorFit, r));
         }
-        let noise = p1.rms_mm.max(p2.rms_mm);
         // The bend zone's points lie on neither plane by the geometry.
         let zone = self.bend_zone_mm(beta_rad, mm_per_px);
         let line = p1.crossing(p2);
@@ -212,14 +222,10 @@ impl Pipeline {
             .iter()
             .filter(|p| line.as_ref().is_none_or(|l| Plane::off_line(p, l) > zone))
             .collect();
-        let explained = outside
-            .iter()
-            .filter(|p| p1.distance(p).abs().min(p2.distance(p).abs()) < 4.0 * noise)
-            .count() as f64
-            / outside.len().max(1) as f64;
+        let explained = 1.0 - off_plane_share(&outside, p1, p2);
         if explained < o.min_explained {
             let r = format!(
-                "only {:.0}% of the tape's points lie on either plane (at least {:.0}% expected)",
+                "only {:.0}% of the tape lies on either plane (at least {:.0}% expected): a side is not flat, or something else is in view",
                 explained * 100.0,
                 o.min_explained * 100.0
             );
@@ -263,6 +269,67 @@ impl Pipeline {
     }
 }
 
+/// The side of a cell (mm) in which the flatness check compares the points
+/// with their plane.
+const FLAT_CELL_MM: f64 = 4.0;
+
+/// The share of the points (outside the bend zone) that lie in cells of
+/// the tape off both planes. Each point is in a cell of the plane it is
+/// nearer; a cell is off its plane if its points' median distance from it
+/// is more than four of that median's standard errors (from the plane's
+/// noise, its points counted as independent only one in `CORRELATED`). A
+/// heavy-tailed scatter of single points moves no cell's median; a side
+/// that is not flat, or another surface in the cloud, moves whole cells.
+fn off_plane_share(points: &[&P3], p1: &Plane, p2: &Plane) -> f64 {
+    use std::collections::HashMap;
+    let basis = |p: &Plane| {
+        let a = p
+            .normal
+            .cross(&P3::x())
+            .try_normalize(1e-9)
+            .unwrap_or_else(P3::y);
+        (a, p.normal.cross(&a))
+    };
+    let bases = [basis(p1), basis(p2)];
+    let mut cells: HashMap<(usize, i64, i64), Vec<f64>> = HashMap::new();
+    for p in points {
+        let (d1, d2) = (p1.distance(p), p2.distance(p));
+        let (k, d, plane) = if d1.abs() <= d2.abs() {
+            (0, d1, p1)
+        } else {
+            (1, d2, p2)
+        };
+        let (a, b) = bases[k];
+        let q = *p - plane.point;
+        let key = (
+            k,
+            (q.dot(&a) / FLAT_CELL_MM).floor() as i64,
+            (q.dot(&b) / FLAT_CELL_MM).floor() as i64,
+        );
+        cells.entry(key).or_default().push(d);
+    }
+    let mut off = 0usize;
+    for ((k, _, _), mut d) in cells {
+        let n = d.len();
+        if n < 4 {
+            continue;
+        }
+        let rms = [p1.rms_mm, p2.rms_mm][k].max(0.02);
+        let m = *d.select_nth_unstable_by(n / 2, f64::total_cmp).1;
+        let se = 1.2533 * rms * (CORRELATED / n as f64).sqrt();
+        if m.abs() > 4.0 * se {
+            off += n;
+        }
+    }
+    off as f64 / points.len().max(1) as f64
+}
+
+/// Points whose matching windows overlap share their errors: of the points
+/// on the cloud's grid (every `cloud_step` px, 2 by default), about one in
+/// this many is an independent measurement, as many as a refinement window
+/// holds grid points.
+const CORRELATED: f64 = REFINE_WINDOW_PX / (DEFAULT_CLOUD_STEP * DEFAULT_CLOUD_STEP) as f64;
+
 /// One side's plane, by the pipeline's fit method.
 fn fit_plane(o: &Options, pw: &[Weighted], seed: u64) -> Option<Plane> {
     let (pts, ws): (Vec<P3>, Vec<f64>) = pw.iter().copied().unzip();
@@ -275,9 +342,6 @@ fn fit_plane(o: &Options, pw: &[Weighted], seed: u64) -> Option<Plane> {
 /// The standard errors of the planes' tilt between them (rad) and of β
 /// (degrees), from each side's count of points on the coarse grid.
 fn standard_errors(p1: &Plane, p2: &Plane, coarse_n: [usize; 2]) -> (f64, f64) {
-    // Points whose matching windows overlap share their errors: about
-    // one in CORRELATED is an independent measurement.
-    const CORRELATED: f64 = 9.0;
     let se = |p: &Plane, n: usize| {
         p.rms_mm / (p.spread_mm.max(1e-6) * (n as f64 / CORRELATED).max(1.0).sqrt())
     };
@@ -295,7 +359,7 @@ fn reassign(
     p2: &Plane,
     step: usize,
     zone_mm: f64,
-) -> (Vec<Weighted>, Vec<Weighted>, [usize; 2]) {
+) -> ([Vec<usize>; 2], [usize; 2]) {
     let line = p1.crossing(p2);
     let cloud = &seg.cloud[..];
     let noise = p1.rms_mm.max(p2.rms_mm).max(0.05);
@@ -337,18 +401,12 @@ fn reassign(
         }
     };
     let side = par::ranges(cloud.len(), |r| r.map(classify).collect::<Vec<u8>>()).concat();
-    for (((p, &i), &wt), s) in cloud.iter().zip(&seg.pix).zip(&seg.weight).zip(side) {
-        match s {
-            1 => {
-                f1.push((*p, wt));
-                coarse_n[0] += usize::from(seg.coarse(i, step));
-            }
-            2 => {
-                f2.push((*p, wt));
-                coarse_n[1] += usize::from(seg.coarse(i, step));
-            }
-            _ => {}
+    for (k, (&i, s)) in seg.pix.iter().zip(side).enumerate() {
+        if s == 1 || s == 2 {
+            let j = usize::from(s == 2);
+            [&mut f1, &mut f2][j].push(k);
+            coarse_n[j] += usize::from(seg.coarse(i, step));
         }
     }
-    (f1, f2, coarse_n)
+    ([f1, f2], coarse_n)
 }

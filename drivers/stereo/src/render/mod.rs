@@ -101,8 +101,8 @@ fn blur(img: &[f64], w: usize, h: usize, sd: f64) -> Vec<f64> {
 
 /// One grab of a noiseless image: sensor noise, rounded to 8 bits. Each
 /// row's noise has its own seed, so the image does not depend on threads.
-fn grab(cam: &Camera, grey: &[f64], seed: u64, noise_sd: f64) -> Image {
-    let w = cam.width as usize;
+fn grab(width: u32, grey: &[f64], seed: u64, noise_sd: f64) -> Image {
+    let w = width as usize;
     let mut data = vec![0u8; grey.len()];
     for (v, (out, g)) in data.chunks_mut(w).zip(grey.chunks(w)).enumerate() {
         let mut rng =
@@ -113,8 +113,8 @@ fn grab(cam: &Camera, grey: &[f64], seed: u64, noise_sd: f64) -> Image {
         }
     }
     Image {
-        width: cam.width,
-        height: cam.height,
+        width,
+        height: (grey.len() / w.max(1)) as u32,
         data,
     }
 }
@@ -127,18 +127,31 @@ fn render_rows(
     noise_sd: f64,
     grey_at: impl Fn(u32, u32) -> f64 + Sync,
 ) -> Image {
-    grab(cam, &noiseless(cam, grey_at), seed, noise_sd)
+    grab(cam.width, &noiseless(cam, grey_at), seed, noise_sd)
+}
+
+/// The scene of a specimen as the rig's cameras see it: its textures
+/// limited to the left camera's pixel on the tape's middle.
+pub(crate) fn scene_for(rig: &Rig, s: &Specimen) -> Scene {
+    let middle = nalgebra::Vector3::new(s.length_mm / 2.0, 0.0, 0.0);
+    let texel_mm = (rig.left.center() - middle).norm() / rig.left.fx;
+    Scene::new(s).with_texel(texel_mm)
 }
 
 fn render_noiseless(rig: &Rig, cam: &Camera, s: &Specimen, c: &Conditions) -> Vec<f64> {
-    let scene = Scene::new(s);
+    let scene = scene_for(rig, s);
     let grey = noiseless(cam, |u, v| shade(rig, &scene, c, cam, u as f64, v as f64));
     respond(cam, c, grey)
 }
 
 /// Renders one camera's image of a specimen.
 pub fn render(rig: &Rig, cam: &Camera, s: &Specimen, c: &Conditions, seed: u64) -> Image {
-    grab(cam, &render_noiseless(rig, cam, s, c), seed, c.noise_sd)
+    grab(
+        cam.width,
+        &render_noiseless(rig, cam, s, c),
+        seed,
+        c.noise_sd,
+    )
 }
 
 /// Renders the left and right images of a specimen.
@@ -146,24 +159,27 @@ pub fn render_pair(rig: &Rig, s: &Specimen, c: &Conditions, seed: u64) -> (Image
     render_mean(rig, s, c, seed, 1)
 }
 
-/// The mean of `grabs` renderings of one still specimen, each with its own
-/// sensor noise (grab g draws with `seed` + g), rounded to 8 bits as a
-/// camera source's mean is. The scene is traced once: only the noise differs
-/// between grabs.
-pub fn render_mean(
-    rig: &Rig,
-    s: &Specimen,
-    cond: &Conditions,
-    seed: u64,
-    grabs: u32,
-) -> (Image, Image) {
-    let n = grabs.max(1);
-    let mean = |cam: &Camera, seed_of: &dyn Fn(u64) -> u64| {
-        let grey = render_noiseless(rig, cam, s, cond);
+/// A camera's noiseless image of a scene after the lens and the camera's
+/// response, before the sensor's noise and 8-bit rounding: what every grab
+/// of a still specimen shares.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Noiseless {
+    pub width: u32,
+    pub height: u32,
+    pub grey: Vec<f32>,
+}
+
+impl Noiseless {
+    /// The mean of `grabs` grabs of this image, each with its own sensor
+    /// noise (grab g draws with (`seed` + g) ^ `camera`), rounded to 8 bits
+    /// as a camera source's mean is.
+    pub fn grab_mean(&self, seed: u64, camera: u64, noise_sd: f64, grabs: u32) -> Image {
+        let n = grabs.max(1);
+        let grey: Vec<f64> = self.grey.iter().map(|&g| g as f64).collect();
         let mut sum = vec![0u32; grey.len()];
         let mut last = None;
         for g in 0..n as u64 {
-            let img = grab(cam, &grey, seed_of(seed.wrapping_add(g)), cond.noise_sd);
+            let img = grab(self.width, &grey, seed.wrapping_add(g) ^ camera, noise_sd);
             for (a, &b) in sum.iter_mut().zip(&img.data) {
                 *a += b as u32;
             }
@@ -176,6 +192,48 @@ pub fn render_mean(
             }
         }
         img
+    }
+}
+
+/// The left and right cameras' noiseless images of a specimen. The scene
+/// is traced once per camera, however many grabs are drawn from it.
+pub fn render_noiseless_pair(rig: &Rig, s: &Specimen, c: &Conditions) -> (Noiseless, Noiseless) {
+    let one = |cam: &Camera| Noiseless {
+        width: cam.width,
+        height: cam.height,
+        grey: render_noiseless(rig, cam, s, c)
+            .into_iter()
+            .map(|g| g as f32)
+            .collect(),
     };
-    (mean(&rig.left, &|s| s), mean(&rig.right, &|s| s ^ 0x5EED))
+    (one(&rig.left), one(&rig.right))
+}
+
+/// The mean of `grabs` renderings of one still specimen, each with its own
+/// sensor noise, rounded to 8 bits as a camera source's mean is (see
+/// `Noiseless::grab_mean`; the right camera's seeds differ from the left's).
+pub fn render_mean(
+    rig: &Rig,
+    s: &Specimen,
+    cond: &Conditions,
+    seed: u64,
+    grabs: u32,
+) -> (Image, Image) {
+    let (l, r) = render_noiseless_pair(rig, s, cond);
+    grab_pair(&l, &r, cond.noise_sd, seed, grabs)
+}
+
+/// The mean of `grabs` grabs of a noiseless pair (the seeds as
+/// `render_mean` draws them).
+pub fn grab_pair(
+    l: &Noiseless,
+    r: &Noiseless,
+    noise_sd: f64,
+    seed: u64,
+    grabs: u32,
+) -> (Image, Image) {
+    (
+        l.grab_mean(seed, 0, noise_sd, grabs),
+        r.grab_mean(seed, 0x5EED, noise_sd, grabs),
+    )
 }

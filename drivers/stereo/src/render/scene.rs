@@ -123,11 +123,15 @@ fn value_noise(u: f64, v: f64, seed: u64) -> f64 {
     a * (1.0 - sv) + b * sv
 }
 
-/// The projected pattern: value noise, contrast-stretched into dots.
-fn speckle(u: f64, v: f64, c: &Conditions) -> f64 {
-    let n = value_noise(u, v, 7);
+/// The projected pattern: value noise, contrast-stretched into dots. `cells`
+/// is a camera pixel's size in dots: dots finer than a pixel are averaged
+/// over it (about cells² of them: the contrast falls as 1/cells, the
+/// pattern coarsens to the pixel).
+fn speckle(u: f64, v: f64, c: &Conditions, cells: f64) -> f64 {
+    let k = cells.max(1.0);
+    let n = value_noise(u / k, v / k, 7);
     let p = ((n - 0.5 + c.speckle_fill) * 1.8 + 0.5).clamp(0.0, 1.0);
-    0.5 + c.speckle_contrast * (p - 0.5)
+    0.5 + c.speckle_contrast * (p - 0.5) / k
 }
 
 /// A texture's albedo factor at a surface position (mm), 1 ± `amount`.
@@ -191,6 +195,10 @@ pub(crate) struct Scene {
     axis: P3,
     arc_r: f64,
     sense: f64,
+    /// The size of a camera pixel on the tape (mm; 0 for no limit): the
+    /// textures finer than it are drawn as a camera sees them, averaged
+    /// over it (`with_texel`).
+    texel_mm: f64,
 }
 
 impl Scene {
@@ -221,7 +229,19 @@ impl Scene {
             axis: c - h * m + sense * radius * P3::z(),
             arc_r: radius + sense * half_t,
             sense,
+            texel_mm: 0.0,
         }
+    }
+
+    /// The scene as seen by cameras whose pixel is `texel_mm` on the tape.
+    /// A sensor pixel integrates the light on its area after the lens has
+    /// blurred it, so texture finer than a pixel reaches the image only as
+    /// its average: weaker and coarser. Point samples of it would alias,
+    /// differently in the two cameras, into a texture no camera sees. One
+    /// size for the whole scene keeps the texture the same in both cameras.
+    pub(crate) fn with_texel(mut self, texel_mm: f64) -> Scene {
+        self.texel_mm = texel_mm.max(0.0);
+        self
     }
 
     /// Whether a flat-tape point (x, y in the supply frame) is tape.
@@ -253,9 +273,16 @@ struct Hit {
     what: Surface,
 }
 
+/// The fibre streaks' width across the tape (mm).
+const FIBRE_MM: f64 = 0.35;
+
 /// The tape face's albedo at a flat-tape point: its fibres run along x.
-fn face_albedo(c: &Conditions, flat: &P3) -> f64 {
-    c.tape_albedo * textured(c.fibre, flat.x / 25.0, flat.y / 0.35, 11)
+/// Streaks finer than a pixel (`texel_mm`) are averaged over it: across
+/// n of them the variation falls as 1/√n.
+fn face_albedo(c: &Conditions, flat: &P3, texel_mm: f64) -> f64 {
+    let width = FIBRE_MM.max(texel_mm);
+    let amount = c.fibre * (FIBRE_MM / width).sqrt();
+    c.tape_albedo * textured(amount, flat.x / 25.0, flat.y / width, 11)
 }
 
 /// A ray's hits with the tape's thickness edges in a side's flat frame (the
@@ -345,7 +372,13 @@ fn trace(s: &Scene, c: &Conditions, o: &P3, d: &P3) -> Option<Hit> {
         let t = (-s.half_t - o.z) / d.z;
         let p = o + d * t;
         if s.on_tape(&p) && (p - cpt).dot(&m) <= -s.h {
-            take(t, face_albedo(c, &p), P3::z(), true, Surface::FixedSide);
+            take(
+                t,
+                face_albedo(c, &p, s.texel_mm),
+                P3::z(),
+                true,
+                Surface::FixedSide,
+            );
         }
     }
     let n2 = s.n2;
@@ -357,11 +390,17 @@ fn trace(s: &Scene, c: &Conditions, o: &P3, d: &P3) -> Option<Hit> {
         let u = (flat - cpt).dot(&m);
         let material = flat + m * s.shift;
         if s.on_tape(&material) && u > s.h {
-            take(t, face_albedo(c, &material), n2, true, Surface::FreeSide);
+            take(
+                t,
+                face_albedo(c, &material, s.texel_mm),
+                n2,
+                true,
+                Surface::FreeSide,
+            );
         }
     }
     if let Some((t, n, flat)) = arc_hit(s, o, d) {
-        take(t, face_albedo(c, &flat), n, true, Surface::Bend);
+        take(t, face_albedo(c, &flat, s.texel_mm), n, true, Surface::Bend);
     }
     if s.half_t > 0.0 {
         let edge = c.tape_albedo * c.edge_albedo;
@@ -430,6 +469,7 @@ pub(crate) fn shade(rig: &Rig, s: &Scene, c: &Conditions, cam: &Camera, u: f64, 
                     q.x / q.z / rig.speckle_cell,
                     q.y / q.z / rig.speckle_cell,
                     c,
+                    s.texel_mm / (rig.speckle_cell * q.z),
                 )
             } else {
                 0.0

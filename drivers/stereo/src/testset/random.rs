@@ -105,12 +105,26 @@ pub fn random_set(n: usize, seed: u64) -> Vec<RandomCase> {
 /// factor's effect alone); the specimen, the rig's small differences and
 /// the noise are drawn as in the full set.
 pub fn random_case(index: usize, seed: u64, only: Option<&[&str]>) -> RandomCase {
+    random_case_with(index, seed, only, &[])
+}
+
+/// `random_case` with some factors set to given values (to see what one
+/// factor does to a pair: the pair with that factor changed).
+pub fn random_case_with(
+    index: usize,
+    seed: u64,
+    only: Option<&[&str]>,
+    set: &[(String, f64)],
+) -> RandomCase {
     let mut rng = ChaCha8Rng::seed_from_u64(
         seed.wrapping_mul(0x9E37_79B9_7F4A_7C15)
             ^ (index as u64).wrapping_mul(0xD1B5_4A32_D192_ED03),
     );
     let factors = FACTORS.map(|f| {
         let x = rng.random_range(f.lo..=f.hi);
+        if let Some((_, value)) = set.iter().find(|(name, _)| name == f.name) {
+            return *value;
+        }
         match only {
             Some(names) if !names.contains(&f.name) => f.nominal,
             _ => x,
