@@ -188,6 +188,7 @@ fn main() {
     println!("\nNot resolvable pairs:");
     print_groups(&rows.iter().filter(|r| !r.resolvable()).collect::<Vec<_>>());
     print_declined(&rows);
+    print_calibration(&rows);
     print_factors(&rows);
 }
 
@@ -360,6 +361,32 @@ fn print_declined(rows: &[Row]) {
             status.as_str(),
             count(true),
             count(false)
+        );
+    }
+}
+
+/// How well the stated standard errors hold on the measured |β| ≥ 10°
+/// pairs: the median and 95th percentile of |error| / stated sd, which
+/// are 0.67 and 1.96 for a normal error whose sd is the stated one.
+fn print_calibration(rows: &[Row]) {
+    let ratios = |f: &dyn Fn(&Row) -> Option<(f64, f64)>| -> Vec<f64> {
+        rows.iter()
+            .filter(|r| r.beta().abs() >= 10.0)
+            .filter_map(f)
+            .map(|(e, sd)| e.abs() / sd.max(1e-9))
+            .collect()
+    };
+    let beta = ratios(&|r| r.beta_err.zip(r.sd.0));
+    let alpha = ratios(&|r| r.alpha_err.zip(r.sd.1));
+    println!(
+        "\n|error| / stated sd, measured pairs with |beta| >= 10 deg (normal: median 0.67, p95 1.96):"
+    );
+    for (name, v) in [("beta", beta), ("alpha", alpha)] {
+        println!(
+            "{name:<6} {:>5} pairs  median {:.2}  p95 {:.2}",
+            v.len(),
+            quantile(v.clone(), 0.5),
+            quantile(v, 0.95)
         );
     }
 }

@@ -243,6 +243,41 @@ mod tests {
     use crate::testset::specimen;
 
     #[test]
+    fn blur_takes_information_away() {
+        use crate::render::render_noiseless_pair;
+        let rig = Rig::standard();
+        let s = specimen(60.0, 10.0, 30.0);
+        let at = |blur_px: f64| {
+            let c = Conditions {
+                blur_px,
+                ..Conditions::default()
+            };
+            let (left, _) = render_noiseless_pair(&rig, &s, &c);
+            bound_from_image(&rig, &s, &c, &left).expect("bound")
+        };
+        let (sharp, blurred) = (at(0.3), at(1.5));
+        assert!(
+            blurred.beta_deg > 1.5 * sharp.beta_deg,
+            "sharp {sharp:?}, blurred {blurred:?}"
+        );
+        // The image's bound of a sharp image is near the scene's.
+        let scene = bound(
+            &rig,
+            &s,
+            &Conditions {
+                blur_px: 0.3,
+                ..Conditions::default()
+            },
+        )
+        .unwrap();
+        let ratio = sharp.beta_deg / scene.beta_deg;
+        assert!(
+            (0.7..1.6).contains(&ratio),
+            "image {sharp:?} scene {scene:?}"
+        );
+    }
+
+    #[test]
     fn alpha_is_known_the_worse_the_smaller_beta_is() {
         let rig = Rig::standard();
         let c = Conditions::default();

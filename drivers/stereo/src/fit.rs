@@ -427,6 +427,38 @@ pub fn bend_line_from_split(fixed: &Plane, split: &Split) -> Option<(f64, f64)> 
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_robust_plane_keeps_the_points_within_the_clouds_own_noise() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        // A plane z = 0.1 x with noise sd `sd`, and a tenth of the points
+        // `off` mm beside it: a nearby surface's.
+        let cloud = |sd: f64, off: f64, rng: &mut rand_chacha::ChaCha8Rng| -> Vec<P3> {
+            (0..3000)
+                .map(|i| {
+                    let (x, y) = (rng.random_range(0.0..50.0), rng.random_range(-15.0..15.0));
+                    let noise: f64 = sd
+                        * (rng.random::<f64>() + rng.random::<f64>() + rng.random::<f64>() - 1.5)
+                        * 2.0;
+                    let z = 0.1 * x + noise + if i % 10 == 0 { off } else { 0.0 };
+                    P3::new(x, y, z)
+                })
+                .collect()
+        };
+        let tilt = |p: &Plane| (p.normal.x / p.normal.z).abs();
+        // A clean cloud: the points 0.5 mm off are left out, where a fixed
+        // 0.8 mm band kept them and tilted the plane towards them.
+        let clean = cloud(0.03, 0.5, &mut rng);
+        let w = vec![1.0; clean.len()];
+        let p = fit_robust_weighted(&clean, &w, 0.8, 1).unwrap();
+        assert!((tilt(&p) - 0.1).abs() < 2e-4, "tilt {}", tilt(&p));
+        assert!(p.rms_mm < 0.06, "rms {}", p.rms_mm);
+        // A noisy cloud keeps its true points: its rms is the noise's.
+        let noisy = cloud(0.4, 0.0, &mut rng);
+        let p = fit_robust_weighted(&noisy, &w, 0.8, 1).unwrap();
+        assert!(p.rms_mm > 0.3, "rms {}", p.rms_mm);
+    }
+
     use super::*;
     use engine::kinematics;
 

@@ -113,8 +113,9 @@ pub struct Options {
     /// |β| below this (or below 4 standard errors) is reported as too small.
     pub min_beta_deg: f64,
     /// A measurement whose β standard error is above this is declined as
-    /// uncertain: three standard errors must stay within the 1° that no
-    /// measurement may miss by.
+    /// uncertain: four standard errors must stay within the 1° that no
+    /// measurement may miss by (three would let one in a few hundred
+    /// measurements miss it, and a cell measures thousands).
     pub max_beta_sd_deg: f64,
     /// Below this |β|, α and l come from the split line, not the normals.
     pub normals_min_beta_deg: f64,
@@ -130,7 +131,7 @@ pub struct Options {
 }
 
 /// The cloud's default grid (px): `Options::cloud_step`.
-pub(super) const DEFAULT_CLOUD_STEP: usize = 2;
+pub(super) const DEFAULT_CLOUD_STEP: usize = 3;
 
 impl Default for Options {
     fn default() -> Self {
@@ -147,7 +148,7 @@ impl Default for Options {
             band_mm: 2.0,
             bend_radius_max_mm: 5.0,
             min_beta_deg: 3.0,
-            max_beta_sd_deg: 1.0 / 3.0,
+            max_beta_sd_deg: 0.25,
             normals_min_beta_deg: 3.0,
             max_rms_mm: 1.2,
             max_split_ratio: 0.5,

@@ -29,6 +29,9 @@ pub(super) struct Seg {
     pub(super) rough: Vec<(usize, P3)>,
     pub(super) w: usize,
     pub(super) h: usize,
+    /// Saturated pixels in the matched region over those and the tape's:
+    /// an over-exposed tape has no texture to match.
+    pub(super) saturated_share: f64,
 }
 
 impl Seg {
@@ -82,8 +85,16 @@ impl Pipeline {
         let point = |i: usize, d: f64| -> P3 { to_point(m, w, i, d) };
         let valid_min = 0.0f32;
         let mut cand = vec![0u8; w * h];
+        // Saturated pixels anywhere in the matched region: the matcher
+        // finds no disparity on a clipped tape, so they cannot be told
+        // from the tape's by position.
+        let mut saturated = 0usize;
         for i in 0..w * h {
-            if raw[i] < valid_min || sm[i] < valid_min || (grey[i] as f64) >= self.opts.saturated {
+            if (grey[i] as f64) >= self.opts.saturated {
+                saturated += 1;
+                continue;
+            }
+            if raw[i] < valid_min || sm[i] < valid_min {
                 continue;
             }
             if self.opts.region.contains(&point(i, sm[i] as f64)) {
@@ -97,7 +108,9 @@ impl Pipeline {
         let todo = self.to_refine(lab, best, inner_px, raw, sm, (w, h), &mut mask);
         let fine = FineImages::new(greys, &self.fine_maps, &todo, sm, w, self.fine_everywhere);
         let refined = refine_all(&fine, &todo, sm, w, h);
-        let seg = gather(&todo, refined, &mut mask, sm, (w, h), point);
+        let mut seg = gather(&todo, refined, &mut mask, sm, (w, h), point);
+        let region_px = mask.iter().filter(|&&m| m > 0).count();
+        seg.saturated_share = saturated as f64 / (saturated + region_px).max(1) as f64;
         let mask = Mat::new_rows_cols_with_data(h as i32, w as i32, &mask)
             .map_err(cv)?
             .try_clone()
@@ -320,5 +333,6 @@ fn gather(
         rough,
         w,
         h,
+        saturated_share: 0.0,
     }
 }

@@ -58,7 +58,11 @@ impl Pipeline {
                 cloud.len(),
                 o.min_points
             );
-            return (refuse(Status::TooFewPoints, r, q), None, None);
+            return (
+                refuse(Status::TooFewPoints, r + &exposure(seg), q),
+                None,
+                None,
+            );
         }
         let Some(split) = fit::find_split(cloud, 45f64.to_radians(), 1.0, o.min_side_points) else {
             let r = "no split leaves enough points on both sides".into();
@@ -76,13 +80,15 @@ impl Pipeline {
                 sf.free.len(),
                 o.min_side_points
             );
+            let r = r + &exposure(seg);
             return (refuse(Status::TooFewPoints, r, q), Some(split), None);
         };
         let ratio = split.error / split.single_error.max(1e-12);
         if ratio > o.max_split_ratio {
             let r = format!(
-                "no bend: two planes fit only {:.0}% better than one (|β| too small to resolve)",
-                (1.0 - ratio) * 100.0
+                "no bend: two planes fit only {:.0}% better than one (|β| too small to resolve){}",
+                (1.0 - ratio) * 100.0,
+                exposure(seg)
             );
             return (refuse(Status::BetaTooSmall, r, q), Some(split), None);
         }
@@ -330,6 +336,20 @@ fn off_plane_share(points: &[&P3], p1: &Plane, p2: &Plane) -> f64 {
 /// holds grid points.
 const CORRELATED: f64 = REFINE_WINDOW_PX / (DEFAULT_CLOUD_STEP * DEFAULT_CLOUD_STEP) as f64;
 
+/// Where the saturated pixels in view are a fifth or more of them and the
+/// tape's, the reason's addition that says so: a clipped tape has no
+/// texture to match.
+fn exposure(seg: &Seg) -> String {
+    if seg.saturated_share >= 0.2 {
+        format!(
+            "; {:.0}% of the view about the tape is saturated: if the tape is, lower the exposure or the projector's power",
+            seg.saturated_share * 100.0
+        )
+    } else {
+        String::new()
+    }
+}
+
 /// One side's plane, by the pipeline's fit method.
 fn fit_plane(o: &Options, pw: &[Weighted], seed: u64) -> Option<Plane> {
     let (pts, ws): (Vec<P3>, Vec<f64>) = pw.iter().copied().unzip();
@@ -409,4 +429,68 @@ fn reassign(
         }
     }
     ([f1, f2], coarse_n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    fn plane(normal: P3, point: P3, rms_mm: f64) -> Plane {
+        Plane {
+            normal: normal.normalize(),
+            point,
+            rms_mm,
+            n: 1000,
+            spread_mm: 10.0,
+        }
+    }
+
+    #[test]
+    fn scattered_outliers_are_no_poor_fit_but_a_bump_is() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let fixed = plane(P3::z(), P3::new(30.0, 0.0, 0.0), 0.2);
+        let free = plane(P3::new(-0.5, 0.0, 1.0), P3::new(90.0, 0.0, 15.0), 0.2);
+        let on = |p: &Plane, x: f64, y: f64| {
+            // The point of the plane above (x, y).
+            let z = p.point.z
+                - (p.normal.x * (x - p.point.x) + p.normal.y * (y - p.point.y)) / p.normal.z;
+            P3::new(x, y, z)
+        };
+        let mut points = Vec::new();
+        for k in 0..4000 {
+            let (x, y) = (rng.random_range(0.0..55.0), rng.random_range(-15.0..15.0));
+            let mut p = on(&fixed, x, y);
+            p.z += 0.2 * (rng.random::<f64>() - 0.5) * 3.4;
+            // One point in eight far off, anywhere: a heavy tail.
+            if k % 8 == 0 {
+                p.z += rng.random_range(-3.0..3.0);
+            }
+            points.push(p);
+        }
+        for _ in 0..3000 {
+            let (x, y) = (rng.random_range(65.0..110.0), rng.random_range(-15.0..15.0));
+            let mut p = on(&free, x, y);
+            p.z += 0.2 * (rng.random::<f64>() - 0.5) * 3.4;
+            points.push(p);
+        }
+        let refs: Vec<&P3> = points.iter().collect();
+        let scattered = off_plane_share(&refs, &fixed, &free);
+        assert!(scattered < 0.05, "scattered outliers: {scattered}");
+        // A 12 mm stretch of the fixed side 1 mm off its plane: the side is
+        // not flat there.
+        let bumped: Vec<P3> = points
+            .iter()
+            .map(|p| {
+                let mut p = *p;
+                if (20.0..32.0).contains(&p.x) {
+                    p.z += 1.0;
+                }
+                p
+            })
+            .collect();
+        let refs: Vec<&P3> = bumped.iter().collect();
+        let bump = off_plane_share(&refs, &fixed, &free);
+        assert!(bump > 0.1, "a bump: {bump}");
+    }
 }

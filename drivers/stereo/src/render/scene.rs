@@ -518,6 +518,31 @@ mod tests {
     }
 
     #[test]
+    fn fibre_streaks_finer_than_a_pixel_reach_it_averaged() {
+        let c = Conditions {
+            fibre: 0.3,
+            ..Conditions::default()
+        };
+        // The albedo's sd across the tape at a pixel of `texel` mm.
+        let sd = |texel: f64| {
+            let a: Vec<f64> = (0..4000)
+                .map(|i| face_albedo(&c, &P3::new(10.0, -15.0 + i as f64 * 0.0075, 0.0), texel))
+                .collect();
+            let m = a.iter().sum::<f64>() / a.len() as f64;
+            (a.iter().map(|x| (x - m).powi(2)).sum::<f64>() / a.len() as f64).sqrt()
+        };
+        let (fine, coarse) = (sd(0.0), sd(1.4));
+        // Four streaks a pixel: half the variation, as their average has.
+        let ratio = coarse / fine;
+        assert!(
+            (0.35..0.7).contains(&ratio),
+            "ratio {ratio} ({fine} → {coarse})"
+        );
+        // A pixel smaller than a streak sees it as it is.
+        assert_eq!(sd(0.2), fine);
+    }
+
+    #[test]
     fn the_tape_is_dark_and_textured_and_the_supply_unit_is_not() {
         let rig = Rig::standard();
         let s = Specimen::sharp(
