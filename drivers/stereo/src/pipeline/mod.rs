@@ -98,6 +98,10 @@ pub struct Options {
     /// steeper than about 60°), every pixel goes into the cloud.
     pub steep_slope: f64,
     pub min_points: usize,
+    /// A side needs this many points: by default ten independent
+    /// measurements' worth (`MIN_INDEPENDENT`), so that its residuals, and
+    /// with them its stated sd, are known to about a quarter. Whether the
+    /// side pins β down is the standard error's test (`max_beta_sd_deg`).
     pub min_side_points: usize,
     pub fit: FitMethod,
     pub ransac_threshold_mm: f64,
@@ -122,13 +126,19 @@ pub struct Options {
     /// A side whose plane residual is larger than this is no plane.
     pub max_rms_mm: f64,
     /// A split is a bend only if two planes' error is at most this fraction
-    /// of one plane's.
+    /// of one plane's: a sanity floor. Whether the bend is resolved is β's
+    /// test against its standard error (`min_beta_deg`), which follows the
+    /// pair's noise where a fixed ratio does not.
     pub max_split_ratio: f64,
     /// At least this fraction of the tape's points (outside the bend zone)
     /// must lie in cells of the tape that are on one of the two planes
     /// (`sides::off_plane_share`).
     pub min_explained: f64,
 }
+
+/// The independent measurements a side's points must hold (their windows
+/// overlap: one in `REFINE_WINDOW_PX` / step² is independent).
+const MIN_INDEPENDENT: f64 = 10.0;
 
 /// The cloud's default grid (px): `Options::cloud_step`.
 pub(super) const DEFAULT_CLOUD_STEP: usize = 3;
@@ -142,7 +152,9 @@ impl Default for Options {
             cloud_step: DEFAULT_CLOUD_STEP,
             steep_slope: 0.2,
             min_points: 400,
-            min_side_points: 80,
+            min_side_points: (MIN_INDEPENDENT * refine::REFINE_WINDOW_PX
+                / (DEFAULT_CLOUD_STEP * DEFAULT_CLOUD_STEP) as f64)
+                .ceil() as usize,
             fit: FitMethod::Robust,
             ransac_threshold_mm: 0.8,
             band_mm: 2.0,
@@ -151,7 +163,7 @@ impl Default for Options {
             max_beta_sd_deg: 0.25,
             normals_min_beta_deg: 3.0,
             max_rms_mm: 1.2,
-            max_split_ratio: 0.5,
+            max_split_ratio: 0.8,
             min_explained: 0.9,
         }
     }
