@@ -25,8 +25,17 @@ use stereo::pipeline::{Pipeline, Status, image_to_mat};
 use stereo::render::{Conditions, Rig, render_mean};
 use stereo::testset;
 
-/// α, β, status, β error, α error, l error of one case.
-type Row = (f64, f64, Status, Option<f64>, Option<f64>, Option<f64>);
+/// α, β, status, β error, α error, l error of one case, and its stated sds
+/// of β and α.
+type Row = (
+    f64,
+    f64,
+    Status,
+    Option<f64>,
+    Option<f64>,
+    Option<f64>,
+    (Option<f64>, Option<f64>),
+);
 
 /// The value after `--name` on the command line.
 fn flag<T: std::str::FromStr>(args: &[String], name: &str) -> Option<T> {
@@ -89,6 +98,7 @@ fn main() {
         print_bound(&rows, &bounds, &cond, grabs, &GROUPS);
     }
     print_not_measured(&rows);
+    print_calibration(&rows);
 }
 
 /// How the cases are rendered and measured.
@@ -138,7 +148,8 @@ impl Run<'_> {
                     m.quality.free_rms_mm,
                 );
             }
-            rows.push((b.alpha_deg, b.beta_deg, m.status, eb, ea, el));
+            let sd = (m.quality.beta_sd_deg, m.quality.alpha_sd_deg);
+            rows.push((b.alpha_deg, b.beta_deg, m.status, eb, ea, el, sd));
         }
         rows
     }
@@ -219,6 +230,41 @@ fn print_not_measured(rows: &[Row]) {
     println!("\npairs with |beta| >= 10 not measured: {}", not_ok.len());
     for r in not_ok {
         println!("  alpha {} beta {}: {}", r.0, r.1, r.2.as_str());
+    }
+}
+
+/// How well the stated standard errors hold on the measured pairs with
+/// |β| ≥ 10°: the median and 95th percentile of |error| / stated sd (0.67
+/// and 1.96 for a normal error whose sd is the stated one).
+fn print_calibration(rows: &[Row]) {
+    let ratios = |pick: &dyn Fn(&Row) -> Option<(f64, f64)>| -> Vec<f64> {
+        let mut v: Vec<f64> = rows
+            .iter()
+            .filter(|r| r.1.abs() >= 10.0)
+            .filter_map(pick)
+            .map(|(e, sd)| e.abs() / sd.max(1e-9))
+            .collect();
+        v.sort_by(f64::total_cmp);
+        v
+    };
+    let at = |v: &[f64], q: f64| {
+        v.get(((q * v.len() as f64).ceil() as usize).clamp(1, v.len().max(1)) - 1)
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
+    println!(
+        "\n|error| / stated sd, measured pairs with |beta| >= 10 deg (normal: median 0.67, p95 1.96):"
+    );
+    for (name, v) in [
+        ("beta", ratios(&|r| r.3.zip(r.6.0))),
+        ("alpha", ratios(&|r| r.4.zip(r.6.1))),
+    ] {
+        println!(
+            "{name:<6} {:>5} pairs  median {:.2}  p95 {:.2}",
+            v.len(),
+            at(&v, 0.5),
+            at(&v, 0.95)
+        );
     }
 }
 
