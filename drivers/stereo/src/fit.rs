@@ -427,6 +427,9 @@ pub fn bend_line_from_split(fixed: &Plane, split: &Split) -> Option<(f64, f64)> 
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+    use engine::kinematics;
+
     #[test]
     fn the_robust_plane_keeps_the_points_within_the_clouds_own_noise() {
         use rand::{Rng, SeedableRng};
@@ -458,9 +461,6 @@ mod tests {
         let p = fit_robust_weighted(&noisy, &w, 0.8, 1).unwrap();
         assert!(p.rms_mm > 0.3, "rms {}", p.rms_mm);
     }
-
-    use super::*;
-    use engine::kinematics;
 
     fn bent_cloud(l: f64, alpha_deg: f64, beta_deg: f64, noise: f64) -> Vec<P3> {
         let mut rng = ChaCha8Rng::seed_from_u64(1);

@@ -137,11 +137,11 @@ pub struct Options {
 }
 
 /// The independent measurements a side's points must hold (their windows
-/// overlap: one in `REFINE_WINDOW_PX` / step² is independent).
+/// overlap: see `refine::grid_points_per_window`).
 const MIN_INDEPENDENT: f64 = 10.0;
 
 /// The cloud's default grid (px): `Options::cloud_step`.
-pub(super) const DEFAULT_CLOUD_STEP: usize = 3;
+const DEFAULT_CLOUD_STEP: usize = 3;
 
 impl Default for Options {
     fn default() -> Self {
@@ -152,8 +152,7 @@ impl Default for Options {
             cloud_step: DEFAULT_CLOUD_STEP,
             steep_slope: 0.2,
             min_points: 400,
-            min_side_points: (MIN_INDEPENDENT * refine::REFINE_WINDOW_PX
-                / (DEFAULT_CLOUD_STEP * DEFAULT_CLOUD_STEP) as f64)
+            min_side_points: (MIN_INDEPENDENT * refine::grid_points_per_window(DEFAULT_CLOUD_STEP))
                 .ceil() as usize,
             fit: FitMethod::Robust,
             ransac_threshold_mm: 0.8,

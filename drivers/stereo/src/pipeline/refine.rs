@@ -258,8 +258,14 @@ fn remap_bspline(grey: &Grey, (mx, my): &(Vec<f32>, Vec<f32>), spans: &Spans) ->
 /// The refinement's window: (2 `REFINE_HX` + 1) x (2 `REFINE_HY` + 1) px.
 const REFINE_HX: i64 = 4;
 const REFINE_HY: i64 = 4;
-/// The window's pixels.
-pub(super) const REFINE_WINDOW_PX: f64 = ((2 * REFINE_HX + 1) * (2 * REFINE_HY + 1)) as f64;
+
+/// Points whose matching windows overlap share their errors: of the points
+/// on a grid of every `step`th pixel, about one in this many is an
+/// independent measurement, as many as a refinement window holds.
+pub(super) fn grid_points_per_window(step: usize) -> f64 {
+    let window_px = ((2 * REFINE_HX + 1) * (2 * REFINE_HY + 1)) as f64;
+    window_px / (step.max(1) * step.max(1)) as f64
+}
 /// The most the refinement moves a disparity from the matcher's (px).
 const REFINE_MAX_SHIFT: f64 = 1.5;
 /// Its bounds on the disparity's slopes along and across the rows (px/px).

@@ -3,12 +3,9 @@
 //! on, and (l, α, β) with their quality, or a status and its reason where a
 //! check fails.
 
-use super::refine::REFINE_WINDOW_PX;
+use super::refine::grid_points_per_window;
 use super::segment::{Seg, Weighted};
-use super::{
-    DEFAULT_CLOUD_STEP, FitMethod, Options, Pipeline, Quality, Sides, Status, StereoMeasurement,
-    Timings,
-};
+use super::{FitMethod, Options, Pipeline, Quality, Sides, Status, StereoMeasurement, Timings};
 use crate::fit::{self, P3, Plane, Split};
 use crate::par;
 
@@ -38,7 +35,6 @@ fn refuse(status: Status, reason: String, q: Quality) -> StereoMeasurement {
 struct SideFit {
     fixed: Vec<Weighted>,
     free: Vec<Weighted>,
-
     coarse_n: [usize; 2],
     planes: Option<(Plane, Plane)>,
 }
@@ -96,7 +92,7 @@ impl Pipeline {
         let p2 = p2.oriented(&p1.normal);
         q.fixed_rms_mm = Some(p1.rms_mm);
         q.free_rms_mm = Some(p2.rms_mm);
-        let sd = standard_errors(&p1, &p2, sf.coarse_n);
+        let sd = standard_errors(&p1, &p2, sf.coarse_n, grid_points_per_window(o.cloud_step));
         q.beta_sd_deg = Some(sd.1);
         let points = |pw: Vec<Weighted>| pw.into_iter().map(|(p, _)| p).collect();
         let sides = Some((points(sf.fixed), points(sf.free), p1, p2));
@@ -146,17 +142,12 @@ impl Pipeline {
         let cloud = &seg.cloud[..];
         let band = self.bend_zone_mm(80f64.to_radians(), mm_per_px);
         let mdir = P3::new(split.angle.cos(), split.angle.sin(), 0.0);
-        let mut idx: [Vec<usize>; 2] = [Vec::new(), Vec::new()];
-        for (k, p) in cloud.iter().enumerate() {
-            let u = p.dot(&mdir) - split.offset_mm;
-            if u.abs() > band {
-                idx[usize::from(u >= 0.0)].push(k);
-            }
-        }
-        let pick = |ks: &[usize]| -> Vec<Weighted> {
-            ks.iter().map(|&k| (cloud[k], seg.weight[k])).collect()
-        };
-        let (mut fixed, mut free) = (pick(&idx[0]), pick(&idx[1]));
+        let (mut fixed, mut free): (Vec<Weighted>, Vec<Weighted>) = cloud
+            .iter()
+            .copied()
+            .zip(seg.weight.iter().copied())
+            .filter(|(p, _)| (p.dot(&mdir) - split.offset_mm).abs() > band)
+            .partition(|(p, _)| p.dot(&mdir) < split.offset_mm);
         // A steep side's points are denser than the coarse grid, and their
         // windows overlap the more: its standard errors count only the
         // points on the coarse grid.
@@ -187,8 +178,7 @@ impl Pipeline {
                 break;
             }
             let zone = self.bend_zone_mm(angle, mm_per_px);
-            (idx, coarse_n) = reassign(seg, &p1, &p2, step, zone);
-            (fixed, free) = (pick(&idx[0]), pick(&idx[1]));
+            (fixed, free, coarse_n) = reassign(seg, &p1, &p2, step, zone);
         }
         SideFit {
             fixed,
@@ -228,7 +218,8 @@ impl Pipeline {
             .iter()
             .filter(|p| line.as_ref().is_none_or(|l| Plane::off_line(p, l) > zone))
             .collect();
-        let explained = 1.0 - off_plane_share(&outside, p1, p2);
+        let correlated = grid_points_per_window(o.cloud_step);
+        let explained = 1.0 - off_plane_share(&outside, p1, p2, correlated);
         if explained < o.min_explained {
             let r = format!(
                 "only {:.0}% of the tape lies on either plane (at least {:.0}% expected): a side is not flat, or something else is in view",
@@ -283,10 +274,10 @@ const FLAT_CELL_MM: f64 = 4.0;
 /// the tape off both planes. Each point is in a cell of the plane it is
 /// nearer; a cell is off its plane if its points' median distance from it
 /// is more than four of that median's standard errors (from the plane's
-/// noise, its points counted as independent only one in `CORRELATED`). A
+/// noise, its points counted as independent only one in `correlated`). A
 /// heavy-tailed scatter of single points moves no cell's median; a side
 /// that is not flat, or another surface in the cloud, moves whole cells.
-fn off_plane_share(points: &[&P3], p1: &Plane, p2: &Plane) -> f64 {
+fn off_plane_share(points: &[&P3], p1: &Plane, p2: &Plane, correlated: f64) -> f64 {
     use std::collections::HashMap;
     let basis = |p: &Plane| {
         let a = p
@@ -322,19 +313,13 @@ fn off_plane_share(points: &[&P3], p1: &Plane, p2: &Plane) -> f64 {
         }
         let rms = [p1.rms_mm, p2.rms_mm][k].max(0.02);
         let m = *d.select_nth_unstable_by(n / 2, f64::total_cmp).1;
-        let se = 1.2533 * rms * (CORRELATED / n as f64).sqrt();
+        let se = 1.2533 * rms * (correlated / n as f64).sqrt();
         if m.abs() > 4.0 * se {
             off += n;
         }
     }
     off as f64 / points.len().max(1) as f64
 }
-
-/// Points whose matching windows overlap share their errors: of the points
-/// on the cloud's grid (every `cloud_step` px, 2 by default), about one in
-/// this many is an independent measurement, as many as a refinement window
-/// holds grid points.
-const CORRELATED: f64 = REFINE_WINDOW_PX / (DEFAULT_CLOUD_STEP * DEFAULT_CLOUD_STEP) as f64;
 
 /// Where the saturated pixels in view are a fifth or more of them and the
 /// tape's, the reason's addition that says so: a clipped tape has no
@@ -360,10 +345,11 @@ fn fit_plane(o: &Options, pw: &[Weighted], seed: u64) -> Option<Plane> {
 }
 
 /// The standard errors of the planes' tilt between them (rad) and of β
-/// (degrees), from each side's count of points on the coarse grid.
-fn standard_errors(p1: &Plane, p2: &Plane, coarse_n: [usize; 2]) -> (f64, f64) {
+/// (degrees), from each side's count of points on the coarse grid, of
+/// which one in `correlated` is independent.
+fn standard_errors(p1: &Plane, p2: &Plane, coarse_n: [usize; 2], correlated: f64) -> (f64, f64) {
     let se = |p: &Plane, n: usize| {
-        p.rms_mm / (p.spread_mm.max(1e-6) * (n as f64 / CORRELATED).max(1.0).sqrt())
+        p.rms_mm / (p.spread_mm.max(1e-6) * (n as f64 / correlated).max(1.0).sqrt())
     };
     let tilt_sd = (se(p1, coarse_n[0]).powi(2) + se(p2, coarse_n[1]).powi(2)).sqrt();
     (tilt_sd, tilt_sd.to_degrees())
@@ -379,7 +365,7 @@ fn reassign(
     p2: &Plane,
     step: usize,
     zone_mm: f64,
-) -> ([Vec<usize>; 2], [usize; 2]) {
+) -> (Vec<Weighted>, Vec<Weighted>, [usize; 2]) {
     let line = p1.crossing(p2);
     let cloud = &seg.cloud[..];
     let noise = p1.rms_mm.max(p2.rms_mm).max(0.05);
@@ -421,14 +407,20 @@ fn reassign(
         }
     };
     let side = par::ranges(cloud.len(), |r| r.map(classify).collect::<Vec<u8>>()).concat();
-    for (k, (&i, s)) in seg.pix.iter().zip(side).enumerate() {
-        if s == 1 || s == 2 {
-            let j = usize::from(s == 2);
-            [&mut f1, &mut f2][j].push(k);
-            coarse_n[j] += usize::from(seg.coarse(i, step));
+    for (((p, &i), &wt), s) in cloud.iter().zip(&seg.pix).zip(&seg.weight).zip(side) {
+        match s {
+            1 => {
+                f1.push((*p, wt));
+                coarse_n[0] += usize::from(seg.coarse(i, step));
+            }
+            2 => {
+                f2.push((*p, wt));
+                coarse_n[1] += usize::from(seg.coarse(i, step));
+            }
+            _ => {}
         }
     }
-    ([f1, f2], coarse_n)
+    (f1, f2, coarse_n)
 }
 
 #[cfg(test)]
@@ -475,7 +467,7 @@ mod tests {
             points.push(p);
         }
         let refs: Vec<&P3> = points.iter().collect();
-        let scattered = off_plane_share(&refs, &fixed, &free);
+        let scattered = off_plane_share(&refs, &fixed, &free, 9.0);
         assert!(scattered < 0.05, "scattered outliers: {scattered}");
         // A 12 mm stretch of the fixed side 1 mm off its plane: the side is
         // not flat there.
@@ -490,7 +482,7 @@ mod tests {
             })
             .collect();
         let refs: Vec<&P3> = bumped.iter().collect();
-        let bump = off_plane_share(&refs, &fixed, &free);
+        let bump = off_plane_share(&refs, &fixed, &free, 9.0);
         assert!(bump > 0.1, "a bump: {bump}");
     }
 }
