@@ -63,6 +63,12 @@ fn replicates() -> u32 {
         .unwrap_or(200)
 }
 
+/// The simulation's seed: `PLANRUN_BENCH_SEED`, else 1000. Another seed
+/// gives the bench's run-to-run spread.
+fn seed() -> String {
+    std::env::var("PLANRUN_BENCH_SEED").unwrap_or_else(|_| "1000".into())
+}
+
 fn grid(step: f64, reps: u32) -> String {
     format!(
         "  sweep: {{heating_s: {{from: 0.0, to: 2.5, step: {step}}}}}\n  replicates: {reps}\n  order: {{randomise: true}}\n"
@@ -158,7 +164,7 @@ fn simulate(path: &Path, dir: &Path, replicates: u32, name: &str) -> Value {
         .arg("simulate")
         .arg(path)
         .args(["--replicates", &replicates.to_string()])
-        .args(["--seed", "1000"])
+        .args(["--seed", &seed()])
         .args(["--vary", "e50_s=2.3..3.3"])
         .args(["--vary", "springback_sat=0.02..0.08"])
         .args(["--vary", "scatter_deg=0.3..1.0"])
