@@ -191,6 +191,38 @@ fn text_summary(
             );
         }
     }
+    if let Some(h) = &s.interval_holds {
+        let _ = writeln!(
+            o,
+            "95 % intervals containing the true optimum: {} (stated 95 %)",
+            share(h)
+        );
+    }
+    if let Some(h) = &s.claims_held {
+        let _ = writeln!(o, "claims of the asked confidence that held: {}", share(h));
+    }
+    if !s.reliability.is_empty() {
+        let _ = writeln!(
+            o,
+            "reliability: stated chance of meeting the tolerance against how often it did"
+        );
+        let _ = writeln!(
+            o,
+            "  {:<12} {:>8} {:>8} {:>26}",
+            "stated", "choices", "mean", "held (95 % interval)"
+        );
+        for b in &s.reliability {
+            let _ = writeln!(
+                o,
+                "  {:<12} {:>8} {:>8.3} {:>26}{}",
+                format!("{:.2}..{:.2}", b.from, b.to),
+                b.held.of,
+                b.claimed,
+                share(&b.held),
+                if b.calibrated { "" } else { "  off" }
+            );
+        }
+    }
     let _ = writeln!(
         o,
         "{} of {} choices made",
@@ -198,6 +230,18 @@ fn text_summary(
         s.replicates * plan_targets(plan)
     );
     o
+}
+
+/// "93.1 % (931 of 1000; 91.4..94.6 %)".
+fn share(h: &simulate::Share) -> String {
+    format!(
+        "{:.1} % ({} of {}; {:.1}..{:.1} %)",
+        100.0 * h.share,
+        h.held,
+        h.of,
+        100.0 * h.lo,
+        100.0 * h.hi
+    )
 }
 
 fn plan_targets(plan: &plan::Plan) -> usize {
@@ -267,6 +311,20 @@ fn table(plan_name: &str, outcomes: &[Outcome]) -> Table {
     t.push(
         "confident",
         Values::Bool(rows.iter().map(|(_, t)| t.confident).collect()),
+    );
+    t.push("interval_lo", f(|t| t.interval.map(|i| i[0])));
+    t.push("interval_hi", f(|t| t.interval.map(|i| i[1])));
+    t.push(
+        "preheat_interval_lo",
+        f(|t| t.preheat_interval.map(|i| i[0])),
+    );
+    t.push(
+        "preheat_interval_hi",
+        f(|t| t.preheat_interval.map(|i| i[1])),
+    );
+    t.push(
+        "interval_holds",
+        Values::Bool(rows.iter().map(|(_, t)| t.interval_holds).collect()),
     );
     // The drawn cell parameters, a column each.
     if let Some((first, _)) = rows.first() {

@@ -152,6 +152,12 @@ pub struct TargetOutcome {
     /// For `fastest_within`: whether that estimate reached the asked
     /// confidence (the run claims the tolerance).
     pub confident: Option<bool>,
+    /// The run's 95 % interval of the chosen parameter.
+    pub interval: Option<[f64; 2]>,
+    /// For a choice over both parameters: the 95 % interval of preheat_s.
+    pub preheat_interval: Option<[f64; 2]>,
+    /// Whether the true optimum lies in the stated interval(s).
+    pub interval_holds: Option<bool>,
 }
 
 /// One replicate of a simulation.
@@ -403,6 +409,34 @@ pub fn judge(
         _ => (None, None),
     };
     let within_probability = choice.and_then(|ch| ch.within_probability);
+    // The interval is the chosen parameter's at the other's value the
+    // choice uses (a factorial's level): it is judged against the optimum
+    // at that value. The choice between levels is judged by the regret.
+    let fixed_other = |x: &[f64; 2], ch: &Chosen| match c.parameter {
+        Factor::PreheatS => (x[1] - ch.heating_s).abs() < 1e-9,
+        _ => (x[0] - ch.preheat_s).abs() < 1e-9,
+    };
+    let optimum_value = choice
+        .filter(|_| !c.surface)
+        .and_then(|ch| {
+            let at: Vec<usize> = (0..candidates.len())
+                .filter(|i| fixed_other(&candidates[*i], ch))
+                .collect();
+            let d: Vec<f64> = at.iter().map(|i| devs[*i]).collect();
+            let t: Vec<f64> = at.iter().map(|i| times[*i]).collect();
+            (!at.is_empty())
+                .then(|| candidates[at[engine::fit::choose::decide(objective, &d, &t).0]])
+        })
+        .unwrap_or(opt);
+    let optimum_value = match c.parameter {
+        Factor::PreheatS => optimum_value[0],
+        _ => optimum_value[1],
+    };
+    let inside = |iv: [f64; 2], x: f64| iv[0] - 1e-9 <= x && x <= iv[1] + 1e-9;
+    let interval_holds = choice.map(|ch| {
+        inside(ch.interval, optimum_value)
+            && ch.preheat_interval.is_none_or(|iv| inside(iv, opt[0]))
+    });
     TargetOutcome {
         beta_target_deg: target,
         chosen_preheat_s: chosen.map(|x| x[0]),
@@ -418,6 +452,9 @@ pub fn judge(
         attainable: tol.map(|_| met),
         within_probability,
         confident: confidence.and_then(|c| within_probability.map(|p| p >= c - 1e-12)),
+        interval: choice.map(|ch| ch.interval),
+        preheat_interval: choice.and_then(|ch| ch.preheat_interval),
+        interval_holds,
     }
 }
 
@@ -443,6 +480,103 @@ pub struct Summary {
     /// and how often those claims truly held (the confidence's calibration).
     pub confident: Option<f64>,
     pub meets_when_confident: Option<f64>,
+    /// How often the stated 95 % interval of the chosen value contains the
+    /// true optimum, over the choices made.
+    pub interval_holds: Option<Share>,
+    /// How often a claimed confidence held: the choices that claimed the
+    /// asked confidence, and how many truly met the tolerance.
+    pub claims_held: Option<Share>,
+    /// The reliability table: the tolerance choices binned by their stated
+    /// chance of meeting it, each bin's mean claim against how often it held.
+    pub reliability: Vec<Bin>,
+}
+
+/// A share with its binomial 95 % interval (Wilson's score interval).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Share {
+    pub held: usize,
+    pub of: usize,
+    pub share: f64,
+    pub lo: f64,
+    pub hi: f64,
+}
+
+impl Share {
+    /// `None` when there is nothing to count.
+    pub fn of(v: &[bool]) -> Option<Share> {
+        let n = v.len();
+        if n == 0 {
+            return None;
+        }
+        let k = v.iter().filter(|b| **b).count();
+        let [lo, hi] = wilson(k, n);
+        Some(Share {
+            held: k,
+            of: n,
+            share: k as f64 / n as f64,
+            lo,
+            hi,
+        })
+    }
+
+    /// Whether `p` is within the share's 95 % interval.
+    pub fn admits(&self, p: f64) -> bool {
+        self.lo - 1e-12 <= p && p <= self.hi + 1e-12
+    }
+}
+
+/// Wilson's 95 % score interval of k successes in n trials: unlike the
+/// normal approximation it stays inside [0, 1] and holds near 0 and 1,
+/// where a well-kept confidence's shares are.
+pub fn wilson(k: usize, n: usize) -> [f64; 2] {
+    let z = 1.959_963_984_540_054_f64;
+    let (k, n) = (k as f64, n as f64);
+    let p = k / n;
+    let z2 = z * z;
+    let centre = (p + z2 / (2.0 * n)) / (1.0 + z2 / n);
+    let half = z / (1.0 + z2 / n) * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
+    [(centre - half).max(0.0), (centre + half).min(1.0)]
+}
+
+/// One bin of the reliability table.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Bin {
+    /// The bin's range of stated probabilities, [from, to).
+    pub from: f64,
+    pub to: f64,
+    /// The mean stated probability of the bin's choices.
+    pub claimed: f64,
+    /// How many of them truly met the tolerance.
+    pub held: Share,
+    /// Whether `claimed` lies in `held`'s 95 % interval.
+    pub calibrated: bool,
+}
+
+/// The reliability table's bin edges: fine where the confidences that
+/// plans ask for are (0.8 to 0.99), coarse below.
+pub const BIN_EDGES: [f64; 8] = [0.0, 0.5, 0.7, 0.8, 0.9, 0.95, 0.99, 1.0];
+
+/// Bins (stated probability, whether it held) pairs; empty bins are left out.
+pub fn reliability(claims: &[(f64, bool)]) -> Vec<Bin> {
+    let last = BIN_EDGES.len() - 2;
+    (0..=last)
+        .filter_map(|b| {
+            let (from, to) = (BIN_EDGES[b], BIN_EDGES[b + 1]);
+            let inside: Vec<&(f64, bool)> = claims
+                .iter()
+                .filter(|(p, _)| *p >= from && (*p < to || (b == last && *p <= to)))
+                .collect();
+            let held = Share::of(&inside.iter().map(|c| c.1).collect::<Vec<_>>())?;
+            let claimed = inside.iter().map(|c| c.0).sum::<f64>() / inside.len() as f64;
+            Some(Bin {
+                from,
+                to,
+                claimed,
+                held,
+                calibrated: held.admits(claimed),
+            })
+        })
+        .collect()
 }
 
 /// Median, 90th percentile, mean, max.
@@ -514,6 +648,25 @@ pub fn summarise(outcomes: &[Outcome]) -> Summary {
             |t| t.confident == Some(true),
             |t| t.meets_tolerance,
         ),
+        interval_holds: Share::of(
+            &judged
+                .iter()
+                .filter_map(|t| t.interval_holds)
+                .collect::<Vec<_>>(),
+        ),
+        claims_held: Share::of(
+            &judged
+                .iter()
+                .filter(|t| t.confident == Some(true))
+                .filter_map(|t| t.meets_tolerance)
+                .collect::<Vec<_>>(),
+        ),
+        reliability: reliability(
+            &judged
+                .iter()
+                .filter_map(|t| Some((t.within_probability?, t.meets_tolerance?)))
+                .collect::<Vec<_>>(),
+        ),
     }
 }
 
@@ -554,6 +707,35 @@ mod tests {
         assert!(Vary::parse("e50_s=3..2").is_err());
         assert!(Vary::parse("e50_s").is_err());
         assert!(Vary::parse("e50_s=a..2").is_err());
+    }
+
+    /// Wilson's interval against values computed by hand (Agresti & Coull's
+    /// formula): 0 of 10 gives [0, 0.278], 45 of 50 gives [0.786, 0.957].
+    #[test]
+    fn wilson_intervals() {
+        let close =
+            |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 1e-3 && (a[1] - b[1]).abs() < 1e-3;
+        assert!(close(wilson(0, 10), [0.0, 0.2775]));
+        assert!(close(wilson(45, 50), [0.7864, 0.9565]));
+        assert!(close(wilson(10, 10), [0.7225, 1.0]));
+        let s = Share::of(
+            &[true; 93]
+                .iter()
+                .chain(&[false; 7])
+                .copied()
+                .collect::<Vec<_>>(),
+        )
+        .unwrap();
+        assert!(s.admits(0.95) && !s.admits(0.80));
+    }
+
+    /// A claim of 1.0 falls in the last bin, which is closed.
+    #[test]
+    fn reliability_bins() {
+        let bins = reliability(&[(1.0, true), (0.99, false), (0.2, false), (0.85, true)]);
+        let edges: Vec<(f64, usize)> = bins.iter().map(|b| (b.from, b.held.of)).collect();
+        assert_eq!(edges, vec![(0.0, 1), (0.8, 1), (0.99, 2)]);
+        assert!((bins[2].claimed - 0.995).abs() < 1e-12);
     }
 
     #[test]
@@ -599,6 +781,9 @@ mod tests {
                 attainable: Some(attainable),
                 within_probability: Some(if confident { 0.95 } else { 0.5 }),
                 confident: Some(confident),
+                interval: Some([2.5, 3.5]),
+                preheat_interval: None,
+                interval_holds: Some(meets),
             }],
             notes: Vec::new(),
         };
@@ -608,6 +793,16 @@ mod tests {
         assert_eq!(s.meets_when_attainable, Some(2.0 / 3.0));
         assert_eq!(s.confident, Some(0.5));
         assert_eq!(s.meets_when_confident, Some(0.5));
+        let claims = s.claims_held.unwrap();
+        assert_eq!((claims.held, claims.of), (1, 2));
+        assert_eq!(s.interval_holds.unwrap().held, 2);
+        // Claims of 0.5 (two, one held) and 0.95 (two, one held).
+        let bins: Vec<(f64, usize, usize)> = s
+            .reliability
+            .iter()
+            .map(|b| (b.from, b.held.held, b.held.of))
+            .collect();
+        assert_eq!(bins, vec![(0.5, 1, 2), (0.95, 1, 2)]);
         // A compromise objective has none of them.
         let mut o = outcome(cases[0]);
         let t = &mut o.targets[0];

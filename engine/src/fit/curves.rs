@@ -19,6 +19,10 @@ pub enum ModelKind {
     /// u = A·z/(z + K), z = max(x − x0, 0): a threshold, then a hyperbolic
     /// (heavier-tailed) approach to saturation.
     ThresholdHyp,
+    /// u = A·σ((x − x0)/w)·(1 − c·exp(−max(x − x0, 0)/τ)): the line melts
+    /// along a sigmoid, then springback decays on a second, slower scale
+    /// (the two scales of docs/process-model.md and of the paper).
+    TwoScale,
     /// Monotone, S-shaped, bounded piecewise-linear fit (no formula).
     Shape,
 }
@@ -29,6 +33,7 @@ impl ModelKind {
             ModelKind::Logistic => "logistic",
             ModelKind::ThresholdExp => "threshold_exp",
             ModelKind::ThresholdHyp => "threshold_hyp",
+            ModelKind::TwoScale => "two_scale",
             ModelKind::Shape => "shape",
         }
     }
@@ -52,6 +57,13 @@ pub enum Curve {
         x0: f64,
         k: f64,
     },
+    TwoScale {
+        a: f64,
+        x0: f64,
+        w: f64,
+        c: f64,
+        tau: f64,
+    },
     /// Knots (x, u), linearly interpolated, constant beyond the ends.
     Shape {
         x: Vec<f64>,
@@ -65,6 +77,7 @@ impl Curve {
             Curve::Logistic { .. } => ModelKind::Logistic,
             Curve::ThresholdExp { .. } => ModelKind::ThresholdExp,
             Curve::ThresholdHyp { .. } => ModelKind::ThresholdHyp,
+            Curve::TwoScale { .. } => ModelKind::TwoScale,
             Curve::Shape { .. } => ModelKind::Shape,
         }
     }
@@ -77,6 +90,10 @@ impl Curve {
                 let z = (x - x0).max(0.0);
                 a * z / (z + k)
             }
+            Curve::TwoScale { a, x0, w, c, tau } => {
+                let z = x - x0;
+                a / (1.0 + (-z / w).exp()) * (1.0 - c * (-z.max(0.0) / tau).exp())
+            }
             Curve::Shape { x: xs, u } => interpolate(xs, u, x),
         }
     }
@@ -86,6 +103,10 @@ impl Curve {
             Curve::Logistic { a, x0, w } => vec![*a, *x0, w.ln()],
             Curve::ThresholdExp { a, x0, tau } => vec![*a, *x0, tau.ln()],
             Curve::ThresholdHyp { a, x0, k } => vec![*a, *x0, k.ln()],
+            // c in (0, 1) through its logit.
+            Curve::TwoScale { a, x0, w, c, tau } => {
+                vec![*a, *x0, w.ln(), (c / (1.0 - c)).ln(), tau.ln()]
+            }
             Curve::Shape { u, .. } => u.clone(),
         }
     }
@@ -107,7 +128,22 @@ impl Curve {
                 x0: p[1],
                 k: p[2].exp(),
             },
+            ModelKind::TwoScale => Curve::TwoScale {
+                a: p[0],
+                x0: p[1],
+                w: p[2].exp(),
+                c: 1.0 / (1.0 + (-p[3]).exp()),
+                tau: p[4].exp(),
+            },
             ModelKind::Shape => unreachable!("the shape fit has no parametric form"),
+        }
+    }
+
+    /// The number of fitted parameters of a parametric model.
+    pub fn parameters(kind: ModelKind) -> usize {
+        match kind {
+            ModelKind::TwoScale => 5,
+            _ => 3,
         }
     }
 
@@ -123,6 +159,13 @@ impl Curve {
             Curve::ThresholdHyp { a, x0, k } => {
                 vec![("a".into(), *a), ("x0".into(), *x0), ("k".into(), *k)]
             }
+            Curve::TwoScale { a, x0, w, c, tau } => vec![
+                ("a".into(), *a),
+                ("x0".into(), *x0),
+                ("w".into(), *w),
+                ("c".into(), *c),
+                ("tau".into(), *tau),
+            ],
             Curve::Shape { x, u } => x
                 .iter()
                 .zip(u)
@@ -192,7 +235,10 @@ impl ModelFit {
 /// Fits a parametric model; `None` when the data are too few or the fit does
 /// not converge to finite parameters.
 pub fn fit(kind: ModelKind, data: &Data) -> Option<ModelFit> {
-    if data.x.len() < 3 {
+    let k = Curve::parameters(kind);
+    // A model needs more distinct values than parameters to be tested
+    // against the data at all.
+    if data.x.len() < 3 || (k > 3 && data.x.len() <= k) {
         return None;
     }
     let best = starts(kind, data)
@@ -200,7 +246,7 @@ pub fn fit(kind: ModelKind, data: &Data) -> Option<ModelFit> {
         .filter_map(|p0| levenberg_marquardt(kind, data, p0))
         .min_by(|a, b| a.1.total_cmp(&b.1))?;
     let curve = Curve::from_params(kind, &best.0);
-    Some(ModelFit::new(curve, data, 3))
+    Some(ModelFit::new(curve, data, k))
 }
 
 /// Refits from a known good start (bootstrap replicates).
@@ -235,6 +281,17 @@ fn starts(kind: ModelKind, d: &Data) -> Vec<Vec<f64>> {
                 ModelKind::ThresholdExp => out.push(vec![top, x0 - 0.5 * frac * span, width]),
                 ModelKind::ThresholdHyp => {
                     out.push(vec![1.05 * top, x0 - 0.5 * frac * span, width])
+                }
+                ModelKind::TwoScale => {
+                    for (c, tau) in [(0.08, 0.3), (0.15, 0.8)] {
+                        out.push(vec![
+                            top / (1.0 - 0.5 * c),
+                            x0,
+                            width,
+                            (c / (1.0 - c)).ln(),
+                            (tau * span).ln(),
+                        ]);
+                    }
                 }
                 ModelKind::Shape => {}
             }
@@ -321,7 +378,11 @@ pub(crate) fn least_squares(
 }
 
 fn finite(p: Vec<f64>, cost: f64) -> Option<(Vec<f64>, f64)> {
-    (p.iter().all(|x| x.is_finite()) && cost.is_finite() && p[2] < 10.0).then_some((p, cost))
+    (p.iter().all(|x| x.is_finite())
+        && cost.is_finite()
+        && p[2] < 10.0
+        && p.get(4).is_none_or(|t| *t < 10.0))
+    .then_some((p, cost))
 }
 
 #[cfg(test)]
@@ -374,6 +435,41 @@ mod tests {
             (a - 42.0).abs() < 0.3 && (x0 + 0.4).abs() < 0.1 && (tau - 0.45).abs() < 0.1,
             "{a} {x0} {tau}"
         );
+    }
+
+    /// The two-scale model takes the process's own curve: a sigmoid's rise,
+    /// then a slow tail that the one-scale models flatten.
+    #[test]
+    fn recovers_known_two_scale() {
+        let truth = Curve::TwoScale {
+            a: 43.0,
+            x0: 0.3,
+            w: 0.2,
+            c: 0.12,
+            tau: 0.7,
+        };
+        let xs: Vec<f64> = (0..13).flat_map(|i| [0.25 * i as f64; 2]).collect();
+        let d = data(&truth, &xs, &[0.2, -0.2, 0.1, 0.0, -0.1]);
+        let f = fit(ModelKind::TwoScale, &d).unwrap();
+        assert_eq!(f.k, 5);
+        for x in [0.5, 1.0, 2.0, 3.0] {
+            assert!(
+                (f.curve.eval(x) - truth.eval(x)).abs() < 0.3,
+                "at {x}: {} against {}",
+                f.curve.eval(x),
+                truth.eval(x)
+            );
+        }
+        // Five parameters are not fitted to five distinct values.
+        let few = Data::new(&[
+            (0.0, 1.0),
+            (1.0, 30.0),
+            (2.0, 40.0),
+            (3.0, 42.0),
+            (4.0, 43.0),
+        ]);
+        assert!(fit(ModelKind::TwoScale, &few).is_none());
+        assert!(fit(ModelKind::Logistic, &few).is_some());
     }
 
     #[test]

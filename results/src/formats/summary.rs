@@ -65,6 +65,44 @@ pub struct Summary {
     /// and how often those claims truly held.
     pub confident: Option<f64>,
     pub meets_when_confident: Option<f64>,
+    /// How often the stated 95 % interval of the chosen value contains the
+    /// true optimum, over the choices made. Absent in files written before
+    /// planrun stated it.
+    #[serde(default)]
+    pub interval_holds: Option<Share>,
+    /// The choices that claimed the asked confidence, and how many truly met
+    /// the tolerance.
+    #[serde(default)]
+    pub claims_held: Option<Share>,
+    /// The reliability table: the tolerance choices binned by their stated
+    /// chance of meeting it.
+    #[serde(default)]
+    pub reliability: Vec<Bin>,
+}
+
+/// A share with its binomial 95 % interval (Wilson's score interval).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct Share {
+    pub held: usize,
+    pub of: usize,
+    pub share: f64,
+    pub lo: f64,
+    pub hi: f64,
+}
+
+/// One bin of the reliability table.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct Bin {
+    /// The bin's range of stated probabilities, [from, to) (the last bin
+    /// includes 1).
+    pub from: f64,
+    pub to: f64,
+    /// The mean stated probability of the bin's choices.
+    pub claimed: f64,
+    /// How many of them truly met the tolerance.
+    pub held: Share,
+    /// Whether `claimed` lies in `held`'s 95 % interval.
+    pub calibrated: bool,
 }
 
 /// Median, 90th percentile, mean, max.

@@ -3,7 +3,9 @@
 //! the decision; stop when the decision is known to the resolution.
 
 use super::{AdaptiveSearch, BOOT_1D, LACK_OF_FIT, Step};
-use crate::fit::choose::{decide, ensemble, fit_models, refit, resample, residual_variance};
+use crate::fit::choose::{
+    adequate_weights, decide, ensemble, fit_models, refit, resample, residual_variance,
+};
 use crate::fit::{Curve, Data, ModelFit};
 
 impl AdaptiveSearch {
@@ -39,7 +41,7 @@ impl AdaptiveSearch {
         let sigma2 = sigma2.max(0.09);
         let devs: Vec<Vec<f64>> = curves
             .iter()
-            .map(|(c, _)| cands.iter().map(|x| (c.eval(*x) - target).abs()).collect())
+            .map(|(c, ..)| cands.iter().map(|x| (c.eval(*x) - target).abs()).collect())
             .collect();
         let weights: Vec<f64> = curves.iter().map(|c| c.1).collect();
         let wsum: f64 = weights.iter().sum();
@@ -57,14 +59,23 @@ impl AdaptiveSearch {
             .iter()
             .map(|d| cands[decide(&self.objective, d, &times).0])
             .collect();
-        if let Some(r) = self.spec.resolution_s {
+        // A decision is known only once the data can test the models it
+        // comes from: with fewer distinct values than parameters + 2, every
+        // model nearly interpolates them, they agree by construction and
+        // their bootstrap states that agreement as certainty.
+        let most_parameters = ens.iter().map(|(f, _)| f.k).max().unwrap_or(0);
+        let testable = data.x.len() >= most_parameters + 2;
+        if let Some(r) = self.spec.resolution_s.filter(|_| testable) {
+            // The confidence to stop on counts every model the data do not
+            // reject alike (as the choice's interval does).
+            let shares: Vec<f64> = curves.iter().map(|c| c.2).collect();
             let within: f64 = decisions
                 .iter()
-                .zip(&weights)
+                .zip(&shares)
                 .filter(|(x, _)| (*x - cands[best]).abs() <= r + 1e-9)
                 .map(|(_, w)| w)
                 .sum::<f64>()
-                / wsum;
+                / shares.iter().sum::<f64>();
             if within >= self.spec.confidence {
                 return Step::Done(format!(
                     "decision {} = {} known to ±{r} s with confidence {:.2} (asked {})",
@@ -72,8 +83,13 @@ impl AdaptiveSearch {
                 ));
             }
         }
-        let pick = self.pick_1d(&curves, &cands, &decisions, best, sigma2);
-        Step::Probe(vec![cands[pick]])
+        // Until the models can be tested, a specimen at a value already
+        // measured cannot tell them apart: measure a new one.
+        let measured: &[f64] = if testable { &[] } else { &data.x };
+        match self.pick_1d(&curves, &cands, &decisions, best, sigma2, measured) {
+            Some(pick) => Step::Probe(vec![cands[pick]]),
+            None => Step::Probe(vec![self.largest_gap(&data.x, lo, hi)]),
+        }
     }
 
     /// The models fitted to the measurements, or why the model strategy
@@ -101,44 +117,51 @@ impl AdaptiveSearch {
         Ok(ens)
     }
 
-    /// The ensemble: each fit and its bootstrap replicates, weighted; and the
-    /// least (shrunk) noise variance of the fits.
+    /// The ensemble: each fit's bootstrap replicates with two weights, the
+    /// model's Akaike weight (for the decision) and its share among the
+    /// models the data do not reject (for the confidence); and the least
+    /// (shrunk) noise variance of the fits.
     fn bootstrap_1d(
         &self,
         ens: &[(ModelFit, f64)],
         data: &Data,
         target: f64,
-    ) -> (Vec<(Curve, f64)>, f64) {
+    ) -> (Vec<(Curve, f64, f64)>, f64) {
         let mut rng = self.rng();
         let mut curves = Vec::new();
         let mut sigma2 = f64::INFINITY;
-        for (fit, w) in ens {
+        let shares = adequate_weights(ens, data, None);
+        for ((fit, w), share) in ens.iter().zip(shares) {
             let s2 = self.shrunk_variance(residual_variance(fit, data), data.total(), fit.k);
             sigma2 = sigma2.min(s2);
-            let count = ((BOOT_1D as f64 * w).round() as usize).max(usize::from(*w > 0.02));
+            let most = w.max(share);
+            let count = ((BOOT_1D as f64 * most).round() as usize).max(usize::from(most > 0.02));
             for _ in 0..count {
                 let d = resample(&fit.curve, data, s2, &mut rng);
                 if let Some(c) = refit(fit, &d, target) {
-                    curves.push((c, w / count as f64));
+                    curves.push((c, w / count as f64, share / count as f64));
                 }
             }
         }
         (curves, sigma2)
     }
 
-    /// The candidate whose measurement most reduces the decision's variance.
+    /// The candidate whose measurement most reduces the decision's variance,
+    /// leaving out the values in `measured`; `None` when every candidate
+    /// is left out.
     fn pick_1d(
         &self,
-        curves: &[(Curve, f64)],
+        curves: &[(Curve, f64, f64)],
         cands: &[f64],
         decisions: &[f64],
         best: usize,
         sigma2: f64,
-    ) -> usize {
+        measured: &[f64],
+    ) -> Option<usize> {
         let weights: Vec<f64> = curves.iter().map(|c| c.1).collect();
         let preds: Vec<Vec<f64>> = curves
             .iter()
-            .map(|(c, _)| cands.iter().map(|x| c.eval(*x)).collect())
+            .map(|(c, ..)| cands.iter().map(|x| c.eval(*x)).collect())
             .collect();
         let score = |i: usize| -> f64 {
             let y: Vec<f64> = preds.iter().map(|p| p[i]).collect();
@@ -150,8 +173,19 @@ impl AdaptiveSearch {
         // inform it only through the models' shape, which may be wrong.
         let (q_lo, q_hi) = weighted_range(decisions, &weights, 0.05, 0.95);
         let margin = 2.0 * self.spec.step_s + 1e-9;
-        (0..cands.len())
+        let fresh = |i: &usize| !measured.iter().any(|x| (x - cands[*i]).abs() < 1e-9);
+        let best = if fresh(&best) {
+            best
+        } else {
+            (0..cands.len()).filter(fresh).min_by(|a, b| {
+                (cands[*a] - cands[best])
+                    .abs()
+                    .total_cmp(&(cands[*b] - cands[best]).abs())
+            })?
+        };
+        let pick = (0..cands.len())
             .filter(|i| cands[*i] >= q_lo - margin && cands[*i] <= q_hi + margin)
+            .filter(fresh)
             .map(|i| (i, score(i)))
             .max_by(|a, b| {
                 a.1.total_cmp(&b.1).then(
@@ -162,7 +196,8 @@ impl AdaptiveSearch {
                 )
             })
             .map(|(i, s)| if s > 1e-12 { i } else { best })
-            .unwrap_or(best)
+            .unwrap_or(best);
+        Some(pick)
     }
 
     /// The residual variance pooled with the assumed noise as 3 prior degrees
