@@ -126,7 +126,7 @@ pub fn choose(plan: &Plan, cycles: &[CycleRecord], seed: u64) -> Result<ChoiceRe
     }
     keys.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let fitted: Vec<(Vec<&CycleRecord>, Result<Fitted, Box<GroupFit>>)> = keys
+    let fitted: Vec<GroupModels> = keys
         .into_iter()
         .map(|(target, ov)| {
             let members: Vec<&CycleRecord> = cycles
@@ -247,6 +247,9 @@ fn group_models(
     })
 }
 
+/// A group's cycles and its models, or why it has none.
+type GroupModels<'a> = (Vec<&'a CycleRecord>, Result<Fitted, Box<GroupFit>>);
+
 /// The scatter of the measured β about the curve, as a variance and the
 /// degrees of freedom it is estimated from.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -342,7 +345,7 @@ fn fit_group(
         expected,
         within,
         decisions,
-    } = expected_deviation(&ensemble, &data, u_max, noise, c, &times, &dev_curve, rng);
+    } = expected_deviation(&ensemble, &data, (u_max, noise), c, &times, &dev_curve, rng);
     let decisions: Vec<(f64, f64)> = decisions.into_iter().map(|(i, w)| (grid[i], w)).collect();
     let (i, feasible) = decide_expected(&c.objective, &expected, &within, &times);
     let within_probability =
@@ -447,8 +450,7 @@ struct Expected {
 fn expected_deviation(
     ensemble: &[(ModelFit, f64)],
     data: &Data,
-    u_max: f64,
-    noise: Option<Noise>,
+    (u_max, noise): (f64, Option<Noise>),
     c: &crate::plan::Choose,
     times: &[f64],
     dev_curve: &dyn Fn(&Curve) -> Vec<f64>,
