@@ -37,6 +37,17 @@ fn simulate_judges_a_plan_against_the_truth_and_writes_its_table() {
     // A heat sweep's choice is never worse than the optimum.
     assert!(s["regret"]["median"].as_f64().unwrap() >= 0.0);
     assert!(s["relative_regret"]["p90"].as_f64().unwrap() < 0.2, "{s}");
+    // Every choice's interval is judged, with the share's binomial interval
+    // around it; a compromise makes no tolerance claims.
+    let holds = &s["interval_holds"];
+    assert_eq!(holds["of"], 8, "{s}");
+    let (lo, share, hi) = (
+        holds["lo"].as_f64().unwrap(),
+        holds["share"].as_f64().unwrap(),
+        holds["hi"].as_f64().unwrap(),
+    );
+    assert!(lo <= share && share <= hi && hi - lo > 0.1, "{holds}");
+    assert!(s["claims_held"].is_null() && s["reliability"].is_null(), "{s}");
     // Nothing is written to the parameter-file.
     assert!(!dir.join("params").exists());
     let table = dir
@@ -49,6 +60,10 @@ fn simulate_judges_a_plan_against_the_truth_and_writes_its_table() {
         assert d['measurement.beta_noise_deg'].is_between(0.3, 0.6).all()\n\
         assert (d['specimens'] == 12).all()\n\
         assert (d['regret'] >= 0).all()\n\
+        assert (d['interval_lo'] <= d['chosen_heating_s']).all()\n\
+        assert (d['chosen_heating_s'] <= d['interval_hi']).all()\n\
+        inside = (d['interval_lo'] - 1e-9 <= d['optimum_heating_s']) & (d['optimum_heating_s'] <= d['interval_hi'] + 1e-9)\n\
+        assert (d['interval_holds'] == inside).all()\n\
         print(d['replicate'].n_unique())\n";
     let test =
         "simulate_judges_a_plan_against_the_truth_and_writes_its_table (its table read by Polars)";

@@ -68,15 +68,15 @@ pub struct Summary {
     /// How often the stated 95 % interval of the chosen value contains the
     /// true optimum, over the choices made. Absent in files written before
     /// planrun stated it.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub interval_holds: Option<Share>,
     /// The choices that claimed the asked confidence, and how many truly met
     /// the tolerance.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub claims_held: Option<Share>,
     /// The reliability table: the tolerance choices binned by their stated
     /// chance of meeting it.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub reliability: Vec<Bin>,
 }
 
