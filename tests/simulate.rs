@@ -47,7 +47,10 @@ fn simulate_judges_a_plan_against_the_truth_and_writes_its_table() {
         holds["hi"].as_f64().unwrap(),
     );
     assert!(lo <= share && share <= hi && hi - lo > 0.1, "{holds}");
-    assert!(s["claims_held"].is_null() && s["reliability"].is_null(), "{s}");
+    assert!(
+        s["claims_held"].is_null() && s["reliability"].is_null(),
+        "{s}"
+    );
     // Nothing is written to the parameter-file.
     assert!(!dir.join("params").exists());
     let table = dir
