@@ -2,7 +2,7 @@
 //! the choice of that parameter under the plan's objective.
 //!
 //! Fits work in the sign-normalised magnitude u = β·sign(target), so that every
-//! model is increasing in dose and bounded by the commanded angle. Two
+//! model is increasing in dose and bounded by the commanded angle. The
 //! parametric saturating models ([`curves`]) are fitted by Levenberg-Marquardt;
 //! a shape-constrained fit ([`shape`]: monotone, S-shaped, bounded; a
 //! constrained least-squares problem solved with clarabel) checks them without
@@ -10,12 +10,15 @@
 //! |deviation| over a parametric bootstrap of each model, averaged over the
 //! models with Akaike weights: a decision under the fit's uncertainty, which
 //! keeps it off the steep side of the curve when the data cannot pin the knee
-//! down, rather than a decision on one best-fit curve.
+//! down, rather than a decision on one best-fit curve. Its interval and
+//! confidence ([`uncertainty`]) are shared among every model the data do not
+//! reject, with the scatter's estimate and its degrees of freedom.
 
 pub mod choose;
 pub mod curves;
 pub mod shape;
 pub mod surface;
+pub mod uncertainty;
 
 pub use choose::{ChoiceReport, Chosen, GroupFit, ModelWeight, choose};
 pub use curves::{Curve, ModelFit, ModelKind};

@@ -3,9 +3,8 @@
 //! the decision; stop when the decision is known to the resolution.
 
 use super::{AdaptiveSearch, BOOT_1D, LACK_OF_FIT, Step};
-use crate::fit::choose::{
-    adequate_weights, decide, ensemble, fit_models, refit, resample, residual_variance,
-};
+use crate::fit::choose::{decide, ensemble, fit_models, refit, resample, residual_variance};
+use crate::fit::uncertainty::adequate_weights;
 use crate::fit::{Curve, Data, ModelFit};
 
 impl AdaptiveSearch {
