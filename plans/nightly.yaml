@@ -14,9 +14,9 @@ specimen: {length_mm: 120, l_mm: 60, alpha_deg: 0}
 design:
   control:
     beta_deg: [-45, -30]
-    replicates: 3
+    replicates: 4
     params: params/TC960.yaml
     offsets: params/TC960.offsets.yaml
-    ewma: {lambda: 0.3, limit_sigma: 3.0}
+    ewma: {lambda: 0.3, false_alarm_rate: 0.01}
     recalibrate: [plans/adaptive_heating.yaml, plans/offset_table_nightly.yaml]
 on_fault: {retries: 2, then: abort}

@@ -94,6 +94,9 @@ pub struct SimulateArgs {
     /// Worker threads (default: every core).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// A control plan's campaigns: nights on each unchanged cell, before the drifts.
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub nights: u32,
     /// Folder the simulation's folder is made in.
     #[arg(long, value_name = "DIR", default_value = "runs")]
     pub out: PathBuf,

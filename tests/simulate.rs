@@ -1,6 +1,7 @@
 //! End-to-end tests of the commands that judge and fit without bending:
-//! `planrun simulate` (a plan against the simulated truth, its table) and
-//! `planrun choose` (a run's specimens fitted again with other costs).
+//! `planrun simulate` (a plan against the simulated truth, its table; a
+//! control plan's nightly campaigns) and `planrun choose` (a run's
+//! specimens fitted again with other costs).
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -93,6 +94,54 @@ fn simulate_judges_a_plan_against_the_truth_and_writes_its_table() {
     assert_eq!(again["summary"], v["summary"]);
 }
 
+/// The shipped nightly plan, as a user in the project folder would
+/// simulate it: its recalibration plans calibrate each drawn cell, the
+/// offset table's fulcrums are judged, the chart runs on the unchanged
+/// cells and through drifts.
+#[test]
+fn simulate_runs_a_control_plans_campaigns() {
+    let dir = scratch("campaign");
+    common::copy_plans(&dir);
+    let args = [
+        "simulate",
+        "plans/nightly.yaml",
+        "--replicates",
+        "4",
+        "--nights",
+        "15",
+        "--seed",
+        "3",
+        "--vary",
+        "scatter_deg=0.3..0.6",
+        "--json",
+    ];
+    let s = json(&planrun(&dir, &args));
+    assert_eq!(s["cells"], 4);
+    assert_eq!(s["failed"], 0);
+    // Five fulcrums per cell, each against its truth.
+    assert_eq!(s["fulcrums"], 20);
+    let z = s["fulcrum_z_median"].as_f64().unwrap();
+    assert!(z > 0.0 && z < 3.0, "{s}");
+    let nights = s["false_alarms"]["of"].as_u64().unwrap()
+        + s["beyond_tolerance"]["of"].as_u64().unwrap_or(0);
+    assert_eq!(nights, 4 * 15);
+    // Each drift overall and at each onset; a 2° drift on a cell this
+    // quiet never goes unseen for 30 nights.
+    let drifts = s["drifts"].as_array().unwrap();
+    assert_eq!(drifts.len(), 2 * 4);
+    let two = drifts
+        .iter()
+        .find(|d| d["shift_deg"] == 2.0 && d["onset"].is_null())
+        .unwrap();
+    assert_eq!(two["episodes"], 4 * 3);
+    assert_eq!(two["missed"], 0);
+    let folder = &run_folders(&dir)[0];
+    let record: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(folder.join("campaign.json")).unwrap()).unwrap();
+    assert_eq!(record["cells"].as_array().unwrap().len(), 4);
+    assert_eq!(record["cells"][0]["nights"].as_array().unwrap().len(), 15);
+}
+
 #[test]
 fn simulate_refuses_what_it_cannot_simulate() {
     let dir = scratch("simulate-bad");
@@ -113,6 +162,15 @@ fn simulate_refuses_what_it_cannot_simulate() {
     assert_eq!(bad_range.status.code(), Some(2));
     let no_choice = planrun(&dir, &["simulate", &plan("offset_table.yaml")]);
     assert_eq!(no_choice.status.code(), Some(2));
+    // A control plan's recalibration plans are read as the nightly run
+    // reads them, from the folder it runs in: here there are none.
+    let no_plans = planrun(&dir, &["simulate", &plan("nightly.yaml")]);
+    assert_ne!(no_plans.status.code(), Some(0));
+    assert!(
+        String::from_utf8_lossy(&no_plans.stderr).contains("plans/adaptive_heating.yaml"),
+        "{}",
+        String::from_utf8_lossy(&no_plans.stderr)
+    );
     assert!(run_folders(&dir).is_empty());
 }
 

@@ -34,6 +34,7 @@ pub mod plan;
 pub mod record;
 pub mod resume;
 pub mod serde_nan;
+pub mod stats;
 pub mod yaml;
 
 pub use error::{Error, Issue};

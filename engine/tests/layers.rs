@@ -16,6 +16,7 @@ const LAYERS: &[(&str, u32)] = &[
     ("yaml", 0),
     ("kinematics", 0),
     ("limits", 0),
+    ("stats", 0),
     ("params", 1),
     ("offsets", 1),
     ("plan", 2),

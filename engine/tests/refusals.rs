@@ -328,3 +328,25 @@ fn all_issues_are_reported_at_once() {
     let shown = err.to_string();
     assert!(shown.starts_with("plan.yaml:5:"), "{shown}");
 }
+
+/// The control chart's limits come from a false-alarm rate; the older
+/// `limit_sigma` is refused with what replaces it.
+#[test]
+fn a_control_plan_names_its_false_alarm_rate() {
+    let control = |ewma: &str| {
+        format!(
+            "version: 1\nname: n\nmaterial: TC960\nspecimen: {{length_mm: 120, l_mm: 60, alpha_deg: 0}}\n\
+             design:\n  control:\n    beta_deg: [-45]\n    params: p.yaml\n    ewma: {ewma}\n"
+        )
+    };
+    let plan = parse("plan.yaml", &control("{false_alarm_rate: 0.005}")).unwrap();
+    match plan.design {
+        engine::plan::Design::Control(c) => assert_eq!(c.false_alarm_rate, 0.005),
+        _ => panic!("a control design"),
+    }
+    let (issue, _) = first_issue(&control("{limit_sigma: 3.0}"));
+    assert_eq!(issue.path, "design.control.ewma.limit_sigma");
+    assert!(issue.message.contains("false_alarm_rate"), "{issue:?}");
+    let (issue, _) = first_issue(&control("{false_alarm_rate: 0.5}"));
+    assert_eq!(issue.path, "design.control.ewma.false_alarm_rate");
+}

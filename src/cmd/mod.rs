@@ -3,6 +3,7 @@
 //! writes live in the engine and in results.
 
 pub mod bend;
+pub mod campaign;
 pub mod cell;
 pub mod choose;
 pub mod geometry;

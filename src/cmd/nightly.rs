@@ -41,9 +41,8 @@ pub fn after_control_night(
                 ewma_deg = point.ewma_deg,
                 limit_deg = point.limit_deg,
                 plan = %p,
-                "drift: EWMA {:+.2}° beyond ±{:.2}°: recalibrating with {p}",
-                point.ewma_deg,
-                point.limit_deg
+                "signal: {}; recalibrating with {p}",
+                point.describe()
             );
             let before: Vec<String> = rundir::list(&out)?.into_iter().map(|(d, _)| d.id).collect();
             let args = RunArgs {
@@ -87,11 +86,8 @@ pub fn after_control_night(
         ewma_deg = point.ewma_deg,
         limit_deg = point.limit_deg,
         verdict,
-        "control: mean error {:+.2}° (n {}), EWMA {:+.2}° against ±{:.2}°: {verdict}",
-        point.mean_error_deg,
-        point.n,
-        point.ewma_deg,
-        point.limit_deg,
+        "control: {}; {verdict}",
+        point.describe(),
     );
     match failed {
         Some(e) => Err(e),

@@ -20,6 +20,9 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
         .map(|v| Vary::parse(v))
         .collect::<Result<Vec<_>, _>>()
         .map_err(usage)?;
+    if matches!(l.plan.design, plan::Design::Control(_)) {
+        return crate::cmd::campaign::simulate(args, l, vary);
+    }
     simulate::check(&l.plan).map_err(usage)?;
     if l.cell.kind != sim::cellfile::CellKind::Sim {
         return Err(usage(format!(
@@ -233,7 +236,7 @@ fn text_summary(
 }
 
 /// "93.1 % (931 of 1000; 91.4..94.6 %)".
-fn share(h: &simulate::Share) -> String {
+pub fn share(h: &simulate::Share) -> String {
     format!(
         "{:.1} % ({} of {}; {:.1}..{:.1} %)",
         100.0 * h.share,

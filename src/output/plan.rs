@@ -151,10 +151,11 @@ fn control_dry_run(plan: &Plan, cell: &CellFile, c: &ControlDryRun) -> String {
     }
     let _ = writeln!(
         out,
-        "EWMA chart: λ {}, limits ±{} σ (never narrower than {}°); on a signal it runs {}",
+        "EWMA chart: λ {}; signals a change from the baseline (the first {} nights' mean) or an error beyond {}°, limits set for 1 false alarm in {:.0} nights on an unchanged cell; on a signal it runs {}",
         c.lambda,
-        c.limit_sigma,
+        engine::design::control::BASELINE_NIGHTS,
         c.tolerance_deg,
+        1.0 / c.false_alarm_rate,
         if c.recalibrate.is_empty() {
             "nothing".to_string()
         } else {

@@ -2,13 +2,15 @@
 //! (`cellfile`, with the embedded `cells/sim.yaml`), the process model of
 //! docs/process-model.md as pure functions (`process`), the simulated
 //! cell [`SimCell`] that implements the engine's `Cell` port (`cell`), its
-//! measurement as an injected model (`measure`), and the Monte Carlo
-//! simulation of a plan (`simulate`).
+//! measurement as an injected model (`measure`), the Monte Carlo
+//! simulation of a plan (`simulate`) and of a control plan's nightly
+//! campaigns (`campaign`).
 //!
 //! The cell-file loader lives here because every cell starts from a cell
 //! file and the simulated cell is the one every build has: the real cell's
 //! crate and the stereo crate depend on this one, never the reverse.
 
+pub mod campaign;
 pub mod cell;
 pub mod cellfile;
 pub mod measure;

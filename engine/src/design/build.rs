@@ -288,7 +288,7 @@ pub struct ControlDryRun {
     pub offsets: Option<String>,
     pub offsets_given: bool,
     pub lambda: f64,
-    pub limit_sigma: f64,
+    pub false_alarm_rate: f64,
     pub tolerance_deg: f64,
     /// The plans a drift signal starts, in turn.
     pub recalibrate: Vec<String>,
@@ -456,7 +456,7 @@ fn describe_control(
         offsets: c.offsets.clone(),
         offsets_given: inputs.offsets.is_some(),
         lambda: c.lambda,
-        limit_sigma: c.limit_sigma,
+        false_alarm_rate: c.false_alarm_rate,
         tolerance_deg: c.tolerance_deg,
         recalibrate: c.recalibrate.clone(),
         estimate,

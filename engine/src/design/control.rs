@@ -54,27 +54,114 @@ pub struct ChartPoint {
     #[schemars(with = "crate::serde_nan::NumberOrNull")]
     pub sd_deg: f64,
     pub n: usize,
+    /// The EWMA of the nights' mean errors since the chart (re)started.
     pub ewma_deg: f64,
-    /// The control limit the EWMA was held to (±).
+    /// The tolerance rule's limit (±) on the EWMA: beyond it, the error is
+    /// larger than the tolerance with the chart's confidence.
     pub limit_deg: f64,
+    /// The mean error of the first nights since the restart (up to
+    /// [`BASELINE_NIGHTS`]), which the drift rules compare with; none on
+    /// the first night.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub baseline_deg: Option<f64>,
+    /// The drift rule's limit (±) on EWMA − baseline.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drift_limit_deg: Option<f64>,
+    /// The shift rule's limit (±) on tonight's mean − baseline.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shift_limit_deg: Option<f64>,
     pub signal: bool,
+    /// The rule that signalled.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rule: Option<Rule>,
     /// Recalibration ran after this night (the chart restarts).
     pub recalibrated: bool,
     #[serde(default)]
     pub recalibration_runs: Vec<String>,
 }
 
+impl ChartPoint {
+    /// The night's figures against the chart's limits, in one line.
+    pub fn describe(&self) -> String {
+        let mut s = format!(
+            "mean error {:+.2}° (n {}), EWMA {:+.2}° (tolerance limit ±{:.2}°)",
+            self.mean_error_deg, self.n, self.ewma_deg, self.limit_deg
+        );
+        if let (Some(b), Some(d), Some(sh)) = (
+            self.baseline_deg,
+            self.drift_limit_deg,
+            self.shift_limit_deg,
+        ) {
+            s += &format!(
+                ", baseline {b:+.2}° (EWMA within ±{d:.2}°, tonight within ±{sh:.2}° of it)"
+            );
+        }
+        if let Some(r) = self.rule {
+            s += &format!(": {}", r.describe());
+        }
+        s
+    }
+}
+
+/// The chart's rules. The two drift rules watch the change since the
+/// restart whatever error the calibration left; the tolerance rule watches
+/// the error itself.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Rule {
+    /// Tonight's mean moved from the baseline (a sudden change).
+    Shift,
+    /// The EWMA moved from the baseline (a small change over nights).
+    Drift,
+    /// The EWMA, or the baseline, is beyond the tolerance.
+    Tolerance,
+}
+
+impl Rule {
+    pub fn describe(&self) -> &'static str {
+        match self {
+            Rule::Shift => "tonight's mean moved from the baseline",
+            Rule::Drift => "the EWMA moved from the baseline",
+            Rule::Tolerance => "the error is beyond the tolerance",
+        }
+    }
+}
+
+/// The nights after a restart that make the baseline (those of them near
+/// the others); later nights are judged against it and never move it, so a
+/// slow drift cannot become the norm.
+pub const BASELINE_NIGHTS: usize = 10;
+
+/// Shares of the false-alarm rate: each drift rule, then the tolerance rule
+/// (which, for an error within the tolerance, is rarely near its limit).
+const SHARE_SHIFT: f64 = 0.45;
+const SHARE_DRIFT: f64 = 0.45;
+const SHARE_TOLERANCE: f64 = 0.1;
+
+/// A night as the chart uses it.
+struct Night {
+    mean: f64,
+    sd: f64,
+    n: usize,
+}
+
 /// Puts tonight's control cycles on the chart whose earlier nights are
-/// `history` (oldest first). Target: no error. The standard error of a
-/// night's mean is pooled from the scatter of every night since the chart
-/// last restarted (tonight included), so the limits come from the history.
+/// `history` (oldest first). Target: no error.
+///
+/// Each statistic is a linear combination of the nights' means since the
+/// restart, so its variance follows from theirs: the scatter within nights
+/// (pooled over them, tonight included) over each night's number, plus
+/// the variance between nights beyond it once there are enough nights to
+/// see it. The limits are Student's t quantiles at the scatter's degrees of
+/// freedom, at the share of `false_alarm_rate` each rule gets: a night on
+/// an unchanged cell whose error is within the tolerance signals with at
+/// most that probability.
 pub fn chart(
     history: &[ChartPoint],
     run_id: &str,
     cycles: &[CycleRecord],
     spec: &ControlSpec,
 ) -> Option<ChartPoint> {
-    let (lambda, limit_sigma) = (spec.lambda, spec.limit_sigma);
     let errors: Vec<f64> = cycles
         .iter()
         .filter(|c| c.status.measured())
@@ -95,46 +182,194 @@ pub fn chart(
         .rposition(|p| p.recalibrated)
         .map(|i| i + 1)
         .unwrap_or(0);
-    let live = &history[since..];
-    // Pooled within-night variance.
-    let (mut ss, mut dof) = (0.0, 0usize);
-    for p in live.iter().filter(|p| p.n > 1 && p.sd_deg.is_finite()) {
-        ss += p.sd_deg.powi(2) * (p.n - 1) as f64;
-        dof += p.n - 1;
-    }
-    if n > 1 {
-        ss += sd.powi(2) * (n - 1) as f64;
-        dof += n - 1;
-    }
-    let sigma = if dof > 0 {
-        (ss / dof as f64).sqrt()
-    } else {
-        1.0
-    };
-    let previous = live.last().map(|p| p.ewma_deg).unwrap_or(0.0);
-    let ewma = lambda * mean + (1.0 - lambda) * previous;
-    let t = live.len() as i32 + 1;
-    // The exact EWMA variance after t points from a zero start.
-    let var =
-        (sigma * sigma / n as f64) * lambda / (2.0 - lambda) * (1.0 - (1.0 - lambda).powi(2 * t));
-    let limit = (limit_sigma * var.sqrt()).max(spec.tolerance_deg);
-    Some(ChartPoint {
+    let nights: Vec<Night> = history[since..]
+        .iter()
+        .map(|p| Night {
+            mean: p.mean_error_deg,
+            sd: p.sd_deg,
+            n: p.n.max(1),
+        })
+        .chain([Night { mean, sd, n }])
+        .collect();
+    let t = nights.len();
+    let lambda = spec.lambda;
+    let weights: Vec<f64> = (0..t)
+        .map(|j| lambda * (1.0 - lambda).powi((t - 1 - j) as i32))
+        .collect();
+    let w_sum: f64 = weights.iter().sum();
+    let ewma = weights
+        .iter()
+        .zip(&nights)
+        .map(|(w, x)| w * x.mean)
+        .sum::<f64>()
+        / w_sum;
+
+    let mut point = ChartPoint {
         run_id: run_id.into(),
         mean_error_deg: mean,
         sd_deg: sd,
         n,
         ewma_deg: ewma,
-        limit_deg: limit,
-        signal: ewma.abs() > limit,
+        limit_deg: f64::NAN,
+        baseline_deg: None,
+        drift_limit_deg: None,
+        shift_limit_deg: None,
+        signal: false,
+        rule: None,
         recalibrated: false,
         recalibration_runs: Vec::new(),
-    })
+    };
+    let Some((var, dof)) = night_variances(&nights) else {
+        // Without any estimate of the scatter only the tolerance itself
+        // can be held to.
+        point.limit_deg = spec.tolerance_deg;
+        point.signal = ewma.abs() > spec.tolerance_deg;
+        point.rule = point.signal.then_some(Rule::Tolerance);
+        return Some(point);
+    };
+    let k = |share: f64| crate::stats::t_quantile(1.0 - share * spec.false_alarm_rate / 2.0, dof);
+    // The tolerance rule: a one-sided test of |error| > tolerance.
+    let sd_ewma = weights
+        .iter()
+        .zip(&var)
+        .map(|(w, v)| (w / w_sum).powi(2) * v)
+        .sum::<f64>()
+        .sqrt();
+    let k_tolerance = k(2.0 * SHARE_TOLERANCE);
+    point.limit_deg = spec.tolerance_deg + k_tolerance * sd_ewma;
+    let mut rule = (ewma.abs() > point.limit_deg).then_some(Rule::Tolerance);
+
+    if t >= 2 {
+        let members = baseline(&nights[..t - 1], &var);
+        let m = members.len() as f64;
+        let baseline = members.iter().map(|&j| nights[j].mean).sum::<f64>() / m;
+        let var_baseline = members.iter().map(|&j| var[j]).sum::<f64>() / (m * m);
+        // Tonight against the baseline (tonight is never one of its nights).
+        let shift_limit = k(SHARE_SHIFT) * (var[t - 1] + var_baseline).sqrt();
+        // EWMA − baseline = Σ a_j·x_j; last night's statistic is another
+        // such sum, and the two are correlated: the limit is set for the
+        // chance of a first crossing, not of being beyond.
+        let drift = drift_coefficients(lambda, t, &members);
+        let sd_drift = quadratic(&drift, &drift, &var).sqrt();
+        let rho = if t >= 3 {
+            let before = baseline_prefix(&members, t - 2);
+            let prev = drift_coefficients(lambda, t - 1, &before);
+            quadratic(&drift, &prev, &var) / (sd_drift * quadratic(&prev, &prev, &var).sqrt())
+        } else {
+            0.0
+        };
+        let z = crate::stats::crossing_limit(SHARE_DRIFT * spec.false_alarm_rate, rho);
+        let drift_limit = crate::stats::t_quantile(crate::stats::normal_cdf(z), dof) * sd_drift;
+        // The baseline, averaged over more nights than the EWMA weighs,
+        // shows best an error the calibration left.
+        if baseline.abs() > spec.tolerance_deg + k_tolerance * var_baseline.sqrt() {
+            rule = Some(Rule::Tolerance);
+        }
+        if (mean - baseline).abs() > shift_limit {
+            rule = Some(Rule::Shift);
+        } else if (ewma - baseline).abs() > drift_limit {
+            rule = Some(Rule::Drift);
+        }
+        point.baseline_deg = Some(baseline);
+        point.shift_limit_deg = Some(shift_limit);
+        point.drift_limit_deg = Some(drift_limit);
+    }
+    point.signal = rule.is_some();
+    point.rule = rule;
+    Some(point)
+}
+
+/// A night joins the baseline unless it lies beyond this many standard
+/// errors of the baseline so far: a change that starts among the first
+/// nights does not become the norm it is judged against.
+const BASELINE_ADMIT: f64 = 1.5;
+
+/// The nights (indices into `earlier`) that make the baseline: of the
+/// first [`BASELINE_NIGHTS`], the first and each that lies near the
+/// baseline so far.
+fn baseline(earlier: &[Night], var: &[f64]) -> Vec<usize> {
+    let mut members = vec![0];
+    for (j, x) in earlier.iter().enumerate().take(BASELINE_NIGHTS).skip(1) {
+        let m = members.len() as f64;
+        let centre = members.iter().map(|&i| earlier[i].mean).sum::<f64>() / m;
+        let var_centre = members.iter().map(|&i| var[i]).sum::<f64>() / (m * m);
+        if (x.mean - centre).abs() <= BASELINE_ADMIT * (var[j] + var_centre).sqrt() {
+            members.push(j);
+        }
+    }
+    members
+}
+
+/// The baseline as it stood for the night with `earlier` nights before it.
+fn baseline_prefix(members: &[usize], earlier: usize) -> Vec<usize> {
+    members.iter().copied().filter(|&j| j < earlier).collect()
+}
+
+/// The coefficients a_j (over the first `t` nights) of EWMA − baseline on
+/// night `t`.
+fn drift_coefficients(lambda: f64, t: usize, members: &[usize]) -> Vec<f64> {
+    let w: Vec<f64> = (0..t)
+        .map(|j| lambda * (1.0 - lambda).powi((t - 1 - j) as i32))
+        .collect();
+    let w_sum: f64 = w.iter().sum();
+    let mut a: Vec<f64> = w.iter().map(|x| x / w_sum).collect();
+    for &j in members {
+        a[j] -= 1.0 / members.len() as f64;
+    }
+    a
+}
+
+/// Σ a_j·b_j·v_j over the nights both sums cover: the covariance of two
+/// linear combinations of independent nights.
+fn quadratic(a: &[f64], b: &[f64], var: &[f64]) -> f64 {
+    a.iter().zip(b).zip(var).map(|((x, y), v)| x * y * v).sum()
+}
+
+/// Each night's variance of its mean, and the degrees of freedom of the
+/// scatter they come from; None when nothing estimates the scatter.
+fn night_variances(nights: &[Night]) -> Option<(Vec<f64>, f64)> {
+    let (mut ss, mut dof) = (0.0, 0usize);
+    for x in nights.iter().filter(|x| x.n > 1 && x.sd.is_finite()) {
+        ss += x.sd.powi(2) * (x.n - 1) as f64;
+        dof += x.n - 1;
+    }
+    let earlier = &nights[..nights.len() - 1];
+    let m = earlier.len();
+    let spread = |xs: &[Night]| {
+        let mean = xs.iter().map(|x| x.mean).sum::<f64>() / xs.len() as f64;
+        xs.iter().map(|x| (x.mean - mean).powi(2)).sum::<f64>() / (xs.len() - 1) as f64
+    };
+    if dof == 0 {
+        // Single specimens: the nights' own spread is all there is.
+        if m < 3 {
+            return None;
+        }
+        return Some((vec![spread(earlier); nights.len()], (m - 1) as f64));
+    }
+    let within = ss / dof as f64;
+    // Between nights: what the earlier nights' means scatter beyond their
+    // within-night share (once enough nights show it).
+    let between = if m >= 5 {
+        let expected = earlier.iter().map(|x| within / x.n as f64).sum::<f64>() / m as f64;
+        (spread(earlier) - expected).max(0.0)
+    } else {
+        0.0
+    };
+    Some((
+        nights
+            .iter()
+            .map(|x| within / x.n as f64 + between)
+            .collect(),
+        dof as f64,
+    ))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::record::{CycleStatus, Phase};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
     fn night(errors: &[f64]) -> Vec<CycleRecord> {
         errors
@@ -166,46 +401,119 @@ mod tests {
             .collect()
     }
 
-    #[test]
-    fn in_control_noise_does_not_signal_and_a_shift_does() {
-        let spec = ControlSpec {
+    fn spec() -> ControlSpec {
+        ControlSpec {
             beta_deg: vec![-45.0],
-            replicates: 4,
+            replicates: 8,
             params: "p".into(),
             offsets: None,
             lambda: 0.3,
-            limit_sigma: 3.0,
-            tolerance_deg: 0.0,
+            false_alarm_rate: 0.01,
+            tolerance_deg: 0.5,
             recalibrate: vec![],
-        };
+        }
+    }
+
+    /// Eight specimens around `centre` with scatter `sd` (Box–Muller).
+    fn draw(rng: &mut ChaCha8Rng, centre: f64, sd: f64) -> Vec<f64> {
+        (0..8)
+            .map(|_| {
+                let (u, v): (f64, f64) = (rng.random::<f64>().max(1e-300), rng.random());
+                centre + sd * (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+            })
+            .collect()
+    }
+
+    /// Nights on the chart, restarted after every signal; the signals.
+    fn campaign(rng: &mut ChaCha8Rng, nights: &[(f64, f64)], spec: &ControlSpec) -> Vec<bool> {
         let mut h: Vec<ChartPoint> = Vec::new();
-        for (k, e) in [
-            [0.5, -0.4, 0.2, -0.3],
-            [-0.6, 0.3, 0.1, 0.4],
-            [0.2, -0.1, -0.5, 0.6],
-        ]
-        .iter()
-        .enumerate()
-        {
-            let p = chart(&h, &format!("r{k}"), &night(e), &spec).unwrap();
-            assert!(!p.signal, "{p:?}");
+        let mut signals = Vec::new();
+        for (k, (centre, sd)) in nights.iter().enumerate() {
+            let mut p =
+                chart(&h, &format!("r{k}"), &night(&draw(rng, *centre, *sd)), spec).unwrap();
+            p.recalibrated = p.signal;
+            signals.push(p.signal);
             h.push(p);
         }
-        // A drift of 2° is far beyond the limits.
-        let p = chart(&h, "r9", &night(&[2.2, 1.8, 2.4, 1.9]), &spec).unwrap();
-        assert!(p.signal, "{p:?}");
-        // After a recalibration the chart restarts from zero.
+        signals
+    }
+
+    /// An unchanged cell whose calibration left an error within the
+    /// tolerance: about the stated rate of signals, not none (the limits
+    /// are not merely wide) and not more.
+    #[test]
+    fn an_unchanged_cell_signals_at_the_stated_rate() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut alarms = 0;
+        let mut nights = 0;
+        for (bias, sd) in [(0.0, 0.4), (0.3, 0.8), (-0.4, 1.1)] {
+            let s = campaign(&mut rng, &vec![(bias, sd); 3000], &spec());
+            alarms += s.iter().filter(|x| **x).count();
+            nights += s.len();
+        }
+        let rate = alarms as f64 / nights as f64;
+        assert!(rate > 0.002 && rate < 0.01, "{alarms} of {nights}");
+    }
+
+    /// A 2° change signals on its first night; a 1° change within a few.
+    #[test]
+    fn a_change_from_the_baseline_signals() {
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let (mut first, mut total, mut episodes) = (0, 0, 0);
+        for _ in 0..200 {
+            let mut nights = vec![(0.3, 0.8); 15];
+            nights.extend(vec![(0.3 - 2.0, 0.8); 5]);
+            let s = campaign(&mut rng, &nights, &spec());
+            if s[..15].iter().any(|x| *x) {
+                continue;
+            }
+            episodes += 1;
+            first += s[15] as usize;
+            let mut nights = vec![(0.3, 0.8); 15];
+            nights.extend(vec![(0.3 + 1.0, 0.8); 30]);
+            let s = campaign(&mut rng, &nights, &spec());
+            total += s[15..].iter().position(|x| *x).map_or(30, |k| k + 1);
+        }
+        assert!(
+            first as f64 >= 0.95 * episodes as f64,
+            "{first} of {episodes}"
+        );
+        let arl = total as f64 / episodes as f64;
+        assert!(arl < 3.0, "1°: {arl} nights");
+    }
+
+    /// The drift rules judge the change, the tolerance rule the error: a
+    /// calibration 0.4° off with little scatter is left alone, 0.9° off is
+    /// not, and the first night after a restart has no baseline.
+    #[test]
+    fn the_baseline_and_the_tolerance() {
+        let s = spec();
+        let mut h = Vec::new();
+        for k in 0..12 {
+            let e = [0.42, 0.38, 0.41, 0.39, 0.4, 0.43, 0.37, 0.4];
+            let p = chart(&h, &format!("r{k}"), &night(&e), &s).unwrap();
+            assert!(!p.signal, "{p:?}");
+            assert_eq!(p.baseline_deg.is_some(), k > 0);
+            h.push(p);
+        }
+        let p = chart(&h, "r12", &night(&[0.8; 8]), &s).unwrap();
+        assert_eq!(p.rule, Some(Rule::Shift), "{p:?}");
         let mut done = p.clone();
         done.recalibrated = true;
         h.push(done);
-        let p = chart(&h, "r10", &night(&[0.1, -0.2, 0.3, 0.0]), &spec).unwrap();
-        assert!(!p.signal && (p.ewma_deg - 0.3 * 0.05).abs() < 1e-9, "{p:?}");
-        // A significant but small error stays within a practical tolerance.
-        let tolerant = ControlSpec {
-            tolerance_deg: 0.5,
-            ..spec
-        };
-        let p = chart(&[], "r11", &night(&[0.35, 0.3, 0.4, 0.33]), &tolerant).unwrap();
-        assert!(!p.signal && p.limit_deg == 0.5, "{p:?}");
+        let e = [0.92, 0.88, 0.91, 0.89, 0.9, 0.93, 0.87, 0.9];
+        let p = chart(&h, "r13", &night(&e), &s).unwrap();
+        assert!(
+            p.baseline_deg.is_none() && p.rule == Some(Rule::Tolerance),
+            "{p:?}"
+        );
+    }
+
+    /// A control.json night written before the drift rules still reads.
+    #[test]
+    fn an_older_chart_point_reads() {
+        let old = r#"{"run_id":"r","mean_error_deg":0.1,"sd_deg":null,"n":1,"ewma_deg":0.03,"limit_deg":0.5,"signal":false,"recalibrated":false}"#;
+        let p: ChartPoint = crate::yaml::from_str(old).unwrap();
+        assert!(p.sd_deg.is_nan() && p.baseline_deg.is_none() && p.rule.is_none());
     }
 }

@@ -197,7 +197,7 @@ mod tests {
             params: "p.yaml".into(),
             offsets: None,
             lambda: 0.3,
-            limit_sigma: 3.0,
+            false_alarm_rate: 0.01,
             tolerance_deg: 0.5,
             recalibrate: vec!["a.yaml".into(), "b.yaml".into()],
         };
@@ -208,7 +208,11 @@ mod tests {
             n: 3,
             ewma_deg: 1.0,
             limit_deg: 0.5,
+            baseline_deg: None,
+            drift_limit_deg: None,
+            shift_limit_deg: None,
             signal,
+            rule: signal.then_some(crate::design::control::Rule::Tolerance),
             recalibrated: false,
             recalibration_runs: Vec::new(),
         };

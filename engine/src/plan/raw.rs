@@ -256,9 +256,14 @@ pub struct RawEwma {
     #[serde(default)]
     #[schemars(extend("exclusiveMinimum" = 0, "maximum" = 1))]
     pub lambda: Option<f64>,
-    /// Limits at this many standard errors (default 3).
+    /// The chance that a night on an unchanged cell signals (default 0.01:
+    /// one false alarm in 100 nights); the limits are set from it.
     #[serde(default)]
-    #[schemars(extend("exclusiveMinimum" = 0))]
+    #[schemars(extend("exclusiveMinimum" = 0, "maximum" = 0.2))]
+    pub false_alarm_rate: Option<f64>,
+    /// Replaced by `false_alarm_rate`; kept only to say so.
+    #[serde(default)]
+    #[schemars(skip)]
     pub limit_sigma: Option<f64>,
     /// Never narrower than this: smaller errors are not worth recalibrating
     /// for (default 0.5°).

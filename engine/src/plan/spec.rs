@@ -193,8 +193,9 @@ pub struct ControlSpec {
     pub offsets: Option<String>,
     /// EWMA weight of the newest night, in (0, 1].
     pub lambda: f64,
-    /// Control limits at this many standard errors of the EWMA.
-    pub limit_sigma: f64,
+    /// The chance that a night on an unchanged cell, its error within the
+    /// tolerance, signals; the chart's limits are set from it.
+    pub false_alarm_rate: f64,
     /// Errors smaller than this are not worth recalibrating for, however
     /// significant (the limits are never narrower).
     pub tolerance_deg: f64,

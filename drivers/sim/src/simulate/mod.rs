@@ -239,20 +239,20 @@ pub fn check(plan: &Plan) -> Result<(), String> {
     }
     if matches!(plan.design, Design::Control(_) | Design::OffsetTable(_)) {
         return Err(format!(
-            "plan `{}`: simulate judges sweeps, factorials and adaptive searches (not control or offset-table designs)",
+            "plan `{}`: simulate judges sweeps, factorials and adaptive searches, and runs control plans' campaigns (an offset table is judged in its control plan's campaign)",
             plan.name
         ));
     }
     Ok(())
 }
 
-/// Runs replicate `r` and judges it.
-pub fn replicate(plan: &Plan, base: &CellFile, opts: &Options, r: u32) -> Outcome {
-    let seed = opts.seed.wrapping_add(r as u64);
+/// The cell of the replicate with seed `seed`: `base` with each `vary`
+/// parameter drawn, running as fast as it can; and the drawn values.
+pub fn draw_cell(base: &CellFile, vary: &[Vary], seed: u64) -> (CellFile, Vec<(String, f64)>) {
     let mut draw = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_0F5E_ED0F_5EED);
     let mut cell_file = base.clone();
     let mut drawn = Vec::new();
-    for v in &opts.vary {
+    for v in vary {
         let x = if v.hi > v.lo {
             draw.random_range(v.lo..=v.hi)
         } else {
@@ -262,6 +262,13 @@ pub fn replicate(plan: &Plan, base: &CellFile, opts: &Options, r: u32) -> Outcom
         drawn.push((v.key.clone(), x));
     }
     cell_file.real_time = 0.0;
+    (cell_file, drawn)
+}
+
+/// Runs replicate `r` and judges it.
+pub fn replicate(plan: &Plan, base: &CellFile, opts: &Options, r: u32) -> Outcome {
+    let seed = opts.seed.wrapping_add(r as u64);
+    let (cell_file, drawn) = draw_cell(base, &opts.vary, seed);
     let mut cell = SimCell::with_models(cell_file, seed, &opts.models);
     // `check` admits only designs that read no file and have a choice.
     let mut design = build(plan, &Inputs::seed(seed)).expect("checked");

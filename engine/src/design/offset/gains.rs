@@ -81,7 +81,11 @@ impl OffsetSearch {
 /// fulcrums really differ from the trend (an empirical-Bayes estimate). Where
 /// the trend explains the fulcrums, noise is averaged over the side; where it
 /// does not, each fulcrum keeps its own value.
-pub(super) fn pooled_gains(f: &[(f64, FulcrumState)], sigma: f64) -> Vec<Option<f64>> {
+///
+/// Each comes with its standard error: the shrunk estimate's (the share
+/// of its own variance it keeps, plus the trend's variance at its angle for
+/// the share it borrows).
+pub(super) fn pooled_gains(f: &[(f64, FulcrumState)], sigma: f64) -> Vec<Option<(f64, f64)>> {
     let own: Vec<Option<(f64, f64)>> = f
         .iter()
         .map(|(_, s)| {
@@ -90,7 +94,8 @@ pub(super) fn pooled_gains(f: &[(f64, FulcrumState)], sigma: f64) -> Vec<Option<
             (sxx > 0.0).then(|| (sxy / sxx, sigma * sigma / sxx))
         })
         .collect();
-    let mut out: Vec<Option<f64>> = own.iter().map(|o| o.map(|g| g.0)).collect();
+    let mut out: Vec<Option<(f64, f64)>> =
+        own.iter().map(|o| o.map(|(g, v)| (g, v.sqrt()))).collect();
     for sign in [-1.0, 1.0] {
         let idx: Vec<usize> = (0..f.len())
             .filter(|i| f[*i].0.signum() == sign && own[*i].is_some())
@@ -125,8 +130,17 @@ pub(super) fn pooled_gains(f: &[(f64, FulcrumState)], sigma: f64) -> Vec<Option<
             .max(0.0);
         for i in idx {
             let (g, v) = own[i].unwrap();
-            let t = trend(f[i].0.abs());
-            out[i] = Some(t + tau2 / (tau2 + v) * (g - t));
+            let x = f[i].0.abs();
+            let t = trend(x);
+            let keep = tau2 / (tau2 + v);
+            let var_trend = 1.0 / sw
+                + if sxx > 0.0 {
+                    (x - mx).powi(2) / sxx
+                } else {
+                    0.0
+                };
+            let var = keep * v + (1.0 - keep).powi(2) * var_trend;
+            out[i] = Some((t + keep * (g - t), var.sqrt()));
         }
     }
     out

@@ -39,6 +39,8 @@ struct FulcrumState {
     previous: Option<f64>,
     before: Option<f64>,
     last_error: Option<(f64, f64)>, // (mean error, se)
+    /// Standard error of the correction the fitted gain gives.
+    se: Option<f64>,
 }
 
 /// The search as a state machine over rounds.
@@ -56,8 +58,10 @@ pub struct OffsetSearch {
     this_round: Vec<(f64, f64, f64)>,
     rounds: Vec<Round>,
     done: bool,
-    /// Measurement noise estimate from replicate scatter.
+    /// Measurement noise estimate from replicate scatter, pooled over the
+    /// rounds so far (its sum of squares and degrees of freedom).
     sigma: f64,
+    noise: (f64, usize),
     /// Heating times per angle, when they come from a parameter-file.
     params: Option<ParamFile>,
 }
@@ -90,6 +94,7 @@ impl OffsetSearch {
             rounds: Vec::new(),
             done: false,
             sigma: 1.0,
+            noise: (0.0, 0),
             params: None,
         };
         s.plan_round();
@@ -168,11 +173,12 @@ impl OffsetSearch {
                         target_deg: *t,
                         correction_deg: (s.correction * 1e4).round() / 1e4,
                         specimens: s.obs.len(),
-                        // Of target/gain, by the delta method.
-                        se_deg: if sxx > 0.0 {
-                            self.sigma * t.abs() / sxx.sqrt()
-                        } else {
-                            f64::NAN
+                        // The fitted gain's; else the fulcrum's own gain's
+                        // (a rule that does not fit one), by the delta method.
+                        se_deg: match s.se {
+                            Some(se) => se,
+                            None if sxx > 0.0 => self.sigma * t.abs() / sxx.sqrt(),
+                            None => f64::NAN,
                         },
                         error_before_deg: s.before,
                         error_after_deg: if self.round > 1 {

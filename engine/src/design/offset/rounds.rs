@@ -120,7 +120,9 @@ impl OffsetSearch {
     }
 
     /// The noise a difference is judged against: the replicates' scatter
-    /// pooled over the round's angles.
+    /// about their angle's mean, pooled over the angles of every round so
+    /// far (the scatter does not change with the command; a few replicates
+    /// per angle estimate it poorly alone).
     fn update_noise(&mut self, angles: &[(f64, f64, f64, usize)]) {
         let (mut ss, mut dof) = (0.0, 0usize);
         for a in angles {
@@ -133,8 +135,10 @@ impl OffsetSearch {
             ss += errs.iter().map(|e| (e - a.2).powi(2)).sum::<f64>();
             dof += errs.len().saturating_sub(1);
         }
-        if dof > 0 {
-            self.sigma = (ss / dof as f64).sqrt().max(0.05);
+        self.noise.0 += ss;
+        self.noise.1 += dof;
+        if self.noise.1 > 0 {
+            self.sigma = (self.noise.0 / self.noise.1 as f64).sqrt().max(0.05);
         }
     }
 
@@ -170,9 +174,14 @@ impl OffsetSearch {
             }
             st.last_error = Some((a.2, se));
             st.previous = Some(st.correction);
+            let mut se_proposal = None;
             let proposal = match self.spec.rule {
                 Rule::Fit => match gain {
-                    Some(g) if g > 0.2 => *t / g - *t,
+                    Some((g, se)) if g > 0.2 => {
+                        // Of target/gain, by the delta method.
+                        se_proposal = Some(t.abs() / (g * g) * se);
+                        *t / g - *t
+                    }
                     _ => st.correction,
                 },
                 Rule::Threshold { threshold_deg } => {
@@ -186,6 +195,11 @@ impl OffsetSearch {
                 }
             };
             st.correction += self.spec.damping * (proposal - st.correction);
+            // The damped correction stops short of the estimate: that gap
+            // is part of its error too.
+            if let Some(se) = se_proposal {
+                st.se = Some(se.hypot(st.correction - proposal));
+            }
         }
         rolled_back
     }

@@ -26,6 +26,7 @@ impl Validator<'_> {
         }
         let e = c.ewma.clone().unwrap_or(RawEwma {
             lambda: None,
+            false_alarm_rate: None,
             limit_sigma: None,
             tolerance_deg: None,
         });
@@ -35,7 +36,7 @@ impl Validator<'_> {
             ok = false;
         }
         let lambda = e.lambda.unwrap_or(0.3);
-        let limit = e.limit_sigma.unwrap_or(3.0);
+        let rate = e.false_alarm_rate.unwrap_or(0.01);
         if !(lambda > 0.0 && lambda <= 1.0) {
             self.issue(
                 &format!("{key}.ewma.lambda"),
@@ -43,10 +44,17 @@ impl Validator<'_> {
             );
             ok = false;
         }
-        if !(limit.is_finite() && limit > 0.0) {
+        if !(rate > 0.0 && rate <= 0.2) {
+            self.issue(
+                &format!("{key}.ewma.false_alarm_rate"),
+                format!("must be in (0, 0.2] (got {rate}): the chance that a night on an unchanged cell signals, e.g. 0.01"),
+            );
+            ok = false;
+        }
+        if e.limit_sigma.is_some() {
             self.issue(
                 &format!("{key}.ewma.limit_sigma"),
-                "must be greater than zero",
+                "is replaced by `false_alarm_rate` (the chance that a night on an unchanged cell signals, e.g. 0.01; the limits are set from it): remove `limit_sigma`",
             );
             ok = false;
         }
@@ -64,7 +72,7 @@ impl Validator<'_> {
             params: c.params.clone(),
             offsets: c.offsets.clone(),
             lambda,
-            limit_sigma: limit,
+            false_alarm_rate: rate,
             tolerance_deg: tolerance,
             recalibrate: c.recalibrate.clone(),
         }))
