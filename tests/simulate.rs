@@ -54,6 +54,14 @@ fn simulate_judges_a_plan_against_the_truth_and_writes_its_table() {
     );
     // Nothing is written to the parameter-file.
     assert!(!dir.join("params").exists());
+    // The report shows the outcomes; a compromise has no reliability plot.
+    let report = std::fs::read_to_string(
+        dir.join(v["simulation_dir"].as_str().unwrap())
+            .join("report.html"),
+    )
+    .unwrap();
+    assert!(report.contains("Simulation of heat_sweep") && report.contains("regret"));
+    assert!(!report.contains("Reliability"));
     let table = dir
         .join(v["simulation_dir"].as_str().unwrap())
         .join("simulation.parquet");
@@ -92,6 +100,34 @@ fn simulate_judges_a_plan_against_the_truth_and_writes_its_table() {
     let one_thread: Vec<&str> = args.iter().copied().chain(["--threads", "1"]).collect();
     let again = json(&planrun(&dir, &one_thread));
     assert_eq!(again["summary"], v["summary"]);
+}
+
+/// A tolerance choice's simulation reports its reliability: the table and
+/// the plot of stated chances against how often they held.
+#[test]
+fn simulate_of_a_tolerance_choice_draws_its_reliability() {
+    let dir = scratch("reliability");
+    let args = [
+        "simulate",
+        &plan("heating_curve.yaml"),
+        "--replicates",
+        "6",
+        "--seed",
+        "2",
+        "--json",
+    ];
+    let v = json(&planrun(&dir, &args));
+    let bins = v["summary"]["reliability"].as_array().unwrap();
+    let choices: u64 = bins.iter().map(|b| b["held"]["of"].as_u64().unwrap()).sum();
+    assert_eq!(choices, 6);
+    let report = std::fs::read_to_string(
+        dir.join(v["simulation_dir"].as_str().unwrap())
+            .join("report.html"),
+    )
+    .unwrap();
+    assert!(report.contains("<h2>Reliability</h2>") && report.contains("<svg"));
+    // A row per bin.
+    assert_eq!(report.matches("<tr><td class=\"l\">0.").count(), bins.len());
 }
 
 /// The shipped nightly plan, as a user in the project folder would

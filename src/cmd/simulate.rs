@@ -63,6 +63,7 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
         summary: results::formats::summary::record(&summary)?,
     };
     record.write(&dir.path)?;
+    let report = results::report::write_simulation(&dir.path, &record)?;
 
     if args.json {
         print_json(&record, &dir)?;
@@ -72,6 +73,7 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
             text_summary(&l.plan, &summary, &opts, wall_s, threads)
         );
         println!("replicates: {}", dir.file(TABLE).display());
+        println!("report: {}", report.display());
     }
     Ok(())
 }

@@ -132,10 +132,13 @@ impl Rule {
 /// slow drift cannot become the norm.
 pub const BASELINE_NIGHTS: usize = 10;
 
-/// Shares of the false-alarm rate: each drift rule, then the tolerance rule
-/// (which, for an error within the tolerance, is rarely near its limit).
-const SHARE_SHIFT: f64 = 0.45;
-const SHARE_DRIFT: f64 = 0.45;
+/// Shares of the false-alarm rate: the shift rule, the drift rule, the
+/// tolerance rule (which, for an error within the tolerance, is rarely near
+/// its limit). The drift rule gets the most: a 2° change lies far beyond
+/// the shift rule's limit even at a small share, while a 1° change needs
+/// the EWMA's nights (docs/benchmarks.md has the campaigns' figures).
+const SHARE_SHIFT: f64 = 0.3;
+const SHARE_DRIFT: f64 = 0.6;
 const SHARE_TOLERANCE: f64 = 0.1;
 
 /// A night as the chart uses it.

@@ -4,17 +4,20 @@
 //! (the page then reloads itself); and a history page over all runs.
 //!
 //! [`run`] lays out a run's page, [`plots`] draws its plots, [`history`] the
-//! history page, [`html`] holds what the pages share.
+//! history page, [`simulation`] a simulation's page, [`html`] holds what the
+//! pages share.
 
 mod history;
 mod html;
 mod plots;
 mod preform;
 mod run;
+mod simulation;
 
 pub use history::write_history;
 pub use preform::from_cad_page;
 pub use run::render;
+pub use simulation::{reliability_plot, write_simulation};
 
 use crate::formats::{ChoiceFile, ControlFile, OffsetsFile};
 use crate::{Error, Manifest, rundir};
