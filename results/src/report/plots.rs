@@ -243,7 +243,7 @@ fn control_plot(cycles: &[CycleRecord], c: &ChartPoint) -> String {
             y: limit,
             color: "#d62728".into(),
             dashed: true,
-            label: format!("limits ±{limit:.2}°"),
+            label: format!("tolerance limits ±{limit:.2}°"),
         },
         Item::HLine {
             y: -limit,
@@ -257,6 +257,26 @@ fn control_plot(cycles: &[CycleRecord], c: &ChartPoint) -> String {
             label: "control specimens".into(),
         },
     ];
+    // The drift rules' band: the EWMA is judged against the baseline.
+    if let (Some(b), Some(d)) = (c.baseline_deg, c.drift_limit_deg) {
+        items.push(Item::HLine {
+            y: b,
+            color: PALETTE[3].into(),
+            dashed: false,
+            label: format!("baseline {b:+.2}°"),
+        });
+        for (y, label) in [
+            (b + d, format!("EWMA's drift limits ±{d:.2}°")),
+            (b - d, String::new()),
+        ] {
+            items.push(Item::HLine {
+                y,
+                color: PALETTE[3].into(),
+                dashed: true,
+                label,
+            });
+        }
+    }
     if c.ewma_deg.is_finite() {
         let e = c.ewma_deg;
         items.push(Item::HLine {
@@ -439,4 +459,39 @@ fn error_plot(cycles: &[CycleRecord]) -> String {
         ],
     }
     .render()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A night with a baseline draws the drift rules' band around it
+    /// besides the tolerance limits; a restart's first night has none.
+    #[test]
+    fn a_control_night_draws_its_baseline_and_limits() {
+        let mut c = ChartPoint {
+            run_id: "r".into(),
+            mean_error_deg: 0.3,
+            sd_deg: 0.5,
+            n: 8,
+            ewma_deg: 0.25,
+            limit_deg: 0.9,
+            baseline_deg: None,
+            drift_limit_deg: None,
+            shift_limit_deg: None,
+            signal: false,
+            rule: None,
+            recalibrated: false,
+            recalibration_runs: Vec::new(),
+        };
+        let first = control_plot(&[], &c);
+        assert!(first.contains("tolerance limits ±0.90°") && !first.contains("baseline"));
+        c.baseline_deg = Some(0.2);
+        c.drift_limit_deg = Some(0.35);
+        let later = control_plot(&[], &c);
+        assert!(
+            later.contains("baseline +0.20°") && later.contains("drift limits ±0.35°"),
+            "{later}"
+        );
+    }
 }
