@@ -108,8 +108,8 @@ pub fn crossing_limit(rate: f64, rho: f64) -> f64 {
 }
 
 /// Student's t quantile with `dof` degrees of freedom (Hill's 1970
-/// expansion, algorithm 396; within 1e-4 of the tables from 1 degree of
-/// freedom on for the tail probabilities a chart uses).
+/// expansion, algorithm 396; it agrees with the printed tables to their
+/// three decimals from 1 degree of freedom on).
 pub fn t_quantile(p: f64, dof: f64) -> f64 {
     if !dof.is_finite() || dof > 1e6 {
         return normal_quantile(p);

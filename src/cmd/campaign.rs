@@ -118,7 +118,12 @@ fn text(plan: &str, s: &CampaignSummary, opts: &Options, wall_s: f64) -> String 
         s.cells, opts.stable_nights, opts.threads
     );
     if s.failed > 0 {
-        let _ = writeln!(o, "calibration failed on {} cells", s.failed);
+        let _ = writeln!(
+            o,
+            "calibration failed on {} cells (the first: {})",
+            s.failed,
+            s.first_failure.as_deref().unwrap_or("")
+        );
     }
     if s.fulcrums > 0 {
         let _ = writeln!(

@@ -89,7 +89,9 @@ pub struct CellOutcome {
     pub bias_deg: f64,
     /// The stable nights' chart.
     pub nights: Vec<ChartPoint>,
-    pub false_alarms: u32,
+    /// Its signals: false alarms, unless `bias_deg` is beyond the
+    /// tolerance.
+    pub signals: u32,
     pub drifts: Vec<DriftOutcome>,
 }
 
@@ -141,6 +143,12 @@ pub fn check(control: &Plan, recalibrate: &[Plan]) -> Result<(), String> {
             control.name
         ));
     }
+    if !recalibrate.iter().any(|p| p.choose.is_some()) {
+        return Err(format!(
+            "plan `{}`: a campaign calibrates each drawn cell with the plan's `recalibrate:` plans, and none of them chooses heating times",
+            control.name
+        ));
+    }
     for p in recalibrate {
         let ok = match &p.design {
             Design::OffsetTable(_) => true,
@@ -182,7 +190,7 @@ pub fn campaign(
         fulcrums: Vec::new(),
         bias_deg: f64::NAN,
         nights: Vec::new(),
-        false_alarms: 0,
+        signals: 0,
         drifts: Vec::new(),
     };
     let mut cell = SimCell::with_models(cell_file.clone(), seed, &opts.models);
@@ -221,9 +229,10 @@ pub fn campaign(
             return out;
         };
         if p.signal {
-            out.false_alarms += 1;
-            // The recalibration would change nothing the chart is about
-            // here: it only restarts the chart.
+            out.signals += 1;
+            // A real signal would recalibrate; here the chart only
+            // restarts, so that the cell, and what a false alarm is, stay
+            // the same through the campaign.
             p.recalibrated = true;
         }
         out.nights.push(p);
@@ -394,8 +403,9 @@ fn batch_for_shift(cell: &SimCell, points: &[engine::record::CyclePoint], shift:
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CampaignSummary {
     pub cells: usize,
-    /// Cells whose calibration failed.
+    /// Cells whose calibration failed, and the first one's reason.
     pub failed: usize,
+    pub first_failure: Option<String>,
     /// Fulcrums judged, and their |error| / se_deg.
     pub fulcrums: usize,
     pub fulcrum_z_median: f64,
@@ -483,6 +493,7 @@ pub fn summarise(cells: &[CellOutcome], opts: &Options) -> CampaignSummary {
     CampaignSummary {
         cells: cells.len(),
         failed: cells.len() - ok.len(),
+        first_failure: cells.iter().find_map(|c| c.failure.clone()),
         fulcrums: z.len(),
         fulcrum_z_median: q(0.5),
         fulcrum_z_p95: q(0.95),
