@@ -161,10 +161,15 @@ fn simulate_runs_a_control_plans_campaigns() {
     let nights = s["false_alarms"]["of"].as_u64().unwrap()
         + s["beyond_tolerance"]["of"].as_u64().unwrap_or(0);
     assert_eq!(nights, 4 * 15);
-    // Each drift overall and at each onset; a 2° drift on a cell this
-    // quiet never goes unseen for 30 nights.
+    // Each drift overall and at each onset (the one after 30 nights starts
+    // after the 15 there are); a 2° drift on a cell this quiet never goes
+    // unseen for 30 nights.
     let drifts = s["drifts"].as_array().unwrap();
     assert_eq!(drifts.len(), 2 * 4);
+    assert!(
+        drifts.iter().all(|d| d["episodes"].as_u64().unwrap() > 0),
+        "{s}"
+    );
     let two = drifts
         .iter()
         .find(|d| d["shift_deg"] == 2.0 && d["onset"].is_null())

@@ -240,8 +240,7 @@ pub fn campaign(
 
     for &shift in &opts.drifts_deg {
         let offset = batch_for_shift(&cell, &points, shift);
-        for &onset in &opts.onsets {
-            let onset = onset.min(out.nights.len() as u32);
+        for onset in onsets(opts) {
             let mut drifted = cell_file.clone();
             drifted.batches = vec![Batch {
                 after_specimens: 0,
@@ -270,6 +269,18 @@ pub fn campaign(
         }
     }
     out
+}
+
+/// The onsets a campaign runs: those asked, none after the stable nights.
+fn onsets(opts: &Options) -> Vec<u32> {
+    let mut o: Vec<u32> = opts
+        .onsets
+        .iter()
+        .map(|n| (*n).min(opts.stable_nights))
+        .collect();
+    o.sort_unstable();
+    o.dedup();
+    o
 }
 
 /// Runs the recalibration plans on `cell` as a signal would: the heating
@@ -485,7 +496,7 @@ pub fn summarise(cells: &[CellOutcome], opts: &Options) -> CampaignSummary {
             .filter(|e| e.shift_deg == d)
             .collect();
         drifts.push(drift_summary(d, None, &eps, opts.max_nights));
-        for &onset in &opts.onsets {
+        for onset in onsets(opts) {
             let at: Vec<&DriftOutcome> = eps.iter().copied().filter(|e| e.onset == onset).collect();
             drifts.push(drift_summary(d, Some(onset), &at, opts.max_nights));
         }
