@@ -5,8 +5,7 @@
 //! folder.
 
 use crate::cli::SimulateArgs;
-use crate::cmd::simulate::{share, usage};
-use indicatif::{ProgressBar, ProgressStyle};
+use crate::cmd::simulate::{progress, seed_and_threads, share, usage};
 use sim::campaign::{self, CampaignSummary, CellOutcome, Options};
 use sim::simulate::Vary;
 use std::fmt::Write;
@@ -27,16 +26,7 @@ pub fn simulate(
         recalibrate.push(crate::open::plan_and_cell(std::path::Path::new(p), None)?.plan);
     }
     campaign::check(&l.plan, &recalibrate).map_err(usage)?;
-    let seed = args
-        .plan
-        .seed
-        .or(l.plan.seed)
-        .unwrap_or_else(crate::open::clock_seed);
-    let threads = args.threads.unwrap_or_else(|| {
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-    });
+    let (seed, threads) = seed_and_threads(args, &l.plan);
     let opts = Options {
         cells: args.replicates,
         seed,
@@ -49,15 +39,7 @@ pub fn simulate(
         max_nights: 30,
         tolerance_deg: spec.tolerance_deg,
     };
-    let bar = if args.json {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(args.replicates as u64).with_style(
-            ProgressStyle::with_template("simulating {pos}/{len} campaigns [{bar:30}] {eta}")
-                .expect("a valid template")
-                .progress_chars("=> "),
-        )
-    };
+    let bar = progress(args, "campaigns");
     let started = time::OffsetDateTime::now_utc();
     let clock = std::time::Instant::now();
     let cells = campaign::campaigns(&l.plan, &recalibrate, &l.cell, &opts, &|n| {
@@ -100,7 +82,7 @@ pub fn simulate(
         cells: &cells,
     };
     let path = dir.file(FILE);
-    std::fs::write(&path, serde_json::to_string(&record)?)?;
+    results::rundir::write_atomic(&path, serde_json::to_string(&record)?.as_bytes())?;
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);
     } else {

@@ -32,7 +32,7 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
     }
     let opts = options(args, &l.plan, vary);
     let (seed, threads) = (opts.seed, opts.threads);
-    let bar = progress(args);
+    let bar = progress(args, "replicates");
     let started = time::OffsetDateTime::now_utc();
     let clock = std::time::Instant::now();
     let outcomes = simulate::simulate(&l.plan, &l.cell, &opts, &|n| bar.set_position(n as u64))
@@ -78,9 +78,9 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The simulation's options: the seed (the plan's unless given, else the
-/// clock's), one thread per core unless told.
-fn options(args: &SimulateArgs, plan: &plan::Plan, vary: Vec<Vary>) -> Options {
+/// The seed (the plan's unless given, else the clock's) and the threads
+/// (one per core unless told) of a simulation of `plan`.
+pub fn seed_and_threads(args: &SimulateArgs, plan: &plan::Plan) -> (u64, usize) {
     let seed = args
         .plan
         .seed
@@ -91,6 +91,12 @@ fn options(args: &SimulateArgs, plan: &plan::Plan, vary: Vec<Vary>) -> Options {
             .map(|n| n.get())
             .unwrap_or(1)
     });
+    (seed, threads)
+}
+
+/// The simulation's options.
+fn options(args: &SimulateArgs, plan: &plan::Plan, vary: Vec<Vary>) -> Options {
+    let (seed, threads) = seed_and_threads(args, plan);
     Options {
         replicates: args.replicates,
         seed,
@@ -100,14 +106,17 @@ fn options(args: &SimulateArgs, plan: &plan::Plan, vary: Vec<Vary>) -> Options {
     }
 }
 
-fn progress(args: &SimulateArgs) -> ProgressBar {
+/// The progress bar over `--replicates` `what` (none with `--json`).
+pub fn progress(args: &SimulateArgs, what: &str) -> ProgressBar {
     if args.json {
         return ProgressBar::hidden();
     }
     ProgressBar::new(args.replicates as u64).with_style(
-        ProgressStyle::with_template("simulating {pos}/{len} replicates [{bar:30}] {eta}")
-            .expect("a valid template")
-            .progress_chars("=> "),
+        ProgressStyle::with_template(&format!(
+            "simulating {{pos}}/{{len}} {what} [{{bar:30}}] {{eta}}"
+        ))
+        .expect("a valid template")
+        .progress_chars("=> "),
     )
 }
 

@@ -10,7 +10,7 @@
 
 use crate::SimCell;
 use crate::cellfile::{Batch, CellFile};
-use crate::simulate::{Vary, draw_cell};
+use crate::simulate::{Vary, draw_cell, in_parallel};
 use engine::design::control::{ChartPoint, Rule, chart};
 use engine::design::{Inputs, PlanDesign, build, rules};
 use engine::interpreter::{NoHooks, run};
@@ -19,8 +19,6 @@ use engine::params::{ParamFile, heating_for};
 use engine::plan::{ControlSpec, Design, Plan};
 use engine::record::CycleRecord;
 use serde::Serialize;
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// What a campaign simulation runs.
 #[derive(Debug, Clone)]
@@ -107,31 +105,9 @@ pub fn campaigns(
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Vec<CellOutcome>, String> {
     check(control, recalibrate)?;
-    let n = opts.cells as usize;
-    let next = AtomicUsize::new(0);
-    let done = AtomicUsize::new(0);
-    let out: Mutex<Vec<Option<CellOutcome>>> = Mutex::new(vec![None; n]);
-    std::thread::scope(|s| {
-        for _ in 0..opts.threads.clamp(1, n.max(1)) {
-            s.spawn(|| {
-                loop {
-                    let r = next.fetch_add(1, Ordering::Relaxed);
-                    if r >= n {
-                        break;
-                    }
-                    let o = campaign(control, recalibrate, base, opts, r as u32);
-                    out.lock().expect("no worker panics while holding it")[r] = Some(o);
-                    progress(done.fetch_add(1, Ordering::Relaxed) + 1);
-                }
-            });
-        }
-    });
-    Ok(out
-        .into_inner()
-        .expect("workers have ended")
-        .into_iter()
-        .map(|o| o.expect("every cell ran"))
-        .collect())
+    Ok(in_parallel(opts.cells, opts.threads, progress, |r| {
+        campaign(control, recalibrate, base, opts, r)
+    }))
 }
 
 /// Plans a campaign can run: a control plan, and recalibration plans that

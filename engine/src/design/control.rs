@@ -196,16 +196,8 @@ pub fn chart(
         .collect();
     let t = nights.len();
     let lambda = spec.lambda;
-    let weights: Vec<f64> = (0..t)
-        .map(|j| lambda * (1.0 - lambda).powi((t - 1 - j) as i32))
-        .collect();
-    let w_sum: f64 = weights.iter().sum();
-    let ewma = weights
-        .iter()
-        .zip(&nights)
-        .map(|(w, x)| w * x.mean)
-        .sum::<f64>()
-        / w_sum;
+    let weights = ewma_weights(lambda, t);
+    let ewma: f64 = weights.iter().zip(&nights).map(|(w, x)| w * x.mean).sum();
 
     let mut point = ChartPoint {
         run_id: run_id.into(),
@@ -232,12 +224,7 @@ pub fn chart(
     };
     let k = |share: f64| crate::stats::t_quantile(1.0 - share * spec.false_alarm_rate / 2.0, dof);
     // The tolerance rule: a one-sided test of |error| > tolerance.
-    let sd_ewma = weights
-        .iter()
-        .zip(&var)
-        .map(|(w, v)| (w / w_sum).powi(2) * v)
-        .sum::<f64>()
-        .sqrt();
+    let sd_ewma = quadratic(&weights, &weights, &var).sqrt();
     let k_tolerance = k(2.0 * SHARE_TOLERANCE);
     point.limit_deg = spec.tolerance_deg + k_tolerance * sd_ewma;
     let mut rule = (ewma.abs() > point.limit_deg).then_some(Rule::Tolerance);
@@ -311,15 +298,21 @@ fn baseline_prefix(members: &[usize], earlier: usize) -> Vec<usize> {
 /// The coefficients a_j (over the first `t` nights) of EWMA − baseline on
 /// night `t`.
 fn drift_coefficients(lambda: f64, t: usize, members: &[usize]) -> Vec<f64> {
-    let w: Vec<f64> = (0..t)
-        .map(|j| lambda * (1.0 - lambda).powi((t - 1 - j) as i32))
-        .collect();
-    let w_sum: f64 = w.iter().sum();
-    let mut a: Vec<f64> = w.iter().map(|x| x / w_sum).collect();
+    let mut a = ewma_weights(lambda, t);
     for &j in members {
         a[j] -= 1.0 / members.len() as f64;
     }
     a
+}
+
+/// The EWMA's weights of the `t` nights since the restart, on the last of
+/// them, scaled to sum to one.
+fn ewma_weights(lambda: f64, t: usize) -> Vec<f64> {
+    let w: Vec<f64> = (0..t)
+        .map(|j| lambda * (1.0 - lambda).powi((t - 1 - j) as i32))
+        .collect();
+    let sum: f64 = w.iter().sum();
+    w.iter().map(|x| x / sum).collect()
 }
 
 /// Σ a_j·b_j·v_j over the nights both sums cover: the covariance of two

@@ -202,31 +202,44 @@ pub fn simulate(
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Vec<Outcome>, String> {
     check(plan)?;
-    let n = opts.replicates as usize;
+    Ok(in_parallel(opts.replicates, opts.threads, progress, |r| {
+        replicate(plan, cell, opts, r)
+    }))
+}
+
+/// `job(0..n)` on `threads` threads, each taking the next index when it is
+/// free; `progress` is called with the number done after each. The results
+/// come back in index order, the same for any number of threads.
+pub fn in_parallel<T: Send>(
+    n: u32,
+    threads: usize,
+    progress: &(dyn Fn(usize) + Sync),
+    job: impl Fn(u32) -> T + Sync,
+) -> Vec<T> {
+    let n = n as usize;
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    let out: Mutex<Vec<Option<Outcome>>> = Mutex::new(vec![None; n]);
+    let out: Mutex<Vec<Option<T>>> = Mutex::new((0..n).map(|_| None).collect());
     std::thread::scope(|s| {
-        for _ in 0..opts.threads.clamp(1, n.max(1)) {
+        for _ in 0..threads.clamp(1, n.max(1)) {
             s.spawn(|| {
                 loop {
                     let r = next.fetch_add(1, Ordering::Relaxed);
                     if r >= n {
                         break;
                     }
-                    let o = replicate(plan, cell, opts, r as u32);
+                    let o = job(r as u32);
                     out.lock().expect("no worker panics while holding it")[r] = Some(o);
                     progress(done.fetch_add(1, Ordering::Relaxed) + 1);
                 }
             });
         }
     });
-    Ok(out
-        .into_inner()
+    out.into_inner()
         .expect("workers have ended")
         .into_iter()
-        .map(|o| o.expect("every replicate ran"))
-        .collect())
+        .map(|o| o.expect("every index ran"))
+        .collect()
 }
 
 /// Plans a simulation can judge.
