@@ -5,7 +5,7 @@
 //! and (l, α, β) from the two planes exactly as docs/geometry.md defines
 //! them. Every input here is in the supply frame, in mm.
 
-use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use nalgebra::{Matrix2, Matrix3, SymmetricEigen, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -24,6 +24,10 @@ pub struct Plane {
     /// Spread of the points along the plane's narrower in-plane direction,
     /// mm (standard deviation): how well the normal is pinned down.
     pub spread_mm: f64,
+    /// The points' in-plane principal directions (unit) with their
+    /// variances (mm²), narrower first: a tilt of the normal towards a
+    /// direction is pinned down by the spread along it.
+    pub axes: [(P3, f64); 2],
 }
 
 impl Plane {
@@ -57,6 +61,17 @@ impl Plane {
     }
 
     /// The same plane with its normal turned to point along `towards`.
+    /// The variance of the normal's tilt towards the in-plane unit direction
+    /// `u` (rad²) per unit of the points' noise variance over their count:
+    /// the least-squares plane's tilt covariance is σ²/n times the inverse
+    /// of the points' in-plane covariance.
+    pub fn tilt_factor(&self, u: &P3) -> f64 {
+        self.axes
+            .iter()
+            .map(|(a, var)| a.dot(u).powi(2) / var.max(1e-12))
+            .sum()
+    }
+
     pub fn oriented(mut self, towards: &P3) -> Plane {
         if self.normal.dot(towards) < 0.0 {
             self.normal = -self.normal;
@@ -146,7 +161,9 @@ impl Moments {
         idx.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
         let lmin = eig.eigenvalues[idx[0]].max(0.0);
         let lmid = eig.eigenvalues[idx[1]].max(0.0);
+        let lmax = eig.eigenvalues[idx[2]].max(0.0);
         let normal = eig.eigenvectors.column(idx[0]).into_owned().normalize();
+        let axis = |i: usize| eig.eigenvectors.column(idx[i]).into_owned().normalize();
         if !normal.iter().all(|v| v.is_finite()) {
             return None;
         }
@@ -157,6 +174,7 @@ impl Moments {
                 rms_mm: lmin.sqrt(),
                 n: self.count(),
                 spread_mm: lmid.sqrt(),
+                axes: [(axis(1), lmid), (axis(2), lmax)],
             },
             lmin * n,
         ))
@@ -239,6 +257,45 @@ pub fn fit_robust_weighted(
         inlier_mm = (3.0 * sd).clamp(MIN_INLIER_MM, 1.5 * threshold_mm);
     }
     plane
+}
+
+/// The covariance (rad²) of a plane's tilt towards its in-plane axes
+/// (`Plane::axes`), from its points' residuals summed over square cells of
+/// `cell_mm` (a cluster-robust, sandwich estimate of the weighted least
+/// squares). Residuals that share a cell's sign (the matching windows'
+/// overlap, a texture's or a highlight's bias over a patch, a warp of the
+/// cloud) count as one, so the estimate holds what the points' own scatter,
+/// taken as independent, would not. Points beyond three of the plane's RMS
+/// are left out, as the robust fit leaves them. `None` with fewer than 8
+/// cells.
+pub fn tilt_covariance(plane: &Plane, points: &[(P3, f64)], cell_mm: f64) -> Option<Matrix2<f64>> {
+    use std::collections::HashMap;
+    let band = (3.0 * plane.rms_mm).max(MIN_INLIER_MM);
+    let (a1, a2) = (plane.axes[0].0, plane.axes[1].0);
+    let mut bread = Matrix3::<f64>::zeros();
+    let mut cells: HashMap<(i64, i64), Vector3<f64>> = HashMap::new();
+    for (p, w) in points {
+        let q = p - plane.point;
+        let r = q.dot(&plane.normal);
+        if r.abs() > band {
+            continue;
+        }
+        let x = Vector3::new(1.0, q.dot(&a1), q.dot(&a2));
+        bread += *w * x * x.transpose();
+        let key = (
+            (x[1] / cell_mm).floor() as i64,
+            (x[2] / cell_mm).floor() as i64,
+        );
+        *cells.entry(key).or_insert_with(Vector3::zeros) += *w * r * x;
+    }
+    let g = cells.len();
+    if g < 8 {
+        return None;
+    }
+    let meat: Matrix3<f64> = cells.values().map(|s| s * s.transpose()).sum();
+    let inv = bread.try_inverse()?;
+    let v = inv * meat * inv * (g as f64 / (g - 1) as f64);
+    Some(v.fixed_view::<2, 2>(1, 1).into_owned())
 }
 
 /// The narrowest inlier band (mm): below it, the 8-bit images' depth
@@ -518,5 +575,76 @@ mod tests {
         let pts = bent_cloud(60.0, 0.0, 0.0, 0.05);
         let split = find_split(&pts, 45f64.to_radians(), 1.0, 100).unwrap();
         assert!(split.error > 0.5 * split.single_error);
+    }
+
+    /// A 60 × 30 mm patch z = 0.05 x with noise: independent per point
+    /// (sd `sd`), plus, where `patch` > 0, an offset of that sd shared by
+    /// each 2 mm square (a bias that agrees over a patch of the side).
+    fn patch_cloud(sd: f64, patch: f64, rng: &mut ChaCha8Rng) -> Vec<(P3, f64)> {
+        let offsets: Vec<f64> = (0..450).map(|_| patch * normal(rng)).collect();
+        let mut out = Vec::new();
+        for i in 0..120 {
+            for j in 0..60 {
+                let (x, y) = (i as f64 * 0.5, j as f64 * 0.5);
+                let cell = (x / 2.0) as usize * 15 + (y / 2.0) as usize;
+                let z = 0.05 * x + sd * normal(rng) + offsets[cell];
+                out.push((P3::new(x, y, z), 1.0));
+            }
+        }
+        out
+    }
+
+    fn normal(rng: &mut ChaCha8Rng) -> f64 {
+        rng.sample::<f64, _>(rand_distr::StandardNormal)
+    }
+
+    #[test]
+    fn the_tilts_stated_sds_are_the_ones_repeated_fits_show() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let (ux, uy) = (P3::x(), P3::y());
+        let slope = |p: &Plane, u: &P3| -p.normal.dot(u) / p.normal.z;
+        for patch in [0.0, 0.05] {
+            let (mut sx, mut sy) = (Vec::new(), Vec::new());
+            let mut stated = Vec::new();
+            for _ in 0..200 {
+                let pts = patch_cloud(0.1, patch, &mut rng);
+                let (xyz, w): (Vec<P3>, Vec<f64>) = pts.iter().copied().unzip();
+                let p = fit_wls(&xyz, &w).unwrap();
+                sx.push(slope(&p, &ux));
+                sy.push(slope(&p, &uy));
+                let v = tilt_covariance(&p, &pts, 4.0).unwrap();
+                let along = |u: &P3| {
+                    let g = nalgebra::Vector2::new(u.dot(&p.axes[0].0), u.dot(&p.axes[1].0));
+                    (g.transpose() * v * g)[0].sqrt()
+                };
+                let naive =
+                    |u: &P3| (p.rms_mm.powi(2) / pts.len() as f64 * p.tilt_factor(u)).sqrt();
+                stated.push([along(&ux), along(&uy), naive(&ux), naive(&uy)]);
+            }
+            let sd = |v: &[f64]| {
+                let m = v.iter().sum::<f64>() / v.len() as f64;
+                (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
+            };
+            let mean = |k: usize| stated.iter().map(|s| s[k]).sum::<f64>() / stated.len() as f64;
+            let (true_x, true_y) = (sd(&sx), sd(&sy));
+            // The long direction pins the tilt down twice as well.
+            assert!(true_x < 0.6 * true_y, "{true_x} {true_y}");
+            for (k, truth) in [(0, true_x), (1, true_y)] {
+                let r = mean(k) / truth;
+                assert!(
+                    (0.8..1.25).contains(&r),
+                    "patch {patch}, axis {k}: cluster-robust/true {r}"
+                );
+            }
+            let naive_ratio = mean(3) / true_y;
+            if patch == 0.0 {
+                assert!(
+                    (0.85..1.2).contains(&naive_ratio),
+                    "independent: naive/true {naive_ratio}"
+                );
+            } else {
+                assert!(naive_ratio < 0.6, "patches: naive/true {naive_ratio}");
+            }
+        }
     }
 }

@@ -123,6 +123,13 @@ pub struct Options {
     pub max_beta_sd_deg: f64,
     /// Below this |β|, α and l come from the split line, not the normals.
     pub normals_min_beta_deg: f64,
+    /// The refinement's images are smoothed along their rows by a Gaussian
+    /// of this sd (px) first. A sharp lens leaves the finest texture
+    /// aliased, differently in the two cameras, and the sub-pixel
+    /// refinement's interpolation then errs systematically, by a pattern
+    /// that follows the disparity's fraction of a pixel over a side; the
+    /// smoothing removes the aliased band and costs a blurred image little.
+    pub prefilter_px: f64,
     /// A side whose plane residual is larger than this is no plane.
     pub max_rms_mm: f64,
     /// A split is a bend only if two planes' error is at most this fraction
@@ -161,6 +168,7 @@ impl Default for Options {
             min_beta_deg: 3.0,
             max_beta_sd_deg: 0.25,
             normals_min_beta_deg: 3.0,
+            prefilter_px: 0.6,
             max_rms_mm: 1.2,
             max_split_ratio: 0.8,
             min_explained: 0.9,

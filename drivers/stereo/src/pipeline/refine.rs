@@ -100,14 +100,15 @@ pub(super) struct FineImages {
 }
 
 impl FineImages {
-    /// `full` rectifies every pixel (what the spans must agree with).
+    /// `full` rectifies every pixel (what the spans must agree with);
+    /// `sigma` is the prefilter's (`Options::prefilter_px`).
     pub(super) fn new(
         greys: &[Grey; 2],
         maps: &[(Vec<f32>, Vec<f32>); 2],
         todo: &[(usize, bool)],
         disparity: &[f32],
         w: usize,
-        full: bool,
+        (full, sigma): (bool, f64),
     ) -> FineImages {
         let h = maps[0].0.len() / w;
         let mut left = [Spans::new(w, h), Spans::new(w, h)];
@@ -128,18 +129,30 @@ impl FineImages {
             left = [Spans::full(w, h), Spans::full(w, h)];
             right = left.clone();
         }
-        let right = right.map(|s| s.padded(COEFFICIENT_PAD));
+        let pad = if sigma > 0.0 { PREFILTER_PAD } else { 0 };
+        let left = left.map(|s| s.padded(pad));
+        let right = right.map(|s| s.padded(COEFFICIENT_PAD + pad));
         let ([flat_l, steep_l], [flat_r, steep_r]) = par::join(
             || {
                 [
-                    remap_bspline(&greys[0], &maps[0], &left[0]),
-                    remap_fine(&greys[0], &maps[0], &left[1]),
+                    blur_rows(
+                        remap_bspline(&greys[0], &maps[0], &left[0]),
+                        &left[0],
+                        sigma,
+                    ),
+                    blur_rows(remap_fine(&greys[0], &maps[0], &left[1]), &left[1], sigma),
                 ]
             },
             || {
+                let flat = blur_rows(
+                    remap_bspline(&greys[1], &maps[1], &right[0]),
+                    &right[0],
+                    sigma,
+                );
+                let steep = blur_rows(remap_fine(&greys[1], &maps[1], &right[1]), &right[1], sigma);
                 [
-                    row_coefficients(&remap_bspline(&greys[1], &maps[1], &right[0]), &right[0]),
-                    row_coefficients(&remap_fine(&greys[1], &maps[1], &right[1]), &right[1]),
+                    row_coefficients(&flat, &right[0]),
+                    row_coefficients(&steep, &right[1]),
                 ]
             },
         );
@@ -147,6 +160,40 @@ impl FineImages {
             images: [[flat_l, flat_r], [steep_l, steep_r]],
         }
     }
+}
+
+/// The columns a span is widened by for the prefilter's reach.
+const PREFILTER_PAD: usize = 3;
+
+/// Each span's rows smoothed along the epipolar line by a Gaussian of
+/// `sigma` px (none at 0), its ends clamped (the spans are widened by
+/// `PREFILTER_PAD` so that no window reads a clamped column).
+fn blur_rows(mut img: Vec<f32>, spans: &Spans, sigma: f64) -> Vec<f32> {
+    if sigma <= 0.0 {
+        return img;
+    }
+    let taps: Vec<f32> = {
+        let t: Vec<f64> = (-3i32..=3)
+            .map(|k| (-(k * k) as f64 / (2.0 * sigma * sigma)).exp())
+            .collect();
+        let sum: f64 = t.iter().sum();
+        t.iter().map(|v| (v / sum) as f32).collect()
+    };
+    let mut row = Vec::new();
+    for r in spans.ranges() {
+        row.clear();
+        row.extend_from_slice(&img[r.clone()]);
+        let n = row.len() as i64;
+        for (j, out) in img[r].iter_mut().enumerate() {
+            let mut acc = 0f32;
+            for (k, t) in taps.iter().enumerate() {
+                let q = (j as i64 + k as i64 - 3).clamp(0, n - 1) as usize;
+                acc += t * row[q];
+            }
+            *out = acc;
+        }
+    }
+    img
 }
 
 /// The B-spline coefficients of each span (`bspline_coefficients`), zero
@@ -442,5 +489,24 @@ mod tests {
             assert!(close(spans.beta_deg, full.beta_deg), "{spans:?} {full:?}");
             assert!(close(spans.l_mm, full.l_mm), "{spans:?} {full:?}");
         }
+    }
+
+    #[test]
+    fn the_prefilter_smooths_along_the_rows_and_keeps_the_level() {
+        // One row of 20 px, a span over columns 2..18: a constant stays
+        // itself (the taps sum to one, the ends clamp); a single bright
+        // pixel spreads to its neighbours, its sum kept.
+        let mut spans = super::Spans::new(20, 1);
+        spans.cover(2, 17, 0, 0);
+        let flat = super::blur_rows(vec![5.0; 20], &spans, 0.6);
+        assert!(flat.iter().all(|v| (v - 5.0).abs() < 1e-5), "{flat:?}");
+        let mut spike = vec![0.0f32; 20];
+        spike[10] = 1.0;
+        let b = super::blur_rows(spike, &spans, 0.6);
+        assert!(b[10] < 0.75 && b[9] > 0.1 && b[11] > 0.1, "{b:?}");
+        assert!((b.iter().sum::<f32>() - 1.0).abs() < 1e-5);
+        // Outside the span nothing changes, and sigma 0 is no filter.
+        let same = super::blur_rows(vec![1.0, 2.0, 3.0], &super::Spans::new(3, 1), 0.0);
+        assert_eq!(same, vec![1.0, 2.0, 3.0]);
     }
 }

@@ -106,7 +106,14 @@ impl Pipeline {
         let lab = labels.data_typed::<i32>().map_err(cv)?;
         let mut mask = vec![0u8; w * h];
         let todo = self.to_refine(lab, best, inner_px, raw, sm, (w, h), &mut mask);
-        let fine = FineImages::new(greys, &self.fine_maps, &todo, sm, w, self.fine_everywhere);
+        let fine = FineImages::new(
+            greys,
+            &self.fine_maps,
+            &todo,
+            sm,
+            w,
+            (self.fine_everywhere, self.opts.prefilter_px),
+        );
         let refined = refine_all(&fine, &todo, sm, w, h);
         let mut seg = gather(&todo, refined, &mut mask, sm, (w, h), point);
         let region_px = mask.iter().filter(|&&m| m > 0).count();

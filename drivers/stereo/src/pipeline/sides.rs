@@ -64,7 +64,19 @@ impl Pipeline {
             let r = "no split leaves enough points on both sides".into();
             return (refuse(Status::NoSplit, r, q), None, None);
         };
-        q.split_error_ratio = Some(split.error / split.single_error.max(1e-12));
+        let ratio = split.error / split.single_error.max(1e-12);
+        q.split_error_ratio = Some(ratio);
+        // Before the sides are counted: a flat tape's best split may leave
+        // one side a sliver, and "too few points" would hide that there is
+        // no bend.
+        if ratio > o.max_split_ratio {
+            let r = format!(
+                "no bend: two planes fit only {:.0}% better than one (|β| too small to resolve){}",
+                (1.0 - ratio) * 100.0,
+                exposure(seg)
+            );
+            return (refuse(Status::BetaTooSmall, r, q), Some(split), None);
+        }
         let mm_per_px = self.mm_per_px(cloud);
         let sf = self.fit_sides(seg, &split, mm_per_px);
         q.fixed_points = sf.fixed.len();
@@ -79,20 +91,16 @@ impl Pipeline {
             let r = r + &exposure(seg);
             return (refuse(Status::TooFewPoints, r, q), Some(split), None);
         };
-        let ratio = split.error / split.single_error.max(1e-12);
-        if ratio > o.max_split_ratio {
-            let r = format!(
-                "no bend: two planes fit only {:.0}% better than one (|β| too small to resolve){}",
-                (1.0 - ratio) * 100.0,
-                exposure(seg)
-            );
-            return (refuse(Status::BetaTooSmall, r, q), Some(split), None);
-        }
         let p1 = p1.oriented(&P3::z());
         let p2 = p2.oriented(&p1.normal);
         q.fixed_rms_mm = Some(p1.rms_mm);
         q.free_rms_mm = Some(p2.rms_mm);
-        let sd = standard_errors(&p1, &p2, sf.coarse_n, grid_points_per_window(o.cloud_step));
+        let sd = standard_errors(
+            (&p1, &p2),
+            (&sf.fixed, &sf.free),
+            sf.coarse_n,
+            grid_points_per_window(o.cloud_step),
+        );
         q.beta_sd_deg = Some(sd.1);
         let points = |pw: Vec<Weighted>| pw.into_iter().map(|(p, _)| p).collect();
         let sides = Some((points(sf.fixed), points(sf.free), p1, p2));
@@ -344,15 +352,57 @@ fn fit_plane(o: &Options, pw: &[Weighted], seed: u64) -> Option<Plane> {
     }
 }
 
-/// The standard errors of the planes' tilt between them (rad) and of β
-/// (degrees), from each side's count of points on the coarse grid, of
-/// which one in `correlated` is independent.
-fn standard_errors(p1: &Plane, p2: &Plane, coarse_n: [usize; 2], correlated: f64) -> (f64, f64) {
-    let se = |p: &Plane, n: usize| {
-        p.rms_mm / (p.spread_mm.max(1e-6) * (n as f64 / correlated).max(1.0).sqrt())
+/// The side of the cells whose residuals the standard errors take as one
+/// (mm): a few matching windows, and the flatness check's cell.
+const SE_CELL_MM: f64 = FLAT_CELL_MM;
+
+/// The bending line's direction must be known within this sd (degrees,
+/// α's) for β's standard error to count on each side's spread across it.
+const LINE_KNOWN_DEG: f64 = 1.0;
+
+/// The standard errors of the planes' tilt about the bending line's
+/// direction (rad; α's, before its 1/sin|β|) and of β (degrees).
+///
+/// β is the normals' angle in the plane across the bending line, so it is
+/// pinned down by each side's spread across the line (the tape's length);
+/// α by the spread along it (the tape's width). Each side's tilt variance
+/// is the larger of two estimates: the noise's, from its count of points on
+/// the coarse grid, of which one in `correlated` is independent, and the
+/// cluster-robust one (`fit::tilt_covariance`), which also holds residuals
+/// that agree over patches of the side. Where the line's direction is
+/// uncertain (`LINE_KNOWN_DEG`; small bends), β takes the narrower spread,
+/// and so do both where the planes are too near parallel for a line.
+fn standard_errors(
+    (p1, p2): (&Plane, &Plane),
+    (s1, s2): (&[Weighted], &[Weighted]),
+    coarse_n: [usize; 2],
+    correlated: f64,
+) -> (f64, f64) {
+    let side = |p: &Plane, pts: &[Weighted], n: usize| {
+        let scale = p.rms_mm.powi(2) / (n as f64 / correlated).max(1.0);
+        let robust = fit::tilt_covariance(p, pts, SE_CELL_MM);
+        let p = *p;
+        move |u: &P3| {
+            let noise = scale * p.tilt_factor(u);
+            let g = nalgebra::Vector2::new(u.dot(&p.axes[0].0), u.dot(&p.axes[1].0));
+            robust.map_or(noise, |v| noise.max((g.transpose() * v * g)[0]))
+        }
     };
-    let tilt_sd = (se(p1, coarse_n[0]).powi(2) + se(p2, coarse_n[1]).powi(2)).sqrt();
-    (tilt_sd, tilt_sd.to_degrees())
+    let (v1, v2) = (side(p1, s1, coarse_n[0]), side(p2, s2, coarse_n[1]));
+    let narrow = v1(&p1.axes[0].0) + v2(&p2.axes[0].0);
+    let cross = p1.normal.cross(&p2.normal);
+    let (tilt_var, beta_var) = match cross.try_normalize(1e-3) {
+        Some(d) => {
+            let tilt = v1(&d) + v2(&d);
+            // The line's direction is α's: where it is uncertain, so is
+            // which way across it each side extends.
+            let known = tilt.sqrt() / cross.norm() <= LINE_KNOWN_DEG.to_radians();
+            let across = v1(&p1.normal.cross(&d)) + v2(&p2.normal.cross(&d));
+            (tilt, if known { across } else { narrow })
+        }
+        None => (narrow, narrow),
+    };
+    (tilt_var.sqrt(), beta_var.sqrt().to_degrees())
 }
 
 /// With a clear angle between the sides, each point goes to the plane it
@@ -435,6 +485,7 @@ mod tests {
             rms_mm,
             n: 1000,
             spread_mm: 10.0,
+            axes: [(P3::x(), 100.0), (P3::y(), 400.0)],
         }
     }
 
