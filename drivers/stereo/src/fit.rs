@@ -60,7 +60,6 @@ impl Plane {
         (r - dir * r.dot(dir)).norm()
     }
 
-    /// The same plane with its normal turned to point along `towards`.
     /// The variance of the normal's tilt towards the in-plane unit direction
     /// `u` (rad²) per unit of the points' noise variance over their count:
     /// the least-squares plane's tilt covariance is σ²/n times the inverse
@@ -72,6 +71,7 @@ impl Plane {
             .sum()
     }
 
+    /// The same plane with its normal turned to point along `towards`.
     pub fn oriented(mut self, towards: &P3) -> Plane {
         if self.normal.dot(towards) < 0.0 {
             self.normal = -self.normal;
@@ -265,9 +265,10 @@ pub fn fit_robust_weighted(
 /// squares). Residuals that share a cell's sign (the matching windows'
 /// overlap, a texture's or a highlight's bias over a patch, a warp of the
 /// cloud) count as one, so the estimate holds what the points' own scatter,
-/// taken as independent, would not. Points beyond three of the plane's RMS
-/// are left out, as the robust fit leaves them. `None` with fewer than 8
-/// cells.
+/// taken as independent, would not, as long as they agree over less than
+/// a cell (neighbouring cells' residuals are taken as independent). Points
+/// beyond three of the plane's RMS are left out, as the robust fit leaves
+/// them. `None` with fewer than 8 cells.
 pub fn tilt_covariance(plane: &Plane, points: &[(P3, f64)], cell_mm: f64) -> Option<Matrix2<f64>> {
     use std::collections::HashMap;
     let band = (3.0 * plane.rms_mm).max(MIN_INLIER_MM);

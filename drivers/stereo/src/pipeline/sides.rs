@@ -353,7 +353,7 @@ fn fit_plane(o: &Options, pw: &[Weighted], seed: u64) -> Option<Plane> {
 }
 
 /// The side of the cells whose residuals the standard errors take as one
-/// (mm): a few matching windows, and the flatness check's cell.
+/// (mm): about a matching window, and the flatness check's cell.
 const SE_CELL_MM: f64 = FLAT_CELL_MM;
 
 /// The bending line's direction must be known within this sd (degrees,
