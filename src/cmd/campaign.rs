@@ -5,7 +5,7 @@
 //! folder.
 
 use crate::cli::SimulateArgs;
-use crate::cmd::simulate::{progress, seed_and_threads, share, usage};
+use crate::cmd::simulate::{folder, progress, seed_and_threads, share, usage};
 use sim::campaign::{self, CampaignSummary, CellOutcome, Options};
 use sim::simulate::Vary;
 use std::fmt::Write;
@@ -50,12 +50,7 @@ pub fn simulate(
     let wall_s = clock.elapsed().as_secs_f64();
     let summary = campaign::summarise(&cells, &opts);
 
-    let dir = results::RunDir::create(
-        &args.out,
-        started,
-        &format!("{}-simulate", l.plan.name),
-        seed,
-    )?;
+    let dir = folder(args, &l.plan, started, seed)?;
     #[derive(serde::Serialize)]
     struct Record<'a> {
         plan: &'a str,

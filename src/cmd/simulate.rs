@@ -41,12 +41,7 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
     let wall_s = clock.elapsed().as_secs_f64();
     let summary = simulate::summarise(&outcomes);
 
-    let dir = results::RunDir::create(
-        &args.out,
-        started,
-        &format!("{}-simulate", l.plan.name),
-        seed,
-    )?;
+    let dir = folder(args, &l.plan, started, seed)?;
     results::simtable::write(&dir.file(TABLE), &table(&l.plan.name, &outcomes))?;
     let record = results::SummaryFile {
         format_version: results::formats::FORMAT_VERSION,
@@ -104,6 +99,16 @@ fn options(args: &SimulateArgs, plan: &plan::Plan, vary: Vec<Vary>) -> Options {
         threads,
         models: crate::measurement::models(),
     }
+}
+
+/// The simulation's folder under `--out`, named after the plan.
+pub fn folder(
+    args: &SimulateArgs,
+    plan: &plan::Plan,
+    started: time::OffsetDateTime,
+    seed: u64,
+) -> Result<results::RunDir, results::Error> {
+    results::RunDir::create(&args.out, started, &format!("{}-simulate", plan.name), seed)
 }
 
 /// The progress bar over `--replicates` `what` (none with `--json`).

@@ -21,9 +21,6 @@ pub struct Plane {
     pub point: P3,
     pub rms_mm: f64,
     pub n: usize,
-    /// Spread of the points along the plane's narrower in-plane direction,
-    /// mm (standard deviation): how well the normal is pinned down.
-    pub spread_mm: f64,
     /// The points' in-plane principal directions (unit) with their
     /// variances (mm²), narrower first: a tilt of the normal towards a
     /// direction is pinned down by the spread along it.
@@ -173,7 +170,6 @@ impl Moments {
                 point: c,
                 rms_mm: lmin.sqrt(),
                 n: self.count(),
-                spread_mm: lmid.sqrt(),
                 axes: [(axis(1), lmid), (axis(2), lmax)],
             },
             lmin * n,

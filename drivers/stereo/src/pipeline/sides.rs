@@ -484,7 +484,6 @@ mod tests {
             point,
             rms_mm,
             n: 1000,
-            spread_mm: 10.0,
             axes: [(P3::x(), 100.0), (P3::y(), 400.0)],
         }
     }
