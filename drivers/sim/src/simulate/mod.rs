@@ -419,6 +419,12 @@ pub fn judge(
             }
         }
     }
+    // The optimum over the range is no worse than the choice, which lies in
+    // it, however fine the line: a choice between two of the line's points
+    // could otherwise beat the "optimum" by a hair.
+    if let Some(x) = chosen.filter(|x| admissible(x[0], x[1])) {
+        candidates.push(x);
+    }
     let devs: Vec<f64> = candidates.iter().map(|x| dev(x[0], x[1])).collect();
     let times: Vec<f64> = candidates.iter().map(|x| x[0] + x[1]).collect();
     let (i, met) = engine::fit::choose::decide(objective, &devs, &times);
