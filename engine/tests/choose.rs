@@ -139,3 +139,90 @@ fn the_shape_fit_stays_monotone_and_the_choice_uses_it_when_asked() {
         r.choices[0].value
     );
 }
+
+/// Noisy measurements of the known curve (a fixed pattern, so the bootstrap
+/// has scatter to draw from).
+fn noisy_cycles() -> Vec<CycleRecord> {
+    let mut c = cycles();
+    for (i, r) in c.iter_mut().enumerate() {
+        let b = r.measured_beta_deg.unwrap() + 0.8 * (2.7 * i as f64).sin();
+        r.measured_beta_deg = Some(b);
+        r.beta_error_deg = Some(b + 45.0);
+    }
+    c
+}
+
+fn with_bootstrap(p: &mut Plan, calibration: engine::plan::Calibration) {
+    let c = p.choose.as_mut().unwrap();
+    c.bootstrap = 100;
+    c.calibration = calibration;
+}
+
+/// A calibration's map states the chance it maps the bootstrap's share to,
+/// and the choice is the fastest whose mapped chance reaches the asked
+/// confidence: the uncalibrated ladder's entry at the share that maps to it.
+#[test]
+fn a_calibrated_tolerance_choice_states_the_mapped_chance() {
+    use engine::plan::Calibration;
+    let objective = "{fastest_within: {tolerance_deg: 3.0, confidence: 0.9}}";
+    let mut raw = plan(objective, "threshold_exp");
+    with_bootstrap(&mut raw, Calibration::NONE);
+    let before = choose(&raw, &noisy_cycles(), 1).unwrap().choices[0].clone();
+    let share = before.uncalibrated.within_share.unwrap();
+    assert_eq!(before.within_probability, Some(share));
+    assert!(share >= 0.9);
+
+    // Shares below q, between the choice's share and the highest, state
+    // less than 0.9.
+    let top = before.uncalibrated.ladder.last().unwrap().0;
+    let q = (share + top) / 2.0;
+    assert!(top > share + 0.01 && top < 1.0, "{share} {top}");
+    let map = Calibration {
+        within: vec![(0.0, 0.0), (q, 0.9), (1.0, 0.95)],
+        ..Calibration::NONE
+    };
+    let mut cal = plan(objective, "threshold_exp");
+    with_bootstrap(&mut cal, map.clone());
+    let after = choose(&cal, &noisy_cycles(), 1).unwrap().choices[0].clone();
+    let share = after.uncalibrated.within_share.unwrap();
+    assert!(share >= q - 1e-9, "share {share}");
+    assert_eq!(after.within_probability, Some(map.chance(share)));
+    assert!(after.value > before.value, "{} then {}", before.value, after.value);
+    // The same data, so the same ladder; its first entry at q is the choice.
+    assert_eq!(after.uncalibrated.ladder, before.uncalibrated.ladder);
+    let (_, at) = after
+        .uncalibrated
+        .ladder
+        .iter()
+        .find(|(s, _)| *s >= q - 1e-12)
+        .unwrap();
+    assert_eq!(at[1], after.value);
+}
+
+/// The interval's factor scales its sides about the choice, within the
+/// measured range; the uncalibrated interval is kept beside it.
+#[test]
+fn a_calibrated_interval_scales_its_sides() {
+    use engine::plan::Calibration;
+    let objective = "{compromise: {per_deg: 1.0, per_s: 0.5}}";
+    let mut raw = plan(objective, "threshold_exp");
+    with_bootstrap(&mut raw, Calibration::NONE);
+    let a = choose(&raw, &noisy_cycles(), 1).unwrap().choices[0].clone();
+    let mut wide = plan(objective, "threshold_exp");
+    with_bootstrap(
+        &mut wide,
+        Calibration {
+            interval_scale: 1.5,
+            ..Calibration::NONE
+        },
+    );
+    let b = choose(&wide, &noisy_cycles(), 1).unwrap().choices[0].clone();
+    assert_eq!(a.value, b.value);
+    assert_eq!(a.interval, a.uncalibrated.interval);
+    assert_eq!(b.uncalibrated.interval, a.interval);
+    let x = a.value;
+    assert!(a.interval[1] - a.interval[0] > 0.05, "{:?}", a.interval);
+    let lo = (x - 1.5 * (x - a.interval[0])).max(0.0);
+    let hi = (x + 1.5 * (a.interval[1] - x)).min(2.5);
+    assert!((b.interval[0] - lo).abs() < 1e-12 && (b.interval[1] - hi).abs() < 1e-12);
+}

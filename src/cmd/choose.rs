@@ -54,6 +54,12 @@ pub fn choose(args: &ChooseArgs) -> anyhow::Result<()> {
     if let Some(b) = args.bootstrap {
         c.bootstrap = b;
     }
+    let recalibrated = (args.objective.is_some() || args.model.is_some())
+        && c.calibration != plan::Calibration::NONE;
+    if recalibrated {
+        // A calibration is learned for the plan's own objective and model.
+        c.calibration = plan::Calibration::NONE;
+    }
     base.choose = Some(c.clone());
     let seed = args.seed.unwrap_or(first_seed);
     let report = engine::fit::choose(&base, &cycles, seed)?;
@@ -83,6 +89,11 @@ pub fn choose(args: &ChooseArgs) -> anyhow::Result<()> {
         }
         if report.choices.is_empty() {
             println!("no choice: the data could not be fitted");
+        }
+        if recalibrated {
+            println!(
+                "uncertainties as the bootstrap states them: the plan's calibration was learned for its own objective and model"
+            );
         }
     }
     Ok(())

@@ -11,6 +11,8 @@ use std::fmt::Write;
 
 /// The simulation's table.
 pub const TABLE: &str = "simulation.parquet";
+/// The calibration the simulated cells call for, as a plan states it.
+pub const CALIBRATION: &str = "calibration.yaml";
 
 pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
     let l = crate::open::plan_and_cell(&args.plan.plan, args.plan.cell.as_deref())?;
@@ -59,6 +61,10 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
     };
     record.write(&dir.path)?;
     let report = results::report::write_simulation(&dir.path, &record)?;
+    if let Some(learned) = &summary.calibration {
+        let text = calibration_yaml(&l.plan, learned, &opts, args.replicates);
+        results::rundir::write_atomic(&dir.file(CALIBRATION), text.as_bytes())?;
+    }
 
     if args.json {
         print_json(&record, &dir)?;
@@ -67,6 +73,10 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
             "{}",
             text_summary(&l.plan, &summary, &opts, wall_s, threads)
         );
+        if let Some(learned) = &summary.calibration {
+            print!("{}", learned_text(&l.plan, learned));
+            println!("calibration: {}", dir.file(CALIBRATION).display());
+        }
         println!("replicates: {}", dir.file(TABLE).display());
         println!("report: {}", report.display());
     }
@@ -251,6 +261,92 @@ fn text_summary(
     o
 }
 
+/// The learned calibration as the `calibration:` block of a plan's
+/// `choose:` section, with where it came from.
+fn calibration_yaml(
+    plan: &plan::Plan,
+    learned: &simulate::Learned,
+    opts: &Options,
+    replicates: u32,
+) -> String {
+    let drawn = opts
+        .vary
+        .iter()
+        .map(|v| format!("{} {}..{}", v.key, v.lo, v.hi))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let source = format!(
+        "planrun simulate, {replicates} cells, seed {}{}",
+        opts.seed,
+        if drawn.is_empty() {
+            String::new()
+        } else {
+            format!(", drawing {drawn}")
+        }
+    );
+    let mut o = format!(
+        "# The calibration of plan `{}`'s stated uncertainties over its simulated cells.\n# Put it under the plan's `choose:`; the cells' ranges are in `source`.\ncalibration:\n",
+        plan.name
+    );
+    match learned.interval_scale {
+        Some(k) => {
+            let _ = writeln!(o, "  interval_scale: {:.2}", (k * 100.0).ceil() / 100.0);
+        }
+        None => o.push_str("  # no interval_scale: too many intervals have no width on the optimum's side\n"),
+    }
+    if !learned.within.is_empty() {
+        let knots = learned
+            .within
+            .iter()
+            .map(|k| format!("[{}, {}]", k[0], k[1]))
+            .collect::<Vec<_>>()
+            .join(", ");
+        let _ = writeln!(o, "  within: [{knots}]");
+    }
+    let _ = writeln!(o, "  source: {}", serde_json::Value::String(source));
+    o
+}
+
+/// The learned calibration in the printed summary, beside the plan's.
+fn learned_text(plan: &plan::Plan, learned: &simulate::Learned) -> String {
+    let stated = plan
+        .choose
+        .as_ref()
+        .map_or(plan::Calibration::NONE, |c| c.calibration.clone());
+    let mut o = String::new();
+    let scale = learned
+        .interval_scale
+        .map_or("none reaches 95 %".to_string(), |k| format!("{k:.2}"));
+    let _ = writeln!(
+        o,
+        "calibration these cells call for: interval_scale {scale} over {} intervals (the plan states {:.2})",
+        learned.intervals, stated.interval_scale
+    );
+    if let Some(plan::Objective::FastestWithin { confidence, .. }) =
+        plan.choose.as_ref().map(|c| c.objective)
+        && !learned.within.is_empty()
+    {
+        let map = plan::Calibration {
+            within: learned.within.iter().map(|k| (k[0], k[1])).collect(),
+            ..plan::Calibration::NONE
+        };
+        let needed = |c: &plan::Calibration| {
+            (0..=1000)
+                .map(|i| i as f64 / 1000.0)
+                .find(|s| c.chance(*s) >= confidence - 1e-12)
+                .map_or("no share".to_string(), |s| format!("a share of {s:.3}"))
+        };
+        let _ = writeln!(
+            o,
+            "  to claim {confidence} over these cells, {} of the bootstrap within the tolerance ({} choices; the plan asks {})",
+            needed(&map),
+            learned.choices,
+            needed(&stated)
+        );
+    }
+    o
+}
+
 /// "93.1 % (931 of 1000; 91.4..94.6 %)".
 pub fn share(h: &simulate::Share) -> String {
     format!(
@@ -345,6 +441,7 @@ fn table(plan_name: &str, outcomes: &[Outcome]) -> Table {
         "interval_holds",
         Values::Bool(rows.iter().map(|(_, t)| t.interval_holds).collect()),
     );
+    t.push("interval_score", f(|t| t.interval_score));
     // The drawn cell parameters, a column each.
     if let Some((first, _)) = rows.first() {
         for (k, (key, _)) in first.drawn.iter().enumerate() {

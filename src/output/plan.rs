@@ -10,11 +10,50 @@ use std::fmt::Write;
 /// `planrun show`: what the run will do, for every kind of design.
 pub fn dry_run(plan: &Plan, cell: &CellFile, dry: &DryRun, plan_file: &str) -> String {
     match dry {
-        DryRun::Schedule { cycles, estimate } => schedule(plan, cell, cycles, estimate),
-        DryRun::Adaptive(a) => adaptive_dry_run(plan, cell, a, plan_file),
+        DryRun::Schedule { cycles, estimate } => {
+            schedule(plan, cell, cycles, estimate) + &choice(plan)
+        }
+        DryRun::Adaptive(a) => adaptive_dry_run(plan, cell, a, plan_file) + &choice(plan),
         DryRun::OffsetTable(o) => offset_dry_run(plan, cell, o),
         DryRun::Control(c) => control_dry_run(plan, cell, c),
     }
+}
+
+/// What the run chooses at its end, what it writes, and how it states the
+/// choice's uncertainty.
+fn choice(plan: &Plan) -> String {
+    use engine::plan::{Calibration, Objective};
+    let Some(c) = &plan.choose else {
+        return String::new();
+    };
+    let what = if c.surface {
+        "preheat_s and heating_s".to_string()
+    } else {
+        c.parameter.key().to_string()
+    };
+    let objective = match c.objective {
+        Objective::LeastDeviation => "the least deviation".to_string(),
+        Objective::Compromise { per_deg, per_s } => {
+            format!("the compromise of {per_deg} per degree of deviation and {per_s} per second")
+        }
+        Objective::FastestWithin {
+            tolerance_deg,
+            confidence,
+        } => format!("the fastest within {tolerance_deg}° at {confidence} confidence"),
+    };
+    let writes = c
+        .write
+        .as_ref()
+        .map_or(String::new(), |w| format!(", writing {w} if it completes"));
+    let stated = if c.calibration == Calibration::NONE {
+        "its uncertainty as the bootstrap states it".to_string()
+    } else {
+        format!(
+            "its uncertainty calibrated over simulated cells ({})",
+            c.calibration.source.as_deref().unwrap_or("source not given")
+        )
+    };
+    format!("then it chooses {what} for {objective}{writes}; {stated}\n")
 }
 
 fn adaptive_dry_run(plan: &Plan, cell: &CellFile, a: &AdaptiveDryRun, plan_file: &str) -> String {

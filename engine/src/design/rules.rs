@@ -122,6 +122,7 @@ mod tests {
             models: Vec::new(),
             feasible,
             within_probability: None,
+            uncalibrated: Default::default(),
         }
     }
 

@@ -47,6 +47,25 @@ pub struct Chosen {
     /// against the truth).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub within_probability: Option<f64>,
+    /// What the choice would state without the plan's calibration.
+    #[serde(skip)]
+    pub uncalibrated: Uncalibrated,
+}
+
+/// A choice's uncertainties as the bootstrap states them, before the plan's
+/// calibration: what `planrun simulate` learns a calibration from.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Uncalibrated {
+    pub interval: [f64; 2],
+    pub preheat_interval: Option<[f64; 2]>,
+    /// For `fastest_within`: the bootstrap's share within the tolerance at
+    /// the choice.
+    pub within_share: Option<f64>,
+    /// For `fastest_within`: the choice at every share threshold, as
+    /// `(share, [preheat_s, heating_s])` in increasing share: the fastest
+    /// point whose share reaches a threshold is the first entry at or above
+    /// it.
+    pub ladder: Vec<(f64, [f64; 2])>,
 }
 
 /// A model's weight in the choice.
@@ -97,9 +116,7 @@ pub fn choose(plan: &Plan, cycles: &[CycleRecord], seed: u64) -> Result<ChoiceRe
             _ => None,
         };
         let surfaces = super::surface::choose_surface(
-            &c.objective,
-            c.model,
-            c.bootstrap,
+            c,
             cycles,
             seed,
             bounds,
@@ -306,15 +323,31 @@ fn fit_group(
         decisions,
     } = expected_deviation(&ensemble, &data, (u_max, noise), c, &times, &dev_curve, rng);
     let decisions: Vec<(f64, f64)> = decisions.into_iter().map(|(i, w)| (grid[i], w)).collect();
-    let (i, feasible) = decide_expected(&c.objective, &expected, &within, &times);
-    let within_probability =
-        matches!(c.objective, Objective::FastestWithin { .. }).then(|| within[i]);
+    let cal = &c.calibration;
+    let stated: Vec<f64> = within.iter().map(|s| cal.chance(*s)).collect();
+    let (i, feasible) = decide_expected(&c.objective, &expected, &stated, &times);
+    let tolerance = matches!(c.objective, Objective::FastestWithin { .. });
+    let within_probability = tolerance.then(|| stated[i]);
     let x = grid[i];
     let u: f64 = ensemble.iter().map(|(f, w)| w * f.curve.eval(x)).sum();
-    let interval = interval(decisions, x);
-    let (preheat_s, heating_s) = match parameter {
-        Factor::PreheatS => (x, other.1),
-        _ => (other.1, x),
+    let raw_interval = interval(decisions, x);
+    let point = |x: f64| match parameter {
+        Factor::PreheatS => [x, other.1],
+        _ => [other.1, x],
+    };
+    let [preheat_s, heating_s] = point(x);
+    let uncalibrated = Uncalibrated {
+        interval: raw_interval,
+        preheat_interval: None,
+        within_share: tolerance.then(|| within[i]),
+        ladder: if tolerance {
+            ladder(&within, &times)
+                .into_iter()
+                .map(|(s, j)| (s, point(grid[j])))
+                .collect()
+        } else {
+            Vec::new()
+        },
     };
     g.choice = Some(Chosen {
         parameter,
@@ -326,11 +359,12 @@ fn fit_group(
         expected_deviation_deg: sign * u - target,
         process_time_s: time(x),
         cost: objective_cost(&c.objective, expected[i], times[i]),
-        interval,
+        interval: cal.interval(raw_interval, x, [lo, hi]),
         preheat_interval: None,
         models: g.selected.clone(),
         feasible,
         within_probability,
+        uncalibrated,
     });
     g
 }
@@ -581,6 +615,23 @@ pub(crate) fn confident_fastest(within: &[f64], times: &[f64], confidence: f64) 
     (0..within.len())
         .filter(|i| within[*i] >= confidence - 1e-12)
         .min_by(|a, b| times[*a].total_cmp(&times[*b]))
+}
+
+/// Each share at which the fastest point reaching it changes, with that
+/// point's index, in increasing share: the fastest point whose share reaches
+/// q is the first entry at or above q (as [`confident_fastest`] finds it).
+pub(crate) fn ladder(within: &[f64], times: &[f64]) -> Vec<(f64, usize)> {
+    let mut order: Vec<usize> = (0..within.len()).collect();
+    order.sort_by(|a, b| times[*a].total_cmp(&times[*b]).then(a.cmp(b)));
+    let mut best = f64::NEG_INFINITY;
+    let mut out = Vec::new();
+    for i in order {
+        if within[i] > best {
+            best = within[i];
+            out.push((best, i));
+        }
+    }
+    out
 }
 
 /// The grid index the objective picks from an |deviation| curve, and whether

@@ -13,11 +13,11 @@
 //! the longest lamp-on time measured (the cell's lamp limit bounds that) nor
 //! at doses that overheated a specimen.
 
-use super::choose::{Chosen, confident_fastest, decide, objective_cost};
+use super::choose::{Chosen, Uncalibrated, confident_fastest, decide, ladder, objective_cost};
 use super::curves::least_squares;
 use super::shape::weighted_least_squares;
 use super::{ModelWeight, aicc};
-use crate::plan::{Factor, ModelSelect, Objective};
+use crate::plan::{Calibration, Choose, Factor, ModelSelect, Objective};
 use crate::record::{CycleRecord, CycleStatus};
 use nalgebra::DVector;
 use rand::{Rng, SeedableRng};
@@ -418,9 +418,7 @@ pub struct SurfaceGroup {
 /// within `bounds` ([preheat, heating] ranges of an adaptive search, which
 /// the plan's check kept within the lamp limit) or else the measured box.
 pub fn choose_surface(
-    objective: &Objective,
-    model: ModelSelect,
-    bootstrap_n: u32,
+    c: &Choose,
     cycles: &[CycleRecord],
     seed: u64,
     bounds: Option<[[f64; 2]; 2]>,
@@ -440,20 +438,19 @@ pub fn choose_surface(
                 .iter()
                 .filter(|c| (c.beta_target_deg - t).abs() < 1e-9)
                 .collect();
-            group(objective, model, bootstrap_n, t, &members, bounds, &mut rng)
+            group(c, t, &members, bounds, &mut rng)
         })
         .collect()
 }
 
 fn group(
-    objective: &Objective,
-    model: ModelSelect,
-    bootstrap_n: u32,
+    c: &Choose,
     target: f64,
     members: &[&CycleRecord],
     bounds: Option<[[f64; 2]; 2]>,
     rng: &mut ChaCha8Rng,
 ) -> SurfaceGroup {
+    let (objective, model, calibration) = (&c.objective, c.model, &c.calibration);
     let sign = if target < 0.0 { -1.0 } else { 1.0 };
     let obs = measured(members, sign);
     let d = Data2::new(&obs);
@@ -495,13 +492,16 @@ fn group(
         g.note = Some("every measured point overheated a specimen".into());
         return g;
     }
-    let (all, boots) = with_bootstrap(&ens, &d, bootstrap_n, rng);
+    let (all, boots) = with_bootstrap(&ens, &d, c.bootstrap, rng);
     let (i, feasible, dev) = decide_on(objective, &all, &grid, target.abs());
-    let (i, feasible, within_probability) =
-        confident_choice(objective, &all, &grid, target.abs(), (i, feasible));
+    let (i, feasible, within_probability, mut uncalibrated) =
+        confident_choice(objective, calibration, &all, &grid, target.abs(), (i, feasible));
     let pt = grid[i];
     let [preheat_interval, heating_interval] =
         intervals(objective, &boots, &grid, target.abs(), pt);
+    uncalibrated.interval = heating_interval;
+    uncalibrated.preheat_interval = Some(preheat_interval);
+    let [p_range, h_range] = [0, 1].map(|k| range(grid.iter().map(|q| q[k])));
     let u = expected_magnitude(&ens, pt);
     g.choice = Some(Chosen {
         parameter: Factor::HeatingS,
@@ -513,11 +513,12 @@ fn group(
         expected_deviation_deg: sign * u - target,
         process_time_s: pt[0] + pt[1],
         cost: objective_cost(objective, dev[i], pt[0] + pt[1]),
-        interval: heating_interval,
-        preheat_interval: Some(preheat_interval),
+        interval: calibration.interval(heating_interval, pt[1], h_range),
+        preheat_interval: Some(calibration.interval(preheat_interval, pt[0], p_range)),
         models: Vec::<ModelWeight>::new(),
         feasible,
         within_probability,
+        uncalibrated,
     });
     g
 }
@@ -617,14 +618,16 @@ fn with_bootstrap(
 
 /// As over one parameter: for `fastest_within`, the fastest point that meets
 /// the tolerance with the asked confidence over the fits and their
-/// bootstrap (and that share); otherwise the decision as made.
+/// bootstrap, its calibrated chance, and the uncalibrated share and ladder;
+/// otherwise the decision as made.
 fn confident_choice(
     objective: &Objective,
+    calibration: &Calibration,
     all: &[(Surface, f64)],
     grid: &[[f64; 2]],
     target_abs: f64,
     (i, feasible): (usize, bool),
-) -> (usize, bool, Option<f64>) {
+) -> (usize, bool, Option<f64>, Uncalibrated) {
     match objective {
         Objective::FastestWithin {
             tolerance_deg,
@@ -644,12 +647,22 @@ fn confident_choice(
                 })
                 .collect();
             let times: Vec<f64> = grid.iter().map(|pt| pt[0] + pt[1]).collect();
-            match confident_fastest(&within, &times, *confidence) {
-                Some(j) => (j, true, Some(within[j])),
-                None => (i, feasible, Some(within[i])),
-            }
+            let stated: Vec<f64> = within.iter().map(|s| calibration.chance(*s)).collect();
+            let (j, feasible) = match confident_fastest(&stated, &times, *confidence) {
+                Some(j) => (j, true),
+                None => (i, feasible),
+            };
+            let uncalibrated = Uncalibrated {
+                within_share: Some(within[j]),
+                ladder: ladder(&within, &times)
+                    .into_iter()
+                    .map(|(s, k)| (s, grid[k]))
+                    .collect(),
+                ..Uncalibrated::default()
+            };
+            (j, feasible, Some(stated[j]), uncalibrated)
         }
-        _ => (i, feasible, None),
+        _ => (i, feasible, None, Uncalibrated::default()),
     }
 }
 

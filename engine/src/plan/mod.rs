@@ -335,6 +335,54 @@ pub struct Choose {
     pub model: ModelSelect,
     pub bootstrap: u32,
     pub write: Option<String>,
+    pub calibration: Calibration,
+}
+
+/// How a choice's stated uncertainties are calibrated: the interval's factor
+/// and, for `fastest_within`, the map from the bootstrap's share within the
+/// tolerance to the chance of meeting it. [`Calibration::NONE`] states them
+/// as the bootstrap gives them.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Calibration {
+    pub interval_scale: f64,
+    /// `(share, chance)` knots from share 0 to 1, both non-decreasing; empty:
+    /// the chance is the share.
+    pub within: Vec<(f64, f64)>,
+    pub source: Option<String>,
+}
+
+impl Calibration {
+    pub const NONE: Calibration = Calibration {
+        interval_scale: 1.0,
+        within: Vec::new(),
+        source: None,
+    };
+
+    /// The chance of meeting the tolerance that a bootstrap share states.
+    pub fn chance(&self, share: f64) -> f64 {
+        let k = &self.within;
+        let Some(last) = k.last() else { return share };
+        if share >= last.0 {
+            return last.1;
+        }
+        match k.iter().position(|q| q.0 > share) {
+            Some(0) => k[0].1,
+            Some(j) => {
+                let (a, b) = (k[j - 1], k[j]);
+                a.1 + (b.1 - a.1) * (share - a.0) / (b.0 - a.0)
+            }
+            None => last.1,
+        }
+    }
+
+    /// The stated interval: `raw`'s sides about `x` scaled, within `range`.
+    pub fn interval(&self, raw: [f64; 2], x: f64, range: [f64; 2]) -> [f64; 2] {
+        let s = self.interval_scale;
+        [
+            (x - s * (x - raw[0])).max(range[0]).min(x),
+            (x + s * (raw[1] - x)).min(range[1]).max(x),
+        ]
+    }
 }
 
 /// A plan's source, kept with every run.
@@ -385,5 +433,33 @@ impl Plan {
             Factor::HeatingS => self.fixed_heating_s,
             Factor::BetaDeg => Some(self.specimen.beta_deg),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Calibration;
+
+    /// Linear between knots, the ends' chances beyond them; no knots: the
+    /// share itself.
+    #[test]
+    fn a_calibration_maps_shares_between_its_knots() {
+        let c = Calibration {
+            within: vec![(0.0, 0.1), (0.8, 0.5), (1.0, 0.9)],
+            ..Calibration::NONE
+        };
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        assert!(close(c.chance(0.0), 0.1));
+        assert!(close(c.chance(0.4), 0.3));
+        assert!(close(c.chance(0.8), 0.5));
+        assert!(close(c.chance(0.9), 0.7));
+        assert!(close(c.chance(1.0), 0.9));
+        assert!(close(Calibration::NONE.chance(0.37), 0.37));
+        // Sides scaled about the choice, cut at the range, never past it.
+        let k = Calibration {
+            interval_scale: 2.0,
+            ..Calibration::NONE
+        };
+        assert_eq!(k.interval([0.9, 1.2], 1.0, [0.0, 1.3]), [0.8, 1.3]);
     }
 }

@@ -421,6 +421,30 @@ pub struct RawChoose {
     /// Parameter-file to update when the run completes.
     #[serde(default)]
     pub write: Option<String>,
+    /// How the stated uncertainties are calibrated over simulated cells
+    /// (`planrun simulate` learns it); none: as the bootstrap states them.
+    #[serde(default)]
+    pub calibration: Option<RawCalibration>,
+}
+
+/// A calibration learned by `planrun simulate` over cells drawn from the
+/// engineer's ranges: the interval's factor and the map from the bootstrap's
+/// share within the tolerance to the chance the tolerance is met.
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawCalibration {
+    /// Factor on the 95 % interval's two sides about the chosen value
+    /// (default 1).
+    #[serde(default)]
+    #[schemars(extend("exclusiveMinimum" = 0))]
+    pub interval_scale: Option<f64>,
+    /// For `fastest_within`: `[share, chance]` knots from share 0 to share 1,
+    /// the chance non-decreasing; linear between them.
+    #[serde(default)]
+    pub within: Option<Vec<[f64; 2]>>,
+    /// Where the calibration came from: the command and its cells.
+    #[serde(default)]
+    pub source: Option<String>,
 }
 
 /// One parameter name or a list of them. Deserialised by hand so that a

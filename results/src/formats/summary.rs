@@ -78,6 +78,28 @@ pub struct Summary {
     /// chance of meeting it.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub reliability: Vec<Bin>,
+    /// The calibration these cells call for, as a plan's
+    /// `choose.calibration` states it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<Learned>,
+}
+
+/// What the simulated cells say the plan's stated uncertainties need.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct Learned {
+    /// The factor on the uncalibrated 95 % intervals' sides about the choice
+    /// that makes 95 % of them contain the true optimum; null when none
+    /// does.
+    pub interval_scale: Option<f64>,
+    /// The choices it was learned from.
+    pub intervals: usize,
+    /// For `fastest_within`: `[share, chance]` knots, the chance that a
+    /// choice made at that share of the bootstrap within the tolerance truly
+    /// met it.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub within: Vec<[f64; 2]>,
+    /// The choices the map was learned from.
+    pub choices: usize,
 }
 
 /// A share with its binomial 95 % interval (Wilson's score interval).

@@ -18,7 +18,9 @@ use serde::Serialize;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+mod calibrate;
 mod summary;
+pub use calibrate::Learned;
 pub use summary::{BIN_EDGES, Bin, Share, Stat, Summary, reliability, summarise, wilson};
 
 /// A cell-file parameter drawn uniformly from [lo, hi] for each replicate.
@@ -161,6 +163,16 @@ pub struct TargetOutcome {
     pub preheat_interval: Option<[f64; 2]>,
     /// Whether the true optimum lies in the stated interval(s).
     pub interval_holds: Option<bool>,
+    /// The least factor on the uncalibrated interval's sides about the
+    /// choice that would contain the true optimum (infinite where the
+    /// interval has no width on the optimum's side): what the calibration's
+    /// `interval_scale` is learned from.
+    pub interval_score: Option<f64>,
+    /// For `fastest_within`: the uncalibrated choice at each share threshold
+    /// and whether it truly meets the tolerance, in increasing share: what
+    /// the calibration's `within` map is learned from.
+    #[serde(skip)]
+    pub ladder: Vec<(f64, bool)>,
 }
 
 /// One replicate of a simulation.
@@ -466,6 +478,21 @@ pub fn judge(
         inside(ch.interval, optimum_value)
             && ch.preheat_interval.is_none_or(|iv| inside(iv, opt[0]))
     });
+    let interval_score = choice.map(|ch| {
+        let raw = &ch.uncalibrated;
+        let own = scale_needed(raw.interval, ch.value, optimum_value);
+        raw.preheat_interval
+            .map_or(own, |iv| own.max(scale_needed(iv, ch.preheat_s, opt[0])))
+    });
+    let ladder = match (tol, choice) {
+        (Some(t), Some(ch)) => ch
+            .uncalibrated
+            .ladder
+            .iter()
+            .map(|(share, x)| (*share, dev(x[0], x[1]) <= t + 1e-9))
+            .collect(),
+        _ => Vec::new(),
+    };
     TargetOutcome {
         beta_target_deg: target,
         chosen_preheat_s: chosen.map(|x| x[0]),
@@ -484,6 +511,24 @@ pub fn judge(
         interval: choice.map(|ch| ch.interval),
         preheat_interval: choice.and_then(|ch| ch.preheat_interval),
         interval_holds,
+        interval_score,
+        ladder,
+    }
+}
+
+/// The least factor on `iv`'s sides about `x` that puts `truth` inside.
+fn scale_needed(iv: [f64; 2], x: f64, truth: f64) -> f64 {
+    let (gap, side) = if truth < x {
+        (x - truth, x - iv[0])
+    } else {
+        (truth - x, iv[1] - x)
+    };
+    if gap <= 1e-9 {
+        0.0
+    } else if side <= 0.0 {
+        f64::INFINITY
+    } else {
+        gap / side
     }
 }
 

@@ -3,6 +3,7 @@
 //! and the claimed confidences' shares, each with its binomial interval,
 //! and the reliability table).
 
+use super::calibrate::{Learned, learn};
 use super::{Outcome, TargetOutcome};
 use serde::Serialize;
 
@@ -37,6 +38,9 @@ pub struct Summary {
     /// The reliability table: the tolerance choices binned by their stated
     /// chance of meeting it, each bin's mean claim against how often it held.
     pub reliability: Vec<Bin>,
+    /// The calibration these cells call for (what a plan's
+    /// `choose.calibration` states).
+    pub calibration: Option<Learned>,
 }
 
 /// A share with its binomial 95 % interval (Wilson's score interval).
@@ -215,6 +219,7 @@ pub fn summarise(outcomes: &[Outcome]) -> Summary {
                 .filter_map(|t| Some((t.within_probability?, t.meets_tolerance?)))
                 .collect::<Vec<_>>(),
         ),
+        calibration: learn(&judged),
     }
 }
 
@@ -317,6 +322,8 @@ mod tests {
                 interval: Some([2.5, 3.5]),
                 preheat_interval: None,
                 interval_holds: Some(meets),
+                interval_score: Some(if meets { 0.5 } else { 2.0 }),
+                ladder: vec![(0.5, false), (0.95, meets)],
             }],
             notes: Vec::new(),
         };

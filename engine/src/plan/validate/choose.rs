@@ -44,6 +44,10 @@ impl Validator<'_> {
         {
             self.issue("choose.write", "must be a file path");
         }
+        let calibration = match &c.calibration {
+            Some(k) => self.calibration(k, &objective),
+            None => Calibration::NONE,
+        };
         Some(Choose {
             parameter,
             surface,
@@ -51,7 +55,57 @@ impl Validator<'_> {
             model,
             bootstrap: c.bootstrap.unwrap_or(200),
             write: c.write.clone(),
+            calibration,
         })
+    }
+
+    /// A calibration's factor is positive; its knots run from share 0 to 1,
+    /// shares increasing and chances non-decreasing within [0, 1], and exist
+    /// only for a `fastest_within` objective.
+    fn calibration(&mut self, k: &RawCalibration, objective: &Objective) -> Calibration {
+        let path = "choose.calibration";
+        let interval_scale = k.interval_scale.unwrap_or(1.0);
+        if self.finite(&format!("{path}.interval_scale"), interval_scale) && interval_scale <= 0.0
+        {
+            self.issue(
+                &format!("{path}.interval_scale"),
+                format!("must be greater than zero (got {interval_scale})"),
+            );
+        }
+        let within: Vec<(f64, f64)> = k
+            .within
+            .iter()
+            .flatten()
+            .map(|q| (q[0], q[1]))
+            .collect();
+        let key = format!("{path}.within");
+        if k.within.is_some() && !matches!(objective, Objective::FastestWithin { .. }) {
+            self.issue(
+                &key,
+                "maps the share within the tolerance: only a `fastest_within` objective has one",
+            );
+        } else if k.within.is_some() {
+            let unit = |x: f64| (0.0..=1.0).contains(&x);
+            let rising = within
+                .windows(2)
+                .all(|w| w[1].0 > w[0].0 && w[1].1 >= w[0].1);
+            if within.len() < 2
+                || within[0].0 != 0.0
+                || within[within.len() - 1].0 != 1.0
+                || !within.iter().all(|q| unit(q.0) && unit(q.1))
+                || !rising
+            {
+                self.issue(
+                    &key,
+                    "expected [share, chance] pairs within 0..1 from share 0 to share 1, shares increasing and chances not decreasing",
+                );
+            }
+        }
+        Calibration {
+            interval_scale,
+            within,
+            source: k.source.clone(),
+        }
     }
 
     /// The parameters `choose` names: process times the design varies, each
