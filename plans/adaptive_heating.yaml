@@ -22,3 +22,7 @@ choose:
   parameter: heating_s
   objective: {compromise: {per_deg: 1.0, per_s: 0.5}}
   write: params/TC960.yaml
+  # Learned by planrun simulate over drawn cells (docs/benchmarks.md#calibration-of-the-stated-uncertainties)
+  calibration:
+    interval_scale: 1.45
+    source: "planrun simulate, 1000 cells, seed 1, drawing process.e50_s 2.3..3.3, process.springback_sat 0.02..0.08, process.scatter_deg 0.3..1, process.springback_angle 0.2..0.6"

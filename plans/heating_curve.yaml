@@ -14,3 +14,9 @@ design:
 choose:
   parameter: preheat_s
   objective: {fastest_within: {tolerance_deg: 3.0}}
+  # Learned by planrun simulate over drawn cells (docs/benchmarks.md#calibration-of-the-stated-uncertainties)
+  calibration:
+    interval_scale: 1.00
+    within: [[0, 0], [0.2, 0.086], [0.52, 0.399], [0.58, 0.482], [0.6, 0.493], [0.7, 0.611], [0.78, 0.675], [0.86, 0.769], [0.91, 0.813], [0.95, 0.886], [0.96, 0.889], [1, 0.966]]
+    fallback: [[0, 0.038], [0.05, 0.12], [0.1, 0.12], [0.15, 0.208], [0.2, 0.208], [0.25, 0.289], [0.3, 0.292], [0.35, 0.371], [0.5, 0.383], [0.52, 0.543], [0.58, 0.543], [0.6, 0.677], [1, 0.677]]
+    source: "planrun simulate, 1000 cells, seed 1, drawing process.e50_s 2.3..3.3, process.springback_sat 0.02..0.08, process.scatter_deg 0.3..1, process.springback_angle 0.2..0.6"

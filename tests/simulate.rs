@@ -52,6 +52,12 @@ fn simulate_judges_a_plan_against_the_truth_and_writes_its_table() {
         s["claims_held"].is_null() && s["reliability"].is_null(),
         "{s}"
     );
+    // The interval's factor these cells call for; no map without a
+    // tolerance.
+    let learned = &s["calibration"];
+    assert_eq!(learned["intervals"], 8, "{learned}");
+    assert!(learned["interval_scale"].as_f64().unwrap() > 0.0);
+    assert!(learned["within"].is_null(), "{learned}");
     // Nothing is written to the parameter-file.
     assert!(!dir.join("params").exists());
     // The report shows the outcomes; a compromise has no reliability plot.
@@ -128,6 +134,75 @@ fn simulate_of_a_tolerance_choice_draws_its_reliability() {
     assert!(report.contains("<h2>Reliability</h2>") && report.contains("<svg"));
     // A row per bin.
     assert_eq!(report.matches("<tr><td class=\"l\">0.").count(), bins.len());
+
+    // The calibration the cells call for, as a plan's block: the plan
+    // with it in place is valid, its dry run says so, and it learns the
+    // same map again (it is learned from the uncalibrated shares).
+    let learned = &v["summary"]["calibration"];
+    let knots = learned["within"].as_array().unwrap();
+    assert_eq!(learned["choices"], 6, "{learned}");
+    assert_eq!(knots[0][0], 0.0);
+    assert_eq!(knots[knots.len() - 1][0], 1.0);
+    let block = std::fs::read_to_string(
+        dir.join(v["simulation_dir"].as_str().unwrap())
+            .join("calibration.yaml"),
+    )
+    .unwrap();
+    let text = std::fs::read_to_string(plan("heating_curve.yaml")).unwrap();
+    let calibrated = dir.join("calibrated.yaml");
+    std::fs::write(&calibrated, with_calibration(&text, &block)).unwrap();
+    let shown = planrun(&dir, &["show", calibrated.to_str().unwrap()]);
+    assert!(
+        shown.status.success(),
+        "{}",
+        String::from_utf8_lossy(&shown.stderr)
+    );
+    assert!(
+        String::from_utf8_lossy(&shown.stdout)
+            .contains("calibrated over simulated cells (planrun simulate, 6 cells, seed 2)"),
+        "{}",
+        String::from_utf8_lossy(&shown.stdout)
+    );
+    let again_args: Vec<&str> = args
+        .iter()
+        .map(|a| {
+            if *a == args[1] {
+                calibrated.to_str().unwrap()
+            } else {
+                a
+            }
+        })
+        .collect();
+    let again = json(&planrun(&dir, &again_args));
+    // The interval's factor is learned about the choice, which the map
+    // moves; the map itself is the same.
+    assert_eq!(again["summary"]["calibration"]["within"], learned["within"]);
+    assert_eq!(again["summary"]["calibration"]["intervals"], 6);
+}
+
+/// `plan` (whose last section is `choose:`) with `block` (a `calibration:`
+/// block at column 0) as its calibration, in place of any it has.
+fn with_calibration(plan: &str, block: &str) -> String {
+    let mut out = String::new();
+    let mut skipping = false;
+    for line in plan.lines() {
+        if line.starts_with("  calibration:") {
+            skipping = true;
+            continue;
+        }
+        if skipping && line.starts_with("    ") {
+            continue;
+        }
+        skipping = false;
+        out.push_str(line);
+        out.push('\n');
+    }
+    for line in block.lines().filter(|l| !l.starts_with('#')) {
+        out.push_str("  ");
+        out.push_str(line);
+        out.push('\n');
+    }
+    out
 }
 
 /// The shipped nightly plan, as a user in the project folder would

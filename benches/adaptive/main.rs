@@ -15,7 +15,10 @@
 //!
 //! Run with `cargo bench --bench adaptive` (release build; a few minutes on
 //! 2 cores). `PLANRUN_BENCH_REPLICATES` changes the 200; `-- --bound` prints
-//! only the bound.
+//! only the bound. `-- --calibrated` first learns each design's calibration
+//! (`choose.calibration`) from 1,000 other cells (`PLANRUN_BENCH_LEARN`
+//! changes it; seeds from 100,000 on), then judges the calibrated plan on the
+//! usual cells: about six times as long.
 
 mod bound;
 
@@ -118,6 +121,7 @@ fn main() {
         return;
     }
     let replicates = replicates();
+    let calibrated = std::env::args().any(|a| a == "--calibrated");
     let dir = std::env::temp_dir().join(format!("planrun-bench-adaptive-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     for (oname, objective) in [
@@ -127,8 +131,14 @@ fn main() {
         print_header(oname, replicates);
         for (i, (name, design)) in designs_for(objective).into_iter().enumerate() {
             let path = dir.join(format!("d{i}.yaml"));
-            std::fs::write(&path, plan(&format!("bench{i}"), &design, objective)).unwrap();
-            let v = simulate(&path, &dir, replicates, name);
+            let text = plan(&format!("bench{i}"), &design, objective);
+            std::fs::write(&path, &text).unwrap();
+            if calibrated {
+                // Learned on other cells than the ones it is judged on.
+                let learned = simulate(&path, &dir, learn_replicates(), "100000", name);
+                std::fs::write(&path, text + &calibration_block(&learned)).unwrap();
+            }
+            let v = simulate(&path, &dir, replicates, &seed(), name);
             print_row(name, &v);
         }
     }
@@ -156,15 +166,35 @@ fn print_header(oname: &str, replicates: u32) {
     );
 }
 
+/// The cells a calibration is learned from: `PLANRUN_BENCH_LEARN`, else
+/// 1,000.
+fn learn_replicates() -> u32 {
+    std::env::var("PLANRUN_BENCH_LEARN")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1000)
+}
+
+/// The `calibration:` block a simulation learned, under `choose:`.
+fn calibration_block(v: &Value) -> String {
+    let dir = Path::new(v["simulation_dir"].as_str().unwrap());
+    std::fs::read_to_string(dir.join("calibration.yaml"))
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| format!("  {l}\n"))
+        .collect()
+}
+
 /// `planrun simulate --json` of the plan at `path` over the varied
 /// processes; its report as JSON.
-fn simulate(path: &Path, dir: &Path, replicates: u32, name: &str) -> Value {
+fn simulate(path: &Path, dir: &Path, replicates: u32, seed: &str, name: &str) -> Value {
     let exe = env!("CARGO_BIN_EXE_planrun");
     let out = Command::new(exe)
         .arg("simulate")
         .arg(path)
         .args(["--replicates", &replicates.to_string()])
-        .args(["--seed", &seed()])
+        .args(["--seed", seed])
         .args(["--vary", "e50_s=2.3..3.3"])
         .args(["--vary", "springback_sat=0.02..0.08"])
         .args(["--vary", "scatter_deg=0.3..1.0"])

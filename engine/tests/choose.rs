@@ -187,7 +187,12 @@ fn a_calibrated_tolerance_choice_states_the_mapped_chance() {
     let share = after.uncalibrated.within_share.unwrap();
     assert!(share >= q - 1e-9, "share {share}");
     assert_eq!(after.within_probability, Some(map.chance(share)));
-    assert!(after.value > before.value, "{} then {}", before.value, after.value);
+    assert!(
+        after.value > before.value,
+        "{} then {}",
+        before.value,
+        after.value
+    );
     // The same data, so the same ladder; its first entry at q is the choice.
     assert_eq!(after.uncalibrated.ladder, before.uncalibrated.ladder);
     let (_, at) = after

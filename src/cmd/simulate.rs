@@ -292,16 +292,21 @@ fn calibration_yaml(
         Some(k) => {
             let _ = writeln!(o, "  interval_scale: {:.2}", (k * 100.0).ceil() / 100.0);
         }
-        None => o.push_str("  # no interval_scale: too many intervals have no width on the optimum's side\n"),
+        None => o.push_str(
+            "  # no interval_scale: too many intervals have no width on the optimum's side\n",
+        ),
     }
-    if !learned.within.is_empty() {
-        let knots = learned
-            .within
-            .iter()
+    let knots = |v: &[[f64; 2]]| {
+        v.iter()
             .map(|k| format!("[{}, {}]", k[0], k[1]))
             .collect::<Vec<_>>()
-            .join(", ");
-        let _ = writeln!(o, "  within: [{knots}]");
+            .join(", ")
+    };
+    if !learned.within.is_empty() {
+        let _ = writeln!(o, "  within: [{}]", knots(&learned.within));
+    }
+    if !learned.fallback.is_empty() {
+        let _ = writeln!(o, "  fallback: [{}]", knots(&learned.fallback));
     }
     let _ = writeln!(o, "  source: {}", serde_json::Value::String(source));
     o
@@ -326,22 +331,18 @@ fn learned_text(plan: &plan::Plan, learned: &simulate::Learned) -> String {
         plan.choose.as_ref().map(|c| c.objective)
         && !learned.within.is_empty()
     {
-        let map = plan::Calibration {
-            within: learned.within.iter().map(|k| (k[0], k[1])).collect(),
-            ..plan::Calibration::NONE
-        };
-        let needed = |c: &plan::Calibration| {
-            (0..=1000)
-                .map(|i| i as f64 / 1000.0)
-                .find(|s| c.chance(*s) >= confidence - 1e-12)
+        let needed = |knots: &[[f64; 2]]| {
+            simulate::share_for(knots, confidence)
                 .map_or("no share".to_string(), |s| format!("a share of {s:.3}"))
         };
+        let stated_knots: Vec<[f64; 2]> = stated.within.iter().map(|k| [k.0, k.1]).collect();
         let _ = writeln!(
             o,
-            "  to claim {confidence} over these cells, {} of the bootstrap within the tolerance ({} choices; the plan asks {})",
-            needed(&map),
+            "  to claim {confidence} over these cells, {} of the bootstrap within the tolerance ({} choices; the plan asks {}); {} choices would claim nothing",
+            needed(&learned.within),
             learned.choices,
-            needed(&stated)
+            needed(&stated_knots),
+            learned.fallbacks
         );
     }
     o

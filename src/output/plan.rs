@@ -45,12 +45,24 @@ fn choice(plan: &Plan) -> String {
         .write
         .as_ref()
         .map_or(String::new(), |w| format!(", writing {w} if it completes"));
-    let stated = if c.calibration == Calibration::NONE {
+    let k = &c.calibration;
+    let stated = if *k == Calibration::NONE {
         "its uncertainty as the bootstrap states it".to_string()
     } else {
+        let mut what = Vec::new();
+        if k.interval_scale != 1.0 {
+            what.push(format!("its 95 % interval ×{}", k.interval_scale));
+        }
+        if !k.within.is_empty() {
+            what.push(format!(
+                "its chance of meeting the tolerance mapped through {} knots",
+                k.within.len()
+            ));
+        }
         format!(
-            "its uncertainty calibrated over simulated cells ({})",
-            c.calibration.source.as_deref().unwrap_or("source not given")
+            "{}, as calibrated over simulated cells ({})",
+            what.join(" and "),
+            k.source.as_deref().unwrap_or("source not given")
         )
     };
     format!("then it chooses {what} for {objective}{writes}; {stated}\n")

@@ -66,6 +66,9 @@ pub struct Uncalibrated {
     /// point whose share reaches a threshold is the first entry at or above
     /// it.
     pub ladder: Vec<(f64, [f64; 2])>,
+    /// For `fastest_within`: where a choice that claims nothing goes (the
+    /// best estimate's decision), as `(share, [preheat_s, heating_s])`.
+    pub fallback: Option<(f64, [f64; 2])>,
 }
 
 /// A model's weight in the choice.
@@ -115,12 +118,7 @@ pub fn choose(plan: &Plan, cycles: &[CycleRecord], seed: u64) -> Result<ChoiceRe
             }
             _ => None,
         };
-        let surfaces = super::surface::choose_surface(
-            c,
-            cycles,
-            seed,
-            bounds,
-        );
+        let surfaces = super::surface::choose_surface(c, cycles, seed, bounds);
         let choices = surfaces.iter().filter_map(|g| g.choice.clone()).collect();
         return Ok(ChoiceReport {
             parameter: c.parameter,
@@ -325,9 +323,19 @@ fn fit_group(
     let decisions: Vec<(f64, f64)> = decisions.into_iter().map(|(i, w)| (grid[i], w)).collect();
     let cal = &c.calibration;
     let stated: Vec<f64> = within.iter().map(|s| cal.chance(*s)).collect();
-    let (i, feasible) = decide_expected(&c.objective, &expected, &stated, &times);
+    let (fallback, met) = decide(&c.objective, &expected, &times);
+    let claim = match c.objective {
+        Objective::FastestWithin { confidence, .. } => {
+            confident_fastest(&stated, &times, confidence)
+        }
+        _ => None,
+    };
+    let (i, feasible) = claim.map_or((fallback, met), |j| (j, true));
     let tolerance = matches!(c.objective, Objective::FastestWithin { .. });
-    let within_probability = tolerance.then(|| stated[i]);
+    let within_probability = tolerance.then(|| match claim {
+        Some(_) => stated[i],
+        None => cal.fallback_chance(within[i]),
+    });
     let x = grid[i];
     let u: f64 = ensemble.iter().map(|(f, w)| w * f.curve.eval(x)).sum();
     let raw_interval = interval(decisions, x);
@@ -348,6 +356,7 @@ fn fit_group(
         } else {
             Vec::new()
         },
+        fallback: tolerance.then(|| (within[fallback], point(grid[fallback]))),
     };
     g.choice = Some(Chosen {
         parameter,
@@ -380,25 +389,6 @@ fn grid(lo: f64, hi: f64) -> Vec<f64> {
             }
         })
         .collect()
-}
-
-/// The grid index chosen and whether it meets the objective: for
-/// `fastest_within`, the fastest point confidently within the tolerance,
-/// else the decision on the expected deviation.
-fn decide_expected(
-    o: &Objective,
-    expected: &[f64],
-    within: &[f64],
-    times: &[f64],
-) -> (usize, bool) {
-    match o {
-        Objective::FastestWithin { confidence, .. } => {
-            confident_fastest(within, times, *confidence)
-                .map(|i| (i, true))
-                .unwrap_or_else(|| decide(o, expected, times))
-        }
-        _ => decide(o, expected, times),
-    }
 }
 
 /// The values the choice may take: the measured range, below the least value

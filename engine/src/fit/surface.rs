@@ -494,8 +494,14 @@ fn group(
     }
     let (all, boots) = with_bootstrap(&ens, &d, c.bootstrap, rng);
     let (i, feasible, dev) = decide_on(objective, &all, &grid, target.abs());
-    let (i, feasible, within_probability, mut uncalibrated) =
-        confident_choice(objective, calibration, &all, &grid, target.abs(), (i, feasible));
+    let (i, feasible, within_probability, mut uncalibrated) = confident_choice(
+        objective,
+        calibration,
+        &all,
+        &grid,
+        target.abs(),
+        (i, feasible),
+    );
     let pt = grid[i];
     let [preheat_interval, heating_interval] =
         intervals(objective, &boots, &grid, target.abs(), pt);
@@ -648,9 +654,9 @@ fn confident_choice(
                 .collect();
             let times: Vec<f64> = grid.iter().map(|pt| pt[0] + pt[1]).collect();
             let stated: Vec<f64> = within.iter().map(|s| calibration.chance(*s)).collect();
-            let (j, feasible) = match confident_fastest(&stated, &times, *confidence) {
-                Some(j) => (j, true),
-                None => (i, feasible),
+            let (j, feasible, chance) = match confident_fastest(&stated, &times, *confidence) {
+                Some(j) => (j, true, stated[j]),
+                None => (i, feasible, calibration.fallback_chance(within[i])),
             };
             let uncalibrated = Uncalibrated {
                 within_share: Some(within[j]),
@@ -658,9 +664,10 @@ fn confident_choice(
                     .into_iter()
                     .map(|(s, k)| (s, grid[k]))
                     .collect(),
+                fallback: Some((within[i], grid[i])),
                 ..Uncalibrated::default()
             };
-            (j, feasible, Some(stated[j]), uncalibrated)
+            (j, feasible, Some(chance), uncalibrated)
         }
         _ => (i, feasible, None, Uncalibrated::default()),
     }

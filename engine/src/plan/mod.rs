@@ -348,6 +348,10 @@ pub struct Calibration {
     /// `(share, chance)` knots from share 0 to 1, both non-decreasing; empty:
     /// the chance is the share.
     pub within: Vec<(f64, f64)>,
+    /// The same for a choice that claims nothing (no value reached the
+    /// confidence): its share is that of the best estimate's value, a
+    /// population of its own; empty: as `within`.
+    pub fallback: Vec<(f64, f64)>,
     pub source: Option<String>,
 }
 
@@ -355,23 +359,21 @@ impl Calibration {
     pub const NONE: Calibration = Calibration {
         interval_scale: 1.0,
         within: Vec::new(),
+        fallback: Vec::new(),
         source: None,
     };
 
     /// The chance of meeting the tolerance that a bootstrap share states.
     pub fn chance(&self, share: f64) -> f64 {
-        let k = &self.within;
-        let Some(last) = k.last() else { return share };
-        if share >= last.0 {
-            return last.1;
-        }
-        match k.iter().position(|q| q.0 > share) {
-            Some(0) => k[0].1,
-            Some(j) => {
-                let (a, b) = (k[j - 1], k[j]);
-                a.1 + (b.1 - a.1) * (share - a.0) / (b.0 - a.0)
-            }
-            None => last.1,
+        interpolate(&self.within, share)
+    }
+
+    /// The chance stated for a choice that claims nothing.
+    pub fn fallback_chance(&self, share: f64) -> f64 {
+        if self.fallback.is_empty() {
+            self.chance(share)
+        } else {
+            interpolate(&self.fallback, share)
         }
     }
 
@@ -382,6 +384,19 @@ impl Calibration {
             (x - s * (x - raw[0])).max(range[0]).min(x),
             (x + s * (raw[1] - x)).min(range[1]).max(x),
         ]
+    }
+}
+
+/// Linear between `(x, y)` knots, the ends' y beyond them; no knots: `x`.
+fn interpolate(k: &[(f64, f64)], x: f64) -> f64 {
+    let Some(last) = k.last() else { return x };
+    match k.iter().position(|q| q.0 > x) {
+        Some(0) => k[0].1,
+        Some(j) => {
+            let (a, b) = (k[j - 1], k[j]);
+            a.1 + (b.1 - a.1) * (x - a.0) / (b.0 - a.0)
+        }
+        None => last.1,
     }
 }
 

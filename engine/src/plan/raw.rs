@@ -442,6 +442,10 @@ pub struct RawCalibration {
     /// the chance non-decreasing; linear between them.
     #[serde(default)]
     pub within: Option<Vec<[f64; 2]>>,
+    /// For `fastest_within`: the same knots for a choice that claims nothing
+    /// (no value reached the confidence), from its value's share.
+    #[serde(default)]
+    pub fallback: Option<Vec<[f64; 2]>>,
     /// Where the calibration came from: the command and its cells.
     #[serde(default)]
     pub source: Option<String>,

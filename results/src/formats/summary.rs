@@ -100,6 +100,13 @@ pub struct Learned {
     pub within: Vec<[f64; 2]>,
     /// The choices the map was learned from.
     pub choices: usize,
+    /// For `fastest_within`: the knots for the choices that, with `within`
+    /// in place, would claim nothing, from the share at the value they take.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub fallback: Vec<[f64; 2]>,
+    /// The choices that map was learned from.
+    #[serde(default)]
+    pub fallbacks: usize,
 }
 
 /// A share with its binomial 95 % interval (Wilson's score interval).

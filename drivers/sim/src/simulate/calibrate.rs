@@ -24,6 +24,12 @@ pub struct Learned {
     pub within: Vec<[f64; 2]>,
     /// The choices the map was learned from.
     pub choices: usize,
+    /// For `fastest_within`: the same for the choices that, with `within`
+    /// in place, would claim nothing (no value reaches the asked
+    /// confidence), from the share at the value they take instead.
+    pub fallback: Vec<[f64; 2]>,
+    /// The choices that map was learned from.
+    pub fallbacks: usize,
 }
 
 /// The shares the map is learned at: coarse where no plan asks for a
@@ -33,7 +39,10 @@ fn thresholds() -> Vec<f64> {
     q.extend((0..15).map(|i| 0.5 + i as f64 * 0.02));
     q.extend((0..20).map(|i| 0.8 + i as f64 * 0.01));
     q.extend([0.995, 0.999, 1.0]);
-    q
+    // As written in a plan: 0.15, not 0.15000000000000002.
+    q.into_iter()
+        .map(|x| (x * 1000.0).round() / 1000.0)
+        .collect()
 }
 
 /// Learns the calibration from judged choices; `None` without any.
@@ -52,12 +61,62 @@ pub fn learn(judged: &[&TargetOutcome]) -> Option<Learned> {
         .map(|t| t.ladder.as_slice())
         .filter(|l| !l.is_empty())
         .collect();
+    let within = within_map(&ladders);
+    // With `within` in place a choice claims where its highest share maps
+    // to the confidence; the others take the best estimate's value.
+    let confidence = judged.iter().find_map(|t| t.confidence);
+    let needed = confidence.and_then(|c| share_for(&within, c));
+    let fell: Vec<(f64, bool)> = judged
+        .iter()
+        .filter(|t| {
+            let top = t.ladder.last().map_or(f64::NEG_INFINITY, |e| e.0);
+            needed.is_none_or(|q| top < q - 1e-9)
+        })
+        .filter_map(|t| t.fallback)
+        .collect();
     Some(Learned {
         interval_scale,
         intervals: n,
-        within: within_map(&ladders),
+        within,
         choices: ladders.len(),
+        fallback: fallback_map(fell.clone()),
+        fallbacks: fell.len(),
     })
+}
+
+/// The least share (to 0.001) whose mapped chance reaches `confidence`.
+pub fn share_for(knots: &[[f64; 2]], confidence: f64) -> Option<f64> {
+    let map = engine::plan::Calibration {
+        within: knots.iter().map(|k| (k[0], k[1])).collect(),
+        ..engine::plan::Calibration::NONE
+    };
+    (0..=1000)
+        .map(|i| i as f64 / 1000.0)
+        .find(|s| map.chance(*s) >= confidence - 1e-12)
+}
+
+/// The non-decreasing chance of meeting the tolerance against the share,
+/// from (share, met) pairs, read at the thresholds as knots.
+fn fallback_map(mut pairs: Vec<(f64, bool)>) -> Vec<[f64; 2]> {
+    if pairs.is_empty() {
+        return Vec::new();
+    }
+    pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let rates = monotone(
+        &pairs
+            .iter()
+            .map(|p| (if p.1 { 1.0 } else { 0.0 }, 1.0))
+            .collect::<Vec<_>>(),
+    );
+    let knots = thresholds()
+        .into_iter()
+        .map(|q| {
+            // The rate of the last pair at or below q (the first's below all).
+            let j = pairs.partition_point(|p| p.0 <= q + 1e-9);
+            [q, (rates[j.saturating_sub(1)] * 1000.0).round() / 1000.0]
+        })
+        .collect();
+    thin(knots, 0.01)
 }
 
 /// For each threshold: how many choices reach it and how many of those, made
@@ -83,11 +142,15 @@ fn within_map(ladders: &[&[(f64, bool)]]) -> Vec<[f64; 2]> {
         .zip(chances)
         .map(|(r, c)| [r.0, (c * 1000.0).round() / 1000.0])
         .collect();
-    thin(knots, 0.005)
+    thin(knots, 0.01)
 }
 
+/// The fewest choices a rate of the maps is taken from.
+const MIN_BLOCK: f64 = 20.0;
+
 /// The non-decreasing rates nearest to held/made, weighted by made (pool
-/// adjacent violators); a threshold no choice reached takes its neighbour's.
+/// adjacent violators), each from at least [`MIN_BLOCK`] choices when there
+/// are that many; a threshold no choice reached takes its neighbour's.
 fn monotone(counts: &[(f64, f64)]) -> Vec<f64> {
     // Blocks of (held, made, members).
     let mut blocks: Vec<(f64, f64, usize)> = Vec::new();
@@ -104,6 +167,17 @@ fn monotone(counts: &[(f64, f64)]) -> Vec<f64> {
             let last = blocks.last_mut().expect("two blocks");
             *last = (a.0 + b.0, a.1 + b.1, a.2 + b.2);
         }
+    }
+    // A rate from a handful of choices says little: such a block joins its
+    // neighbour (the merged rate lies between theirs, so the order holds).
+    while blocks.len() > 1 {
+        let Some(j) = blocks.iter().position(|b| b.1 < MIN_BLOCK) else {
+            break;
+        };
+        let k = if j == 0 { 1 } else { j - 1 };
+        let (a, b) = (blocks[j], blocks[k]);
+        blocks[k] = (a.0 + b.0, a.1 + b.1, a.2 + b.2);
+        blocks.remove(j);
     }
     blocks
         .into_iter()
@@ -142,14 +216,17 @@ fn thin(knots: Vec<[f64; 2]>, tol: f64) -> Vec<[f64; 2]> {
 mod tests {
     use super::*;
 
-    /// Violations are pooled: 1/2 then 0/2 become 1/4 each; an unreached
-    /// threshold joins its neighbour.
+    /// Violations are pooled: 10/20 then 0/20 become 10/40 each; an
+    /// unreached threshold joins its neighbour, and so does a rate from
+    /// fewer than 20 choices.
     #[test]
     fn rates_are_made_monotone() {
-        let r = monotone(&[(1.0, 2.0), (0.0, 2.0), (3.0, 4.0), (0.0, 0.0)]);
+        let r = monotone(&[(10.0, 20.0), (0.0, 20.0), (30.0, 40.0), (0.0, 0.0)]);
         assert_eq!(r, vec![0.25, 0.25, 0.75, 0.75]);
-        let r = monotone(&[(0.0, 0.0), (1.0, 2.0)]);
+        let r = monotone(&[(0.0, 0.0), (10.0, 20.0)]);
         assert_eq!(r, vec![0.5, 0.5]);
+        let r = monotone(&[(5.0, 20.0), (15.0, 20.0), (2.0, 2.0)]);
+        assert_eq!(r, vec![0.25, 17.0 / 22.0, 17.0 / 22.0]);
     }
 
     /// A straight run keeps its ends; a bend is kept.

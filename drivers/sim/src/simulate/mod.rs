@@ -20,7 +20,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 mod calibrate;
 mod summary;
-pub use calibrate::Learned;
+pub use calibrate::{Learned, share_for};
 pub use summary::{BIN_EDGES, Bin, Share, Stat, Summary, reliability, summarise, wilson};
 
 /// A cell-file parameter drawn uniformly from [lo, hi] for each replicate.
@@ -173,6 +173,13 @@ pub struct TargetOutcome {
     /// the calibration's `within` map is learned from.
     #[serde(skip)]
     pub ladder: Vec<(f64, bool)>,
+    /// For `fastest_within`: the asked confidence, and the uncalibrated
+    /// share at the value a choice that claims nothing takes, and whether
+    /// that value truly meets the tolerance.
+    #[serde(skip)]
+    pub confidence: Option<f64>,
+    #[serde(skip)]
+    pub fallback: Option<(f64, bool)>,
 }
 
 /// One replicate of a simulation.
@@ -493,6 +500,10 @@ pub fn judge(
             .collect(),
         _ => Vec::new(),
     };
+    let fallback = tol.and_then(|t| {
+        let (share, x) = choice?.uncalibrated.fallback?;
+        Some((share, dev(x[0], x[1]) <= t + 1e-9))
+    });
     TargetOutcome {
         beta_target_deg: target,
         chosen_preheat_s: chosen.map(|x| x[0]),
@@ -513,6 +524,8 @@ pub fn judge(
         interval_holds,
         interval_score,
         ladder,
+        confidence,
+        fallback,
     }
 }
 

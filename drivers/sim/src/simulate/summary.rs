@@ -324,6 +324,8 @@ mod tests {
                 interval_holds: Some(meets),
                 interval_score: Some(if meets { 0.5 } else { 2.0 }),
                 ladder: vec![(0.5, false), (0.95, meets)],
+                confidence: Some(0.9),
+                fallback: Some((0.5, meets)),
             }],
             notes: Vec::new(),
         };

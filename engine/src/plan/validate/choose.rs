@@ -65,47 +65,49 @@ impl Validator<'_> {
     fn calibration(&mut self, k: &RawCalibration, objective: &Objective) -> Calibration {
         let path = "choose.calibration";
         let interval_scale = k.interval_scale.unwrap_or(1.0);
-        if self.finite(&format!("{path}.interval_scale"), interval_scale) && interval_scale <= 0.0
-        {
+        if self.finite(&format!("{path}.interval_scale"), interval_scale) && interval_scale <= 0.0 {
             self.issue(
                 &format!("{path}.interval_scale"),
                 format!("must be greater than zero (got {interval_scale})"),
             );
         }
-        let within: Vec<(f64, f64)> = k
-            .within
-            .iter()
-            .flatten()
-            .map(|q| (q[0], q[1]))
-            .collect();
-        let key = format!("{path}.within");
-        if k.within.is_some() && !matches!(objective, Objective::FastestWithin { .. }) {
-            self.issue(
-                &key,
-                "maps the share within the tolerance: only a `fastest_within` objective has one",
-            );
-        } else if k.within.is_some() {
-            let unit = |x: f64| (0.0..=1.0).contains(&x);
-            let rising = within
-                .windows(2)
-                .all(|w| w[1].0 > w[0].0 && w[1].1 >= w[0].1);
-            if within.len() < 2
-                || within[0].0 != 0.0
-                || within[within.len() - 1].0 != 1.0
-                || !within.iter().all(|q| unit(q.0) && unit(q.1))
-                || !rising
-            {
-                self.issue(
-                    &key,
-                    "expected [share, chance] pairs within 0..1 from share 0 to share 1, shares increasing and chances not decreasing",
-                );
-            }
-        }
+        let within = self.knots(&k.within, &format!("{path}.within"), objective);
+        let fallback = self.knots(&k.fallback, &format!("{path}.fallback"), objective);
         Calibration {
             interval_scale,
             within,
+            fallback,
             source: k.source.clone(),
         }
+    }
+
+    /// A map from the share within the tolerance to a chance.
+    fn knots(&mut self, k: &Option<Vec<[f64; 2]>>, key: &str, o: &Objective) -> Vec<(f64, f64)> {
+        let Some(k) = k else { return Vec::new() };
+        let knots: Vec<(f64, f64)> = k.iter().map(|q| (q[0], q[1])).collect();
+        if !matches!(o, Objective::FastestWithin { .. }) {
+            self.issue(
+                key,
+                "maps the share within the tolerance: only a `fastest_within` objective has one",
+            );
+            return Vec::new();
+        }
+        let unit = |x: f64| (0.0..=1.0).contains(&x);
+        let rising = knots
+            .windows(2)
+            .all(|w| w[1].0 > w[0].0 && w[1].1 >= w[0].1);
+        if knots.len() < 2
+            || knots[0].0 != 0.0
+            || knots[knots.len() - 1].0 != 1.0
+            || !knots.iter().all(|q| unit(q.0) && unit(q.1))
+            || !rising
+        {
+            self.issue(
+                key,
+                "expected [share, chance] pairs within 0..1 from share 0 to share 1, shares increasing and chances not decreasing",
+            );
+        }
+        knots
     }
 
     /// The parameters `choose` names: process times the design varies, each
