@@ -15,10 +15,10 @@
 //!
 //! Run with `cargo bench --bench adaptive` (release build; a few minutes on
 //! 2 cores). `PLANRUN_BENCH_REPLICATES` changes the 200; `-- --bound` prints
-//! only the bound. `-- --calibrated` first learns each design's calibration
-//! (`choose.calibration`) from 1,000 other cells (`PLANRUN_BENCH_LEARN`
-//! changes it; seeds from 100,000 on), then judges the calibrated plan on the
-//! usual cells: about six times as long.
+//! only the bound. `-- --calibrated` first learns each tolerance design's
+//! calibration (`choose.calibration`) from 1,000 other cells
+//! (`PLANRUN_BENCH_LEARN` changes it; seeds from 100,000 on), then judges
+//! the calibrated plan on the usual cells.
 
 mod bound;
 
@@ -133,7 +133,8 @@ fn main() {
             let path = dir.join(format!("d{i}.yaml"));
             let text = plan(&format!("bench{i}"), &design, objective);
             std::fs::write(&path, &text).unwrap();
-            if calibrated {
+            // The compromise's choice does not depend on its calibration.
+            if calibrated && objective == WITHIN {
                 // Learned on other cells than the ones it is judged on.
                 let learned = simulate(&path, &dir, learn_replicates(), "100000", name);
                 std::fs::write(&path, text + &calibration_block(&learned)).unwrap();

@@ -79,8 +79,8 @@ pub fn learn(judged: &[&TargetOutcome]) -> Option<Learned> {
         intervals: n,
         within,
         choices: ladders.len(),
-        fallback: fallback_map(fell.clone()),
         fallbacks: fell.len(),
+        fallback: fallback_map(fell),
     })
 }
 
@@ -95,26 +95,56 @@ pub fn share_for(knots: &[[f64; 2]], confidence: f64) -> Option<f64> {
         .find(|s| map.chance(*s) >= confidence - 1e-12)
 }
 
-/// The non-decreasing chance of meeting the tolerance against the share,
-/// from (share, met) pairs, read at the thresholds as knots.
-fn fallback_map(mut pairs: Vec<(f64, bool)>) -> Vec<[f64; 2]> {
+/// The chance of meeting the tolerance against the share, from (share,
+/// met) pairs: a logistic regression on the share's logit, increasing (or
+/// flat), read at the thresholds as knots. Smooth on purpose: these shares
+/// cluster where the models' weights put them, and a step fitted to the
+/// clusters of one set of cells does not hold on another.
+fn fallback_map(pairs: Vec<(f64, bool)>) -> Vec<[f64; 2]> {
     if pairs.is_empty() {
         return Vec::new();
     }
-    pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let rates = monotone(
-        &pairs
-            .iter()
-            .map(|p| (if p.1 { 1.0 } else { 0.0 }, 1.0))
-            .collect::<Vec<_>>(),
-    );
+    let logit = |s: f64| {
+        let s = s.clamp(0.01, 0.99);
+        (s / (1.0 - s)).ln()
+    };
+    let sigmoid = |z: f64| 1.0 / (1.0 + (-z).exp());
+    let xs: Vec<(f64, f64)> = pairs
+        .iter()
+        .map(|p| (logit(p.0), if p.1 { 1.0 } else { 0.0 }))
+        .collect();
+    let n = xs.len() as f64;
+    // Started at the mean rate (kept off 0 and 1), then Newton's steps.
+    let mean = (xs.iter().map(|x| x.1).sum::<f64>() + 0.5) / (n + 1.0);
+    let (mut a, mut b) = (logit(mean), 0.0);
+    for _ in 0..50 {
+        let (mut g0, mut g1, mut h00, mut h01, mut h11) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for (x, y) in &xs {
+            let p = sigmoid(a + b * x);
+            let w = (p * (1.0 - p)).max(1e-9);
+            g0 += y - p;
+            g1 += (y - p) * x;
+            h00 += w;
+            h01 += w * x;
+            h11 += w * x * x;
+        }
+        let det = h00 * h11 - h01 * h01;
+        if det.abs() < 1e-12 {
+            break;
+        }
+        let (da, db) = ((h11 * g0 - h01 * g1) / det, (h00 * g1 - h01 * g0) / det);
+        a += da;
+        b += db;
+        if da.abs() + db.abs() < 1e-10 {
+            break;
+        }
+    }
+    if !(b.is_finite() && a.is_finite()) || b < 0.0 {
+        (a, b) = (logit(mean), 0.0);
+    }
     let knots = thresholds()
         .into_iter()
-        .map(|q| {
-            // The rate of the last pair at or below q (the first's below all).
-            let j = pairs.partition_point(|p| p.0 <= q + 1e-9);
-            [q, (rates[j.saturating_sub(1)] * 1000.0).round() / 1000.0]
-        })
+        .map(|q| [q, (sigmoid(a + b * logit(q)) * 1000.0).round() / 1000.0])
         .collect();
     thin(knots, 0.01)
 }
@@ -227,6 +257,36 @@ mod tests {
         assert_eq!(r, vec![0.5, 0.5]);
         let r = monotone(&[(5.0, 20.0), (15.0, 20.0), (2.0, 2.0)]);
         assert_eq!(r, vec![0.25, 17.0 / 22.0, 17.0 / 22.0]);
+    }
+
+    /// Pairs drawn from a known logistic law give it back, increasing.
+    #[test]
+    fn the_fallback_map_fits_a_logistic_law() {
+        let law = |s: f64| 1.0 / (1.0 + (-(0.3 + 1.5 * (s / (1.0 - s)).ln())).exp());
+        let pairs: Vec<(f64, bool)> = (1..2000)
+            .map(|i| {
+                let s = 0.05 + 0.9 * (i as f64 * 0.618_034).fract();
+                // A fixed low-discrepancy draw of whether it met.
+                (s, ((i as f64) * 0.754_877_7).fract() < law(s))
+            })
+            .collect();
+        let map = fallback_map(pairs);
+        assert!(map.windows(2).all(|w| w[1][1] >= w[0][1]));
+        let at = |s: f64| {
+            let c = engine::plan::Calibration {
+                within: map.iter().map(|k| (k[0], k[1])).collect(),
+                ..engine::plan::Calibration::NONE
+            };
+            c.chance(s)
+        };
+        for s in [0.2, 0.5, 0.8] {
+            assert!(
+                (at(s) - law(s)).abs() < 0.04,
+                "{s}: {} against {}",
+                at(s),
+                law(s)
+            );
+        }
     }
 
     /// A straight run keeps its ends; a bend is kept.
