@@ -132,6 +132,7 @@ fn simulate_of_a_tolerance_choice_draws_its_reliability() {
     )
     .unwrap();
     assert!(report.contains("<h2>Reliability</h2>") && report.contains("<svg"));
+    assert!(report.contains("Calibration these cells call for"));
     // A row per bin.
     assert_eq!(report.matches("<tr><td class=\"l\">0.").count(), bins.len());
 

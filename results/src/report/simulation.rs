@@ -73,8 +73,42 @@ fn render(r: &SummaryFile) -> String {
     if !s.reliability.is_empty() {
         reliability_section(&mut o, &s.reliability);
     }
+    if let Some(l) = &s.calibration {
+        calibration_section(&mut o, l);
+    }
     o.push_str("</body></html>\n");
     o
+}
+
+/// The calibration these cells call for, as `calibration.yaml` has it.
+fn calibration_section(o: &mut String, l: &crate::formats::summary::Learned) {
+    o.push_str("<h2>Calibration these cells call for</h2><p class=\"note\">Learned from the runs' uncalibrated figures; <code>calibration.yaml</code> in this folder is the plan's <code>choose.calibration</code> block.</p><table>");
+    let scale = l
+        .interval_scale
+        .map_or("none reaches 95 %".to_string(), |k| format!("{k:.3}"));
+    let _ = write!(
+        o,
+        "<tr><td class=\"l\">interval_scale (from {} intervals)</td><td>{scale}</td></tr>",
+        l.intervals
+    );
+    for (name, knots, n) in [
+        ("within", &l.within, l.choices),
+        ("fallback", &l.fallback, l.fallbacks),
+    ] {
+        if knots.is_empty() {
+            continue;
+        }
+        let text = knots
+            .iter()
+            .map(|k| format!("{}→{}", k[0], k[1]))
+            .collect::<Vec<_>>()
+            .join(", ");
+        let _ = write!(
+            o,
+            "<tr><td class=\"l\">{name} (from {n} choices)</td><td class=\"l\">{text}</td></tr>"
+        );
+    }
+    o.push_str("</table>");
 }
 
 fn reliability_section(o: &mut String, bins: &[Bin]) {
