@@ -53,11 +53,15 @@ fn choice(plan: &Plan) -> String {
         if k.interval_scale != 1.0 {
             what.push(format!("its 95 % interval ×{}", k.interval_scale));
         }
-        if !k.within.is_empty() {
-            what.push(format!(
-                "its chance of meeting the tolerance mapped through {} knots",
-                k.within.len()
-            ));
+        if let (false, Objective::FastestWithin { confidence, .. }) =
+            (k.within.is_empty(), c.objective)
+        {
+            what.push(match k.share_for(confidence) {
+                Some(s) => format!(
+                    "its chance of meeting the tolerance mapped, so that a claim needs {s} of the bootstrap within it"
+                ),
+                None => "its chance of meeting the tolerance mapped, so that no claim can reach the confidence".to_string(),
+            });
         }
         format!(
             "{}, as calibrated over simulated cells ({})",

@@ -368,6 +368,14 @@ impl Calibration {
         interpolate(&self.within, share)
     }
 
+    /// The least share (to 0.001) whose chance reaches `confidence`: what a
+    /// claim needs.
+    pub fn share_for(&self, confidence: f64) -> Option<f64> {
+        (0..=1000)
+            .map(|i| i as f64 / 1000.0)
+            .find(|s| self.chance(*s) >= confidence - 1e-12)
+    }
+
     /// The chance stated for a choice that claims nothing.
     pub fn fallback_chance(&self, share: f64) -> f64 {
         if self.fallback.is_empty() {

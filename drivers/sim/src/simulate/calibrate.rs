@@ -86,13 +86,11 @@ pub fn learn(judged: &[&TargetOutcome]) -> Option<Learned> {
 
 /// The least share (to 0.001) whose mapped chance reaches `confidence`.
 pub fn share_for(knots: &[[f64; 2]], confidence: f64) -> Option<f64> {
-    let map = engine::plan::Calibration {
+    engine::plan::Calibration {
         within: knots.iter().map(|k| (k[0], k[1])).collect(),
         ..engine::plan::Calibration::NONE
-    };
-    (0..=1000)
-        .map(|i| i as f64 / 1000.0)
-        .find(|s| map.chance(*s) >= confidence - 1e-12)
+    }
+    .share_for(confidence)
 }
 
 /// The chance of meeting the tolerance against the share, from (share,
