@@ -2,7 +2,7 @@
 //! known saturating curve must give back the objective's optimum on that
 //! curve, for each objective.
 
-use engine::fit::choose;
+use engine::fit::{Chosen, choose};
 use engine::plan::{Plan, parse};
 use engine::record::{CycleRecord, CycleStatus, Phase};
 
@@ -152,10 +152,13 @@ fn noisy_cycles() -> Vec<CycleRecord> {
     c
 }
 
-fn with_bootstrap(p: &mut Plan, calibration: engine::plan::Calibration) {
+/// The choice from the noisy cycles with a bootstrap and `calibration`.
+fn calibrated_choice(objective: &str, calibration: engine::plan::Calibration) -> Chosen {
+    let mut p = plan(objective, "threshold_exp");
     let c = p.choose.as_mut().unwrap();
     c.bootstrap = 100;
     c.calibration = calibration;
+    choose(&p, &noisy_cycles(), 1).unwrap().choices[0].clone()
 }
 
 /// A calibration's map states the chance it maps the bootstrap's share to,
@@ -165,9 +168,7 @@ fn with_bootstrap(p: &mut Plan, calibration: engine::plan::Calibration) {
 fn a_calibrated_tolerance_choice_states_the_mapped_chance() {
     use engine::plan::Calibration;
     let objective = "{fastest_within: {tolerance_deg: 3.0, confidence: 0.9}}";
-    let mut raw = plan(objective, "threshold_exp");
-    with_bootstrap(&mut raw, Calibration::NONE);
-    let before = choose(&raw, &noisy_cycles(), 1).unwrap().choices[0].clone();
+    let before = calibrated_choice(objective, Calibration::NONE);
     let share = before.uncalibrated.within_share.unwrap();
     assert_eq!(before.within_probability, Some(share));
     assert!(share >= 0.9);
@@ -181,9 +182,7 @@ fn a_calibrated_tolerance_choice_states_the_mapped_chance() {
         within: vec![(0.0, 0.0), (q, 0.9), (1.0, 0.95)],
         ..Calibration::NONE
     };
-    let mut cal = plan(objective, "threshold_exp");
-    with_bootstrap(&mut cal, map.clone());
-    let after = choose(&cal, &noisy_cycles(), 1).unwrap().choices[0].clone();
+    let after = calibrated_choice(objective, map.clone());
     let share = after.uncalibrated.within_share.unwrap();
     assert!(share >= q - 1e-9, "share {share}");
     assert_eq!(after.within_probability, Some(map.chance(share)));
@@ -210,18 +209,14 @@ fn a_calibrated_tolerance_choice_states_the_mapped_chance() {
 fn a_calibrated_interval_scales_its_sides() {
     use engine::plan::Calibration;
     let objective = "{compromise: {per_deg: 1.0, per_s: 0.5}}";
-    let mut raw = plan(objective, "threshold_exp");
-    with_bootstrap(&mut raw, Calibration::NONE);
-    let a = choose(&raw, &noisy_cycles(), 1).unwrap().choices[0].clone();
-    let mut wide = plan(objective, "threshold_exp");
-    with_bootstrap(
-        &mut wide,
+    let a = calibrated_choice(objective, Calibration::NONE);
+    let b = calibrated_choice(
+        objective,
         Calibration {
             interval_scale: 1.5,
             ..Calibration::NONE
         },
     );
-    let b = choose(&wide, &noisy_cycles(), 1).unwrap().choices[0].clone();
     assert_eq!(a.value, b.value);
     assert_eq!(a.interval, a.uncalibrated.interval);
     assert_eq!(b.uncalibrated.interval, a.interval);

@@ -171,18 +171,7 @@ fn text_summary(
         "plan {}: {} replicates on the simulated cell{} ({:.1} s on {threads} threads)",
         plan.name,
         s.replicates,
-        if opts.vary.is_empty() {
-            String::new()
-        } else {
-            format!(
-                ", drawing {}",
-                opts.vary
-                    .iter()
-                    .map(|v| format!("{} {}..{}", v.key, v.lo, v.hi))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )
-        },
+        drawing(&opts.vary),
         wall_s
     );
     let _ = writeln!(
@@ -261,6 +250,18 @@ fn text_summary(
     o
 }
 
+/// ", drawing KEY LO..HI, ..." for the drawn parameters; empty for none.
+fn drawing(vary: &[Vary]) -> String {
+    if vary.is_empty() {
+        return String::new();
+    }
+    let ranges: Vec<String> = vary
+        .iter()
+        .map(|v| format!("{} {}..{}", v.key, v.lo, v.hi))
+        .collect();
+    format!(", drawing {}", ranges.join(", "))
+}
+
 /// The learned calibration as the `calibration:` block of a plan's
 /// `choose:` section, with where it came from.
 fn calibration_yaml(
@@ -269,20 +270,10 @@ fn calibration_yaml(
     opts: &Options,
     replicates: u32,
 ) -> String {
-    let drawn = opts
-        .vary
-        .iter()
-        .map(|v| format!("{} {}..{}", v.key, v.lo, v.hi))
-        .collect::<Vec<_>>()
-        .join(", ");
     let source = format!(
         "planrun simulate, {replicates} cells, seed {}{}",
         opts.seed,
-        if drawn.is_empty() {
-            String::new()
-        } else {
-            format!(", drawing {drawn}")
-        }
+        drawing(&opts.vary)
     );
     let mut o = format!(
         "# The calibration of plan `{}`'s stated uncertainties over its simulated cells.\n# Put it under the plan's `choose:`; the cells' ranges are in `source`.\ncalibration:\n",
@@ -331,17 +322,15 @@ fn learned_text(plan: &plan::Plan, learned: &simulate::Learned) -> String {
         plan.choose.as_ref().map(|c| c.objective)
         && !learned.within.is_empty()
     {
-        let needed = |knots: &[[f64; 2]]| {
-            simulate::share_for(knots, confidence)
-                .map_or("no share".to_string(), |s| format!("a share of {s:.3}"))
+        let needed = |share: Option<f64>| {
+            share.map_or("no share".to_string(), |s| format!("a share of {s:.3}"))
         };
-        let stated_knots: Vec<[f64; 2]> = stated.within.iter().map(|k| [k.0, k.1]).collect();
         let _ = writeln!(
             o,
             "  to claim {confidence} over these cells, {} of the bootstrap within the tolerance ({} choices; the plan asks {}); {} choices would claim nothing",
-            needed(&learned.within),
+            needed(simulate::share_for(&learned.within, confidence)),
             learned.choices,
-            needed(&stated_knots),
+            needed(stated.share_for(confidence)),
             learned.fallbacks
         );
     }
