@@ -270,17 +270,7 @@ fn a_scene_without_tape_is_a_status_not_a_number() {
 fn the_heat_sweep_on_the_stereo_sim_cell_chooses_as_the_ideal_one() {
     let d = scratch("sweep");
     let repo = std::env::current_dir().expect("the working directory");
-    let sim = std::fs::read_to_string(repo.join("cells/sim.yaml")).unwrap();
-    assert!(
-        sim.contains("  mode: ideal "),
-        "cells/sim.yaml changed its measurement key"
-    );
-    let stereo_cell = d.join("stereo.yaml");
-    std::fs::write(
-        &stereo_cell,
-        sim.replace("  mode: ideal ", "  mode: stereo "),
-    )
-    .unwrap();
+    let stereo_cell = stereo_cell(&d);
     let plan = repo.join("plans/heat_sweep.yaml");
     let run = |cell: &str, out: &str| -> Value {
         let (p, o) = (s(&plan), s(&d.join(out)));
@@ -302,8 +292,116 @@ fn the_heat_sweep_on_the_stereo_sim_cell_chooses_as_the_ideal_one() {
         h(&ideal),
         h(&stereo)
     );
-    // The stereo run really measured by the pipeline: every cycle measured.
+    // The stereo run really measured by the pipeline: every cycle measured,
+    // each with the standard errors the pipeline stated; the ideal
+    // measurement states none.
     assert_eq!(stereo["specimens"], ideal["specimens"], "{stereo}");
+    let sds = |v: &Value| -> Vec<(Value, Value)> {
+        let journal = d.join(v["run_dir"].as_str().unwrap()).join("journal.jsonl");
+        std::fs::read_to_string(journal)
+            .unwrap()
+            .lines()
+            .filter_map(|l| {
+                serde_json::from_str::<Value>(l)
+                    .unwrap()
+                    .get("cycle")
+                    .cloned()
+            })
+            .map(|c| {
+                (
+                    c["measured_alpha_sd_deg"].clone(),
+                    c["measured_beta_sd_deg"].clone(),
+                )
+            })
+            .collect()
+    };
+    let stated = sds(&stereo);
+    assert_eq!(stated.len(), 12);
+    for (a, b) in &stated {
+        let (a, b) = (a.as_f64().unwrap(), b.as_f64().unwrap());
+        assert!(
+            a > 0.0 && a < 1.0 && b > 0.0 && b < 0.25,
+            "α sd {a}, β sd {b}"
+        );
+    }
+    assert!(sds(&ideal).iter().all(|(a, b)| a.is_null() && b.is_null()));
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+/// cells/sim.yaml measuring by rendered stereo pairs, written into `d`.
+fn stereo_cell(d: &Path) -> PathBuf {
+    let repo = std::env::current_dir().expect("the working directory");
+    let sim = std::fs::read_to_string(repo.join("cells/sim.yaml")).unwrap();
+    assert!(
+        sim.contains("  mode: ideal "),
+        "cells/sim.yaml changed its measurement key"
+    );
+    let stereo_cell = d.join("stereo.yaml");
+    std::fs::write(
+        &stereo_cell,
+        sim.replace("  mode: ideal ", "  mode: stereo "),
+    )
+    .unwrap();
+    stereo_cell
+}
+
+/// `simulate` on the stereo cell judges every measurement's stated
+/// standard errors against the specimen's truth: in the summary, the
+/// printed text, the report and a table of its own.
+#[test]
+fn simulate_on_the_stereo_cell_scores_the_stated_standard_errors() {
+    let d = scratch("simulate");
+    let cell = stereo_cell(&d);
+    let plan = d.join("short_sweep.yaml");
+    let repo = std::env::current_dir().expect("the working directory");
+    let sweep = std::fs::read_to_string(repo.join("plans/heat_sweep.yaml")).unwrap();
+    let short = sweep
+        .replace(
+            "from: 0.0, to: 2.5, step: 0.5",
+            "from: 1.0, to: 2.0, step: 0.5",
+        )
+        .replace("replicates: 2", "replicates: 1");
+    assert_ne!(short, sweep, "plans/heat_sweep.yaml changed its sweep");
+    std::fs::write(&plan, short).unwrap();
+    let out = d.join("out");
+    let (p, c, o) = (s(&plan), s(&cell), s(&out));
+    let args = [
+        "simulate",
+        &p,
+        "--cell",
+        &c,
+        "--replicates",
+        "1",
+        "--seed",
+        "4",
+        "--out",
+        &o,
+    ];
+    let json: Vec<&str> = args.iter().copied().chain(["--json"]).collect();
+    let run = planrun_in(&d, &json);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let v: Value = serde_json::from_slice(&run.stdout).unwrap();
+    let m = &v["summary"]["measurement"];
+    assert_eq!(m["specimens"], 3, "{m}");
+    assert_eq!(m["measured"]["held"], 3, "{m}");
+    for q in ["beta", "alpha"] {
+        let z = m[q]["z_median"].as_f64().unwrap();
+        assert!(z > 0.0 && z < 4.0, "{q}: {m}");
+        assert_eq!(m[q]["within"]["of"], 3, "{m}");
+    }
+    let folder = PathBuf::from(v["simulation_dir"].as_str().unwrap());
+    assert!(folder.join("measurements.parquet").is_file());
+    let report = std::fs::read_to_string(folder.join("report.html")).unwrap();
+    assert!(
+        report.contains("<h2>Measurements</h2>"),
+        "the report shows them"
+    );
+    let printed = planrun_in(&d, &args);
+    let text = String::from_utf8_lossy(&printed.stdout);
+    assert!(
+        text.contains("3 of the 3 specimens measured") && text.contains("|e|/sd"),
+        "{text}"
+    );
     std::fs::remove_dir_all(&d).unwrap();
 }
 

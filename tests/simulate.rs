@@ -58,6 +58,8 @@ fn simulate_judges_a_plan_against_the_truth_and_writes_its_table() {
     assert_eq!(learned["intervals"], 8, "{learned}");
     assert!(learned["interval_scale"].as_f64().unwrap() > 0.0);
     assert!(learned["within"].is_null(), "{learned}");
+    // The ideal measurement states no standard errors: nothing to score.
+    assert!(s["measurement"].is_null(), "{s}");
     // Nothing is written to the parameter-file.
     assert!(!dir.join("params").exists());
     // The report shows the outcomes; a compromise has no reliability plot.

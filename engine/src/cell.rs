@@ -45,6 +45,11 @@ pub enum Measurement {
         l_mm: f64,
         alpha_deg: f64,
         beta_deg: f64,
+        /// The standard errors the measurement states for α and β, where it
+        /// states them (the stereo pipeline's `alpha_sd_deg` and
+        /// `beta_sd_deg`; the ideal model's noise).
+        alpha_sd_deg: Option<f64>,
+        beta_sd_deg: Option<f64>,
     },
     /// The measurement could not give a reliable result (no bend found, too
     /// few points, ...): never a confident wrong number.

@@ -244,10 +244,14 @@ fn bend_and_measure(
             l_mm,
             alpha_deg,
             beta_deg,
+            alpha_sd_deg,
+            beta_sd_deg,
         } => {
             rec.measured_l_mm = Some(l_mm);
             rec.measured_alpha_deg = Some(alpha_deg);
             rec.measured_beta_deg = Some(beta_deg);
+            rec.measured_alpha_sd_deg = alpha_sd_deg;
+            rec.measured_beta_sd_deg = beta_sd_deg;
             rec.beta_error_deg = Some(beta_deg - rec.beta_target_deg);
             if report.overheated {
                 rec.status = CycleStatus::Overheated;

@@ -110,6 +110,12 @@ pub struct CycleRecord {
     pub measured_l_mm: Option<f64>,
     pub measured_alpha_deg: Option<f64>,
     pub measured_beta_deg: Option<f64>,
+    /// The standard errors the measurement stated for α and β (none where
+    /// it states none; journals before they were kept have none).
+    #[serde(default)]
+    pub measured_alpha_sd_deg: Option<f64>,
+    #[serde(default)]
+    pub measured_beta_sd_deg: Option<f64>,
     /// measured β − target β.
     pub beta_error_deg: Option<f64>,
     pub ambient_c: Option<f64>,
@@ -147,6 +153,8 @@ impl CycleRecord {
             measured_l_mm: None,
             measured_alpha_deg: None,
             measured_beta_deg: None,
+            measured_alpha_sd_deg: None,
+            measured_beta_sd_deg: None,
             beta_error_deg: None,
             ambient_c: None,
             status: CycleStatus::Ok,

@@ -38,6 +38,8 @@ fn cycles() -> Vec<CycleRecord> {
                 measured_l_mm: Some(60.0),
                 measured_alpha_deg: Some(0.0),
                 measured_beta_deg: Some(truth(h)),
+                measured_alpha_sd_deg: None,
+                measured_beta_sd_deg: None,
                 beta_error_deg: Some(truth(h) + 45.0),
                 ambient_c: None,
                 status: CycleStatus::Ok,

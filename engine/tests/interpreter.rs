@@ -95,6 +95,8 @@ impl Cell for Scripted {
             l_mm: 60.0,
             alpha_deg: 0.0,
             beta_deg: self.last_beta,
+            alpha_sd_deg: None,
+            beta_sd_deg: None,
         })
     }
     fn cut(&mut self) -> Result<(), CellFault> {

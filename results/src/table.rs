@@ -58,6 +58,8 @@ pub const SCHEMA: &[(&str, ColumnType, bool)] = &[
     ("measured_l_mm", ColumnType::F64, true),
     ("measured_alpha_deg", ColumnType::F64, true),
     ("measured_beta_deg", ColumnType::F64, true),
+    ("measured_alpha_sd_deg", ColumnType::F64, true),
+    ("measured_beta_sd_deg", ColumnType::F64, true),
     ("beta_error_deg", ColumnType::F64, true),
     ("ambient_c", ColumnType::F64, true),
     ("status", ColumnType::Str, false),
@@ -125,6 +127,8 @@ pub fn cycles_frame(run: &RunColumns, cycles: &[CycleRecord]) -> PolarsResult<Da
         opt("measured_l_mm", |c| c.measured_l_mm),
         opt("measured_alpha_deg", |c| c.measured_alpha_deg),
         opt("measured_beta_deg", |c| c.measured_beta_deg),
+        opt("measured_alpha_sd_deg", |c| c.measured_alpha_sd_deg),
+        opt("measured_beta_sd_deg", |c| c.measured_beta_sd_deg),
         opt("beta_error_deg", |c| c.beta_error_deg),
         opt("ambient_c", |c| c.ambient_c),
         Column::new(
@@ -197,6 +201,8 @@ mod tests {
             measured_l_mm: measured.then_some(60.1),
             measured_alpha_deg: measured.then_some(0.1),
             measured_beta_deg: measured.then_some(-42.0),
+            measured_alpha_sd_deg: None,
+            measured_beta_sd_deg: None,
             beta_error_deg: measured.then_some(3.0),
             ambient_c: Some(20.0),
             status: if measured {

@@ -13,6 +13,9 @@ use std::fmt::Write;
 pub const TABLE: &str = "simulation.parquet";
 /// The calibration the simulated cells call for, as a plan states it.
 pub const CALIBRATION: &str = "calibration.yaml";
+/// Every simulated measurement beside its truth, where the measurements
+/// state their standard errors.
+pub const MEASUREMENTS: &str = "measurements.parquet";
 
 pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
     let l = crate::open::plan_and_cell(&args.plan.plan, args.plan.cell.as_deref())?;
@@ -66,6 +69,10 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
         results::rundir::write_atomic(&dir.file(CALIBRATION), text.as_bytes())?;
     }
 
+    if summary.measurement.is_some() {
+        results::simtable::write(&dir.file(MEASUREMENTS), &measurement_table(&outcomes))?;
+    }
+
     if args.json {
         print_json(&record, &dir)?;
     } else {
@@ -76,6 +83,10 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
         if let Some(learned) = &summary.calibration {
             print!("{}", learned_text(&l.plan, learned));
             println!("calibration: {}", dir.file(CALIBRATION).display());
+        }
+        if let Some(m) = &summary.measurement {
+            print!("{}", measurement_text(m));
+            println!("measurements: {}", dir.file(MEASUREMENTS).display());
         }
         println!("replicates: {}", dir.file(TABLE).display());
         println!("report: {}", report.display());
@@ -335,6 +346,84 @@ fn learned_text(plan: &plan::Plan, learned: &simulate::Learned) -> String {
         );
     }
     o
+}
+
+/// How the measurements' stated standard errors held, in the printed
+/// summary.
+fn measurement_text(m: &simulate::MeasurementScore) -> String {
+    let mut o = format!(
+        "measurement: {} of the {} specimens measured ({:.1} %); their errors against the true bends and the stated standard errors:\n",
+        m.measured.held,
+        m.specimens,
+        100.0 * m.measured.share
+    );
+    let _ = writeln!(
+        o,
+        "  {:<6} {:>16} {:>16} {:>11} {:>11} {:>30}",
+        "",
+        "|error| median",
+        "|error| max",
+        "|e|/sd med",
+        "|e|/sd p95",
+        "within 1.96 sd (95 % stated)"
+    );
+    for (name, e) in [("β", &m.beta), ("α", &m.alpha)] {
+        let _ = writeln!(
+            o,
+            "  {name:<6} {:>15.3}° {:>15.3}° {:>11.2} {:>11.2} {:>30}",
+            e.abs_error_deg.median,
+            e.abs_error_deg.max,
+            e.z_median,
+            e.z_p95,
+            share(&e.within)
+        );
+    }
+    o.push_str("  (a normal error: |e|/sd median 0.67, 95th percentile 1.96)\n");
+    o
+}
+
+/// One row per specimen the cell's measurement model measured.
+fn measurement_table(outcomes: &[Outcome]) -> Table {
+    let rows: Vec<(&Outcome, usize, &simulate::MeasurementOutcome)> = outcomes
+        .iter()
+        .flat_map(|o| {
+            o.measurements
+                .iter()
+                .enumerate()
+                .map(move |(i, m)| (o, i, m))
+        })
+        .collect();
+    let f = |g: &dyn Fn(&simulate::MeasurementOutcome) -> Option<f64>| {
+        Values::F64(rows.iter().map(|(_, _, m)| g(m)).collect())
+    };
+    let mut t = Table::default();
+    t.push(
+        "replicate",
+        Values::U64(rows.iter().map(|(o, _, _)| o.replicate as u64).collect()),
+    );
+    t.push(
+        "specimen",
+        Values::U64(rows.iter().map(|(_, i, _)| *i as u64).collect()),
+    );
+    t.push("true_l_mm", f(&|m| Some(m.true_l_mm)));
+    t.push("true_alpha_deg", f(&|m| Some(m.true_alpha_deg)));
+    t.push("true_beta_deg", f(&|m| Some(m.true_beta_deg)));
+    t.push("measured_l_mm", f(&|m| m.measured.map(|v| v[0])));
+    t.push("measured_alpha_deg", f(&|m| m.measured.map(|v| v[1])));
+    t.push("measured_beta_deg", f(&|m| m.measured.map(|v| v[2])));
+    t.push("alpha_sd_deg", f(&|m| m.alpha_sd_deg));
+    t.push("beta_sd_deg", f(&|m| m.beta_sd_deg));
+    t.push("alpha_z", f(&|m| m.alpha_z()));
+    t.push("beta_z", f(&|m| m.beta_z()));
+    t.push(
+        "reason",
+        Values::Str(
+            rows.iter()
+                .map(|(_, _, m)| m.reason.clone().unwrap_or_default())
+                .collect(),
+        ),
+    );
+    t
 }
 
 /// "93.1 % (931 of 1000; 91.4..94.6 %)".

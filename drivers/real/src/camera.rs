@@ -5,9 +5,11 @@
 //! through [`Cameras`] when it is built with it.
 //!
 //! The sim camera's protocol is one line each way over TCP:
-//! `MEASURE` → `MEASURED <l_mm> <alpha_deg> <beta_deg>` | `FAILED <reason>` |
-//! `ERROR <message>`; `STATUS` → `OK <text>`. Numbers are written so that
-//! they read back to the same `f64`.
+//! `MEASURE` → `MEASURED <l_mm> <alpha_deg> <beta_deg> [<alpha_sd_deg>
+//! <beta_sd_deg>]` | `FAILED <reason>` | `ERROR <message>`; `STATUS` → `OK
+//! <text>`. A standard error the measurement does not state is `-`; a reply
+//! without the two (an older simulator's) states none. Numbers are written
+//! so that they read back to the same `f64`.
 
 use engine::cell::{CellFault, Measurement};
 use sim::cellfile::StereoConfig;
@@ -38,7 +40,16 @@ pub fn measurement_line(m: &Result<Measurement, String>) -> String {
             l_mm,
             alpha_deg,
             beta_deg,
-        }) => format!("MEASURED {l_mm} {alpha_deg} {beta_deg}"),
+            alpha_sd_deg,
+            beta_sd_deg,
+        }) => {
+            let sd = |x: &Option<f64>| x.map_or("-".to_string(), |v| v.to_string());
+            format!(
+                "MEASURED {l_mm} {alpha_deg} {beta_deg} {} {}",
+                sd(alpha_sd_deg),
+                sd(beta_sd_deg)
+            )
+        }
         Ok(Measurement::Failed { reason }) => format!("FAILED {}", reason.replace('\n', " ")),
         Err(e) => format!("ERROR {}", e.replace('\n', " ")),
     }
@@ -49,20 +60,34 @@ pub fn parse_measurement_line(line: &str) -> Result<Result<Measurement, String>,
     let (word, rest) = line.split_once(' ').unwrap_or((line, ""));
     match word {
         "MEASURED" => {
-            let v: Vec<f64> = rest
-                .split_whitespace()
-                .map(|x| x.parse::<f64>())
-                .collect::<Result<_, _>>()
-                .map_err(|_| format!("`{line}`: numbers expected"))?;
-            match v[..] {
-                [l_mm, alpha_deg, beta_deg] if v.iter().all(|x| x.is_finite()) => {
+            let words: Vec<&str> = rest.split_whitespace().collect();
+            let number = |w: &str| w.parse::<f64>().ok().filter(|x| x.is_finite());
+            let sd = |w: &str| match w {
+                "-" => Some(None),
+                w => number(w).filter(|x| *x >= 0.0).map(Some),
+            };
+            let bad = || {
+                format!(
+                    "`{line}`: three finite numbers expected, then two standard errors (a number or `-`) or none"
+                )
+            };
+            let (values, sds) = match words.len() {
+                3 => (&words[..], [Some(None), Some(None)]),
+                5 => (&words[..3], [sd(words[3]), sd(words[4])]),
+                _ => return Err(bad()),
+            };
+            let v: Vec<f64> = values.iter().filter_map(|w| number(w)).collect();
+            match (&v[..], sds) {
+                (&[l_mm, alpha_deg, beta_deg], [Some(alpha_sd_deg), Some(beta_sd_deg)]) => {
                     Ok(Ok(Measurement::Measured {
                         l_mm,
                         alpha_deg,
                         beta_deg,
+                        alpha_sd_deg,
+                        beta_sd_deg,
                     }))
                 }
-                _ => Err(format!("`{line}`: three finite numbers expected")),
+                _ => Err(bad()),
             }
         }
         "FAILED" => Ok(Ok(Measurement::Failed {
@@ -164,9 +189,22 @@ mod tests {
             l_mm: 60.123456789012345,
             alpha_deg: -0.1,
             beta_deg: -42.987654321,
+            alpha_sd_deg: None,
+            beta_sd_deg: Some(0.0712345678901234),
         };
         let line = measurement_line(&Ok(m.clone()));
         assert_eq!(parse_measurement_line(&line).unwrap(), Ok(m));
+        assert_eq!(
+            parse_measurement_line("MEASURED 60 0 -45").unwrap(),
+            Ok(Measurement::Measured {
+                l_mm: 60.0,
+                alpha_deg: 0.0,
+                beta_deg: -45.0,
+                alpha_sd_deg: None,
+                beta_sd_deg: None,
+            }),
+            "a reply without standard errors states none"
+        );
         let f = Measurement::Failed {
             reason: "no bend found".into(),
         };
@@ -182,6 +220,10 @@ mod tests {
             "MEASURED 1 2",
             "MEASURED 1 2 x",
             "MEASURED 1 2 NaN",
+            "MEASURED 1 2 3 0.1",
+            "MEASURED 1 2 3 -0.1 0.1",
+            "MEASURED 1 2 3 0.1 x",
+            "MEASURED 1 2 3 0.1 0.2 0.3",
             "HELLO",
         ] {
             assert!(parse_measurement_line(bad).is_err(), "{bad}");

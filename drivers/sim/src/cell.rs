@@ -5,7 +5,7 @@
 //! (crate::measure).
 
 use crate::cellfile::CellFile;
-use crate::measure::{MeasurementModel, Models, Specimen};
+use crate::measure::{Checked, MeasurementModel, Models, Specimen};
 use crate::process;
 use engine::cell::{BendCommand, BendReport, Cell, CellFault, CellInfo, Measurement};
 use engine::kinematics::Bend;
@@ -43,6 +43,9 @@ pub struct SimCell {
     fed_mm: f64,
     /// The measurement the cell file names.
     model: Box<dyn MeasurementModel>,
+    /// Every specimen the model measured, with its truth (the injected
+    /// failures are not the model's and are left out).
+    checked: Vec<Checked>,
 }
 
 impl SimCell {
@@ -78,6 +81,7 @@ impl SimCell {
             seed,
             fed_mm: 0.0,
             model,
+            checked: Vec::new(),
         }
     }
 
@@ -272,7 +276,12 @@ impl Cell for SimCell {
             seed: self.seed ^ self.specimens.wrapping_mul(0x9E37_79B9_7F4A_7C15),
             normals: [zl, za, zb],
         };
-        Ok(self.model.measure(&specimen))
+        let measurement = self.model.measure(&specimen);
+        self.checked.push(Checked {
+            truth: specimen.bend,
+            measurement: measurement.clone(),
+        });
+        Ok(measurement)
     }
 
     fn cut(&mut self) -> Result<(), CellFault> {
@@ -298,6 +307,11 @@ impl SimCell {
     /// and the next feed starts a new one.
     pub fn abandon_bend(&mut self) {
         self.faulted = true;
+    }
+
+    /// Every measurement the cell's model made, beside its truth, in order.
+    pub fn checked(&self) -> &[Checked] {
+        &self.checked
     }
 
     /// Whether the simulated lamp is on (for safety tests).

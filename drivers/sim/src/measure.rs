@@ -25,6 +25,14 @@ pub struct Specimen {
     pub normals: [f64; 3],
 }
 
+/// A measurement beside the truth it measured: what `planrun simulate`
+/// judges a measurement's stated standard errors by.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Checked {
+    pub truth: Bend,
+    pub measurement: Measurement,
+}
+
 /// Measures a bent specimen.
 pub trait MeasurementModel: Send {
     fn measure(&mut self, s: &Specimen) -> Measurement;
@@ -56,6 +64,10 @@ impl MeasurementModel for Noisy {
             l_mm: s.bend.l_mm + self.l_noise_mm * zl,
             alpha_deg: s.bend.alpha_deg + self.alpha_noise_deg * za,
             beta_deg: s.bend.beta_deg + self.beta_noise_deg * zb,
+            // The cell file's noise is the simulation's, not a measured
+            // uncertainty: nothing is stated, so nothing is judged.
+            alpha_sd_deg: None,
+            beta_sd_deg: None,
         }
     }
 }

@@ -91,6 +91,8 @@ impl MeasurementSource for StereoCamera {
                 l_mm,
                 alpha_deg,
                 beta_deg,
+                alpha_sd_deg: m.quality.alpha_sd_deg,
+                beta_sd_deg: m.quality.beta_sd_deg,
             },
             _ => Measurement::Failed {
                 reason: format!("stereo measurement {}: {}", m.status.as_str(), m.reason),

@@ -48,6 +48,8 @@ impl SimCamera {
                         l_mm,
                         alpha_deg,
                         beta_deg,
+                        alpha_sd_deg: m.quality.alpha_sd_deg,
+                        beta_sd_deg: m.quality.beta_sd_deg,
                     }
                 }
                 _ => Measurement::Failed {

@@ -387,6 +387,8 @@ mod tests {
                 measured_l_mm: Some(60.0),
                 measured_alpha_deg: Some(0.0),
                 measured_beta_deg: Some(-45.0 + e),
+                measured_alpha_sd_deg: None,
+                measured_beta_sd_deg: None,
                 beta_error_deg: Some(*e),
                 ambient_c: None,
                 status: CycleStatus::Ok,

@@ -82,6 +82,34 @@ pub struct Summary {
     /// `choose.calibration` states it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub calibration: Option<Learned>,
+    /// How the measurements' stated standard errors held, where they state
+    /// them (the stereo measurement).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub measurement: Option<MeasurementScore>,
+}
+
+/// The simulated measurements' errors against their stated standard errors.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct MeasurementScore {
+    /// Specimens the cell's measurement model measured.
+    pub specimens: usize,
+    /// How many of them it gave numbers for (the rest it declined).
+    pub measured: Share,
+    pub beta: ErrorScale,
+    pub alpha: ErrorScale,
+}
+
+/// One quantity's errors against their stated standard errors.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct ErrorScale {
+    /// |error|, degrees.
+    pub abs_error_deg: Stat,
+    /// The median of |error| / stated sd (0.674 for a normal error).
+    pub z_median: f64,
+    /// Its 95th percentile (1.960 for a normal error).
+    pub z_p95: f64,
+    /// The measurements within 1.96 stated sds (95 % for a normal error).
+    pub within: Share,
 }
 
 /// What the simulated cells say the plan's stated uncertainties need.

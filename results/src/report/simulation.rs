@@ -69,12 +69,19 @@ fn render(r: &SummaryFile) -> String {
             share_row(&mut o, name, h);
         }
     }
+    if let Some(m) = &s.measurement {
+        share_row(&mut o, "β measured within 1.96 stated sds", &m.beta.within);
+        share_row(&mut o, "α measured within 1.96 stated sds", &m.alpha.within);
+    }
     o.push_str("</table>");
     if !s.reliability.is_empty() {
         reliability_section(&mut o, &s.reliability);
     }
     if let Some(l) = &s.calibration {
         calibration_section(&mut o, l);
+    }
+    if let Some(m) = &s.measurement {
+        measurement_section(&mut o, m);
     }
     o.push_str("</body></html>\n");
     o
@@ -106,6 +113,28 @@ fn calibration_section(o: &mut String, l: &crate::formats::summary::Learned) {
         let _ = write!(
             o,
             "<tr><td class=\"l\">{name} (from {n} choices)</td><td class=\"l\">{text}</td></tr>"
+        );
+    }
+    o.push_str("</table>");
+}
+
+/// The measurements' errors against their stated standard errors.
+fn measurement_section(o: &mut String, m: &crate::formats::summary::MeasurementScore) {
+    let _ = write!(
+        o,
+        "<h2>Measurements</h2><p class=\"note\">{} of the {} specimens measured ({:.1} %; the rest declined, each with its reason in <code>measurements.parquet</code>). Each error is against the specimen's true bend; a normal error has |error| / sd with a median of 0.67 and a 95th percentile of 1.96.</p><table><tr><th class=\"l\"></th><th>|error| median, °</th><th>|error| max, °</th><th>|error| / sd median</th><th>|error| / sd 95th pct</th></tr>",
+        m.measured.held,
+        m.specimens,
+        100.0 * m.measured.share
+    );
+    for (name, e) in [("β", &m.beta), ("α", &m.alpha)] {
+        let _ = write!(
+            o,
+            "<tr><td class=\"l\">{name}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            f(Some(e.abs_error_deg.median), 3),
+            f(Some(e.abs_error_deg.max), 3),
+            f(Some(e.z_median), 2),
+            f(Some(e.z_p95), 2)
         );
     }
     o.push_str("</table>");

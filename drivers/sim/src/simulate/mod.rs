@@ -19,8 +19,10 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 mod calibrate;
+mod measurement;
 mod summary;
 pub use calibrate::{Learned, share_for};
+pub use measurement::{ErrorScale, MeasurementOutcome, MeasurementScore};
 pub use summary::{BIN_EDGES, Bin, Share, Stat, Summary, reliability, summarise, wilson};
 
 /// A cell-file parameter drawn uniformly from [lo, hi] for each replicate.
@@ -197,6 +199,9 @@ pub struct Outcome {
     pub targets: Vec<TargetOutcome>,
     /// The adaptive search's notes, if any.
     pub notes: Vec<String>,
+    /// Every specimen the cell's measurement model measured, beside its
+    /// truth.
+    pub measurements: Vec<MeasurementOutcome>,
 }
 
 /// What a simulation runs.
@@ -342,6 +347,7 @@ pub fn replicate(plan: &Plan, base: &CellFile, opts: &Options, r: u32) -> Outcom
                 )
             })
             .collect(),
+        measurements: cell.checked().iter().map(MeasurementOutcome::of).collect(),
     }
 }
 

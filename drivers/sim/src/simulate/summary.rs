@@ -4,6 +4,7 @@
 //! and the reliability table).
 
 use super::calibrate::{Learned, learn};
+use super::measurement::{MeasurementScore, score};
 use super::{Outcome, TargetOutcome};
 use serde::Serialize;
 
@@ -41,6 +42,9 @@ pub struct Summary {
     /// The calibration these cells call for (what a plan's
     /// `choose.calibration` states).
     pub calibration: Option<Learned>,
+    /// How the measurements' stated standard errors held (where they state
+    /// them: the stereo measurement).
+    pub measurement: Option<MeasurementScore>,
 }
 
 /// A share with its binomial 95 % interval (Wilson's score interval).
@@ -161,7 +165,7 @@ impl Stat {
 }
 
 /// Linear-interpolation quantile of sorted values.
-fn quantile(v: &[f64], q: f64) -> f64 {
+pub(super) fn quantile(v: &[f64], q: f64) -> f64 {
     let pos = q * (v.len() - 1) as f64;
     let (i, f) = (pos.floor() as usize, pos.fract());
     if i + 1 < v.len() {
@@ -220,6 +224,7 @@ pub fn summarise(outcomes: &[Outcome]) -> Summary {
                 .collect::<Vec<_>>(),
         ),
         calibration: learn(&judged),
+        measurement: score(outcomes),
     }
 }
 
@@ -328,6 +333,7 @@ mod tests {
                 fallback: Some((0.5, meets)),
             }],
             notes: Vec::new(),
+            measurements: Vec::new(),
         };
         let s = summarise(&cases.map(outcome));
         assert_eq!(s.meets_tolerance, Some(0.5));

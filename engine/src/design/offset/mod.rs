@@ -267,6 +267,8 @@ mod tests {
                 measured_l_mm: Some(60.0),
                 measured_alpha_deg: Some(0.0),
                 measured_beta_deg: Some(achieved),
+                measured_alpha_sd_deg: None,
+                measured_beta_sd_deg: None,
                 beta_error_deg: Some(achieved - p.beta_target_deg),
                 ambient_c: None,
                 status: crate::record::CycleStatus::Ok,
