@@ -112,9 +112,9 @@ pub struct CycleRecord {
     pub measured_beta_deg: Option<f64>,
     /// The standard errors the measurement stated for α and β (none where
     /// it states none; journals before they were kept have none).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub measured_alpha_sd_deg: Option<f64>,
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub measured_beta_sd_deg: Option<f64>,
     /// measured β − target β.
     pub beta_error_deg: Option<f64>,
