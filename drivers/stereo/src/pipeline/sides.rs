@@ -365,7 +365,11 @@ const LINE_KNOWN_DEG: f64 = 1.0;
 ///
 /// β is the normals' angle in the plane across the bending line, so it is
 /// pinned down by each side's spread across the line (the tape's length);
-/// α by the spread along it (the tape's width). Each side's tilt variance
+/// α by the spread along it (the tape's width). α is the line's angle in
+/// the fixed side's plane: a tilt ε of the free side's normal along the line
+/// turns the line there by ε/sin|β|, the same tilt of the fixed side's
+/// normal by ε·cos β/sin|β| (it tilts the plane α is measured in with the
+/// line). Each side's tilt variance
 /// is the larger of two estimates: the noise's, from its count of points on
 /// the coarse grid, of which one in `correlated` is independent, and the
 /// cluster-robust one (`fit::tilt_covariance`), which also holds residuals
@@ -393,12 +397,16 @@ fn standard_errors(
     let cross = p1.normal.cross(&p2.normal);
     let (tilt_var, beta_var) = match cross.try_normalize(1e-3) {
         Some(d) => {
-            let tilt = v1(&d) + v2(&d);
-            // The line's direction is α's: where it is uncertain, so is
+            let (fixed, free) = (v1(&d), v2(&d));
+            // Where the line's direction is uncertain in either side, so is
             // which way across it each side extends.
-            let known = tilt.sqrt() / cross.norm() <= LINE_KNOWN_DEG.to_radians();
+            let known = (fixed + free).sqrt() / cross.norm() <= LINE_KNOWN_DEG.to_radians();
             let across = v1(&p1.normal.cross(&d)) + v2(&p2.normal.cross(&d));
-            (tilt, if known { across } else { narrow })
+            let cos = p1.normal.dot(&p2.normal);
+            (
+                cos * cos * fixed + free,
+                if known { across } else { narrow },
+            )
         }
         None => (narrow, narrow),
     };
@@ -485,6 +493,50 @@ mod tests {
             rms_mm,
             n: 1000,
             axes: [(P3::x(), 100.0), (P3::y(), 400.0)],
+        }
+    }
+
+    /// The stated α sd against α's spread over noise draws of two flat
+    /// sides with independent noise, at β = 30° and 70°: the fixed side's
+    /// tilt counts by cos β, the free side's in full.
+    #[test]
+    fn the_stated_alpha_sd_is_the_spread_of_alpha() {
+        use rand_distr::{Distribution, Normal};
+        let noise = Normal::new(0.0, 0.1).unwrap();
+        for beta_deg in [30.0_f64, 70.0] {
+            let (s, c) = beta_deg.to_radians().sin_cos();
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(beta_deg as u64);
+            let (mut alphas, mut stated) = (Vec::new(), Vec::new());
+            for _ in 0..300 {
+                let mut side = |at: &dyn Fn(f64, f64) -> P3, normal: P3| {
+                    let pts: Vec<Weighted> = (0..1500)
+                        .map(|_| {
+                            let (t, y) = (rng.random_range(5.0..50.0), rng.random_range(-8.0..8.0));
+                            (at(t, y) + normal * noise.sample(&mut rng), 1.0)
+                        })
+                        .collect();
+                    let (p, w): (Vec<P3>, Vec<f64>) = pts.iter().copied().unzip();
+                    (fit::fit_wls(&p, &w).unwrap(), pts)
+                };
+                let (p1, s1) = side(&|t, y| P3::new(60.0 - t, y, 0.0), P3::z());
+                let (p2, s2) = side(&|t, y| P3::new(60.0 + t * c, y, t * s), P3::new(-s, 0.0, c));
+                let (p1, p2) = (p1.oriented(&P3::z()), p2);
+                let p2 = p2.oriented(&p1.normal);
+                let (_, alpha, _) = fit::bend_from_planes(&p1, &p2).unwrap();
+                alphas.push(alpha);
+                let (tilt, _) = standard_errors((&p1, &p2), (&s1, &s2), [1500, 1500], 1.0);
+                stated.push(tilt / s);
+            }
+            let mean = alphas.iter().sum::<f64>() / alphas.len() as f64;
+            let spread = (alphas.iter().map(|a| (a - mean).powi(2)).sum::<f64>()
+                / (alphas.len() - 1) as f64)
+                .sqrt();
+            let stated = stated.iter().sum::<f64>() / stated.len() as f64;
+            // 300 draws: the spread is known to about 4 %.
+            assert!(
+                (stated / spread - 1.0).abs() < 0.12,
+                "β {beta_deg}°: stated {stated:.2e} rad, spread {spread:.2e} rad"
+            );
         }
     }
 
