@@ -234,13 +234,23 @@ fn print_not_measured(rows: &[Row]) {
 }
 
 /// How well the stated standard errors hold on the measured pairs with
-/// |β| ≥ 10°: the median and 95th percentile of |error| / stated sd (0.67
-/// and 1.96 for a normal error whose sd is the stated one).
+/// |β| ≥ 10°, and by group of |β|: the median and 95th percentile of
+/// |error| / stated sd (0.67 and 1.96 for a normal error whose sd is the
+/// stated one).
 fn print_calibration(rows: &[Row]) {
+    print_ratios(rows, 10.0, f64::INFINITY, "|beta| >= 10 deg");
+    for (lo, hi) in [(10.0, 20.0), (20.0, 60.0), (60.0, 80.0)] {
+        print_ratios(rows, lo, hi, &format!("{lo} <= |beta| < {hi} deg"));
+    }
+}
+
+/// The median and 95th percentile of |error| / stated sd on the measured
+/// pairs with lo ≤ |β| < hi (80° included).
+fn print_ratios(rows: &[Row], lo: f64, hi: f64, name: &str) {
     let ratios = |pick: &dyn Fn(&Row) -> Option<(f64, f64)>| -> Vec<f64> {
         let mut v: Vec<f64> = rows
             .iter()
-            .filter(|r| r.1.abs() >= 10.0)
+            .filter(|r| r.1.abs() >= lo && (r.1.abs() < hi || (hi >= 80.0 && r.1.abs() <= hi)))
             .filter_map(pick)
             .map(|(e, sd)| e.abs() / sd.max(1e-9))
             .collect();
@@ -252,9 +262,7 @@ fn print_calibration(rows: &[Row]) {
             .copied()
             .unwrap_or(f64::NAN)
     };
-    println!(
-        "\n|error| / stated sd, measured pairs with |beta| >= 10 deg (normal: median 0.67, p95 1.96):"
-    );
+    println!("\n|error| / stated sd, measured pairs with {name} (normal: median 0.67, p95 1.96):");
     for (name, v) in [
         ("beta", ratios(&|r| r.3.zip(r.6.0))),
         ("alpha", ratios(&|r| r.4.zip(r.6.1))),
