@@ -5,6 +5,8 @@
 //! different sizes, a missing image, a scene without tape) ends with a clear
 //! message and its exit code, never a panic.
 
+mod common;
+use common::journal_cycles;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -297,16 +299,8 @@ fn the_heat_sweep_on_the_stereo_sim_cell_chooses_as_the_ideal_one() {
     // measurement states none.
     assert_eq!(stereo["specimens"], ideal["specimens"], "{stereo}");
     let sds = |v: &Value| -> Vec<(Value, Value)> {
-        let journal = d.join(v["run_dir"].as_str().unwrap()).join("journal.jsonl");
-        std::fs::read_to_string(journal)
-            .unwrap()
-            .lines()
-            .filter_map(|l| {
-                serde_json::from_str::<Value>(l)
-                    .unwrap()
-                    .get("cycle")
-                    .cloned()
-            })
+        journal_cycles(&d.join(v["run_dir"].as_str().unwrap()))
+            .into_iter()
             .map(|c| {
                 (
                     c["measured_alpha_sd_deg"].clone(),
