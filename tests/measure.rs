@@ -371,10 +371,23 @@ fn simulate_on_the_stereo_cell_scores_the_stated_standard_errors() {
         "--out",
         &o,
     ];
-    let json: Vec<&str> = args.iter().copied().chain(["--json"]).collect();
-    let run = planrun_in(&d, &json);
+    // One run: its printed summary, and the folder it names.
+    let run = planrun_in(&d, &args);
     assert!(run.status.success(), "{}", stderr(&run));
-    let v: Value = serde_json::from_slice(&run.stdout).unwrap();
+    let text = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        text.contains("3 of the 3 specimens measured") && text.contains("|e|/sd"),
+        "{text}"
+    );
+    let report = text
+        .lines()
+        .find_map(|l| l.strip_prefix("report: "))
+        .map(PathBuf::from)
+        .expect("the printed summary names the report");
+    let folder = report.parent().unwrap();
+    let v: Value =
+        serde_json::from_str(&std::fs::read_to_string(folder.join("summary.json")).unwrap())
+            .unwrap();
     let m = &v["summary"]["measurement"];
     assert_eq!(m["specimens"], 3, "{m}");
     assert_eq!(m["measured"]["held"], 3, "{m}");
@@ -383,18 +396,11 @@ fn simulate_on_the_stereo_cell_scores_the_stated_standard_errors() {
         assert!(z > 0.0 && z < 4.0, "{q}: {m}");
         assert_eq!(m[q]["within"]["of"], 3, "{m}");
     }
-    let folder = PathBuf::from(v["simulation_dir"].as_str().unwrap());
     assert!(folder.join("measurements.parquet").is_file());
-    let report = std::fs::read_to_string(folder.join("report.html")).unwrap();
+    let report = std::fs::read_to_string(report).unwrap();
     assert!(
         report.contains("<h2>Measurements</h2>"),
         "the report shows them"
-    );
-    let printed = planrun_in(&d, &args);
-    let text = String::from_utf8_lossy(&printed.stdout);
-    assert!(
-        text.contains("3 of the 3 specimens measured") && text.contains("|e|/sd"),
-        "{text}"
     );
     std::fs::remove_dir_all(&d).unwrap();
 }

@@ -6,7 +6,7 @@
 //! a camera that cannot give a pair is a camera fault.
 
 use crate::calib::Calibration;
-use crate::pipeline::{Options, Pipeline, Status};
+use crate::pipeline::{Options, Pipeline, Status, StereoMeasurement};
 use crate::source::{CameraSource, FolderSource, WebcamPair};
 use engine::cell::{CellFault, Measurement};
 use real::MeasurementSource;
@@ -74,6 +74,24 @@ pub fn open_source(cfg: &StereoConfig) -> Result<Box<dyn MeasurementSource>, Cel
     Ok(Box::new(StereoCamera::open(cfg)?))
 }
 
+/// The pipeline's measurement as a cell's: the numbers with their stated
+/// standard errors where its status is `ok`, else a failure with the status
+/// and its reason.
+pub fn cell_measurement(m: &StereoMeasurement) -> Measurement {
+    match (m.status, m.l_mm, m.alpha_deg, m.beta_deg) {
+        (Status::Ok, Some(l_mm), Some(alpha_deg), Some(beta_deg)) => Measurement::Measured {
+            l_mm,
+            alpha_deg,
+            beta_deg,
+            alpha_sd_deg: m.quality.alpha_sd_deg,
+            beta_sd_deg: m.quality.beta_sd_deg,
+        },
+        _ => Measurement::Failed {
+            reason: format!("stereo measurement {}: {}", m.status.as_str(), m.reason),
+        },
+    }
+}
+
 impl MeasurementSource for StereoCamera {
     fn measure(&mut self) -> Result<Measurement, CellFault> {
         let (left, right) = self
@@ -86,18 +104,7 @@ impl MeasurementSource for StereoCamera {
             .pipeline
             .measure(&left, &right, false)
             .map_err(|e| fault(e.to_string()))?;
-        Ok(match (m.status, m.l_mm, m.alpha_deg, m.beta_deg) {
-            (Status::Ok, Some(l_mm), Some(alpha_deg), Some(beta_deg)) => Measurement::Measured {
-                l_mm,
-                alpha_deg,
-                beta_deg,
-                alpha_sd_deg: m.quality.alpha_sd_deg,
-                beta_sd_deg: m.quality.beta_sd_deg,
-            },
-            _ => Measurement::Failed {
-                reason: format!("stereo measurement {}: {}", m.status.as_str(), m.reason),
-            },
-        })
+        Ok(cell_measurement(&m))
     }
 
     fn check(&mut self) -> Result<String, CellFault> {

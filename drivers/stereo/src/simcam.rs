@@ -7,7 +7,8 @@
 //! simulated cell's measurement model (`sim::measure::StereoModel`) that the
 //! binary injects.
 
-use super::pipeline::{Options, Pipeline, Status, image_to_mat};
+use super::camera::cell_measurement;
+use super::pipeline::{Options, Pipeline, image_to_mat};
 use super::render::{Conditions, Rig, Specimen, render_mean};
 use crate::Error;
 use engine::cell::Measurement;
@@ -42,20 +43,7 @@ impl SimCamera {
             .and_then(|lm| Ok((lm, image_to_mat(&r)?)))
             .and_then(|(lm, rm)| self.pipeline.measure(&lm, &rm, false));
         match result {
-            Ok((m, _)) => match (m.status, m.l_mm, m.alpha_deg, m.beta_deg) {
-                (Status::Ok, Some(l_mm), Some(alpha_deg), Some(beta_deg)) => {
-                    Measurement::Measured {
-                        l_mm,
-                        alpha_deg,
-                        beta_deg,
-                        alpha_sd_deg: m.quality.alpha_sd_deg,
-                        beta_sd_deg: m.quality.beta_sd_deg,
-                    }
-                }
-                _ => Measurement::Failed {
-                    reason: format!("stereo measurement {}: {}", m.status.as_str(), m.reason),
-                },
-            },
+            Ok((m, _)) => cell_measurement(&m),
             Err(e) => Measurement::Failed {
                 reason: format!("stereo measurement failed: {e}"),
             },

@@ -520,7 +520,7 @@ mod tests {
                 };
                 let (p1, s1) = side(&|t, y| P3::new(60.0 - t, y, 0.0), P3::z());
                 let (p2, s2) = side(&|t, y| P3::new(60.0 + t * c, y, t * s), P3::new(-s, 0.0, c));
-                let (p1, p2) = (p1.oriented(&P3::z()), p2);
+                let p1 = p1.oriented(&P3::z());
                 let p2 = p2.oriented(&p1.normal);
                 let (_, alpha, _) = fit::bend_from_planes(&p1, &p2).unwrap();
                 alphas.push(alpha);
