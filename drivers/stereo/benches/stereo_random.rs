@@ -45,6 +45,7 @@ struct Row {
     alpha_err: Option<f64>,
     /// The stated standard errors of β and α.
     sd: (Option<f64>, Option<f64>),
+    tilt: (Option<f64>, Option<f64>),
     /// The cloud's points, and the fixed and free sides'.
     points: [usize; 3],
     /// The information bound's sds for this pair's noise and grabs.
@@ -152,6 +153,7 @@ fn main() {
             beta_err: m.beta_deg.map(|x| x - b.beta_deg),
             alpha_err: m.alpha_deg.map(|x| x - b.alpha_deg),
             sd: (m.quality.beta_sd_deg, m.quality.alpha_sd_deg),
+            tilt: (m.quality.fixed_tilt_deg, m.quality.fixed_tilt_sd_deg),
             points: [
                 m.quality.points,
                 m.quality.fixed_points,
@@ -264,8 +266,9 @@ fn print_case(r: &Row) {
         format!("{:.3} {:.3}", b.beta_deg, b.alpha_deg)
     });
     println!(
-        "{:04} alpha {:6.1} beta {:6.1} -> {:>14} beta_err {:>7} alpha_err {:>7} sd {:>7} {:>7} bound {bound} pts {:?} | {} | {}",
+        "{:04} l {:.2} alpha {:6.1} beta {:6.1} -> {:>14} beta_err {:>7} alpha_err {:>7} sd {:>7} {:>7} bound {bound} pts {:?} tilt {} {} | {} | {}",
         r.case.index,
+        b.l_mm,
         b.alpha_deg,
         b.beta_deg,
         r.status.as_str(),
@@ -274,6 +277,8 @@ fn print_case(r: &Row) {
         opt(r.sd.0),
         opt(r.sd.1),
         r.points,
+        opt(r.tilt.0),
+        opt(r.tilt.1),
         factors.join(" "),
         r.reason
     );

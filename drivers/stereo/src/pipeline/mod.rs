@@ -123,6 +123,13 @@ pub struct Options {
     pub max_beta_sd_deg: f64,
     /// Below this |β|, α and l come from the split line, not the normals.
     pub normals_min_beta_deg: f64,
+    /// How far the clamped side may lie from the supply frame's x-y plane
+    /// without a fault of the cloud (degrees): the calibration's supply
+    /// frame is known to about this. A larger tilt, beyond its own noise,
+    /// is a systematic error of the depths (a calibration's warp, a
+    /// texture's bias) that the residuals do not show, and it goes into
+    /// the stated standard errors (`sides::systematic_variance`).
+    pub clamp_tilt_allowance_deg: f64,
     /// The refinement's images are smoothed along their rows by a Gaussian
     /// of this sd (px) first. A sharp lens leaves the finest texture
     /// aliased, differently in the two cameras, and the sub-pixel
@@ -168,6 +175,7 @@ impl Default for Options {
             min_beta_deg: 3.0,
             max_beta_sd_deg: 0.25,
             normals_min_beta_deg: 3.0,
+            clamp_tilt_allowance_deg: 0.1,
             prefilter_px: 0.6,
             max_rms_mm: 1.2,
             max_split_ratio: 0.8,
@@ -212,6 +220,10 @@ pub struct Quality {
     pub beta_sd_deg: Option<f64>,
     /// Standard error of α from the normals, degrees: it grows as 1/sin|β|.
     pub alpha_sd_deg: Option<f64>,
+    /// The fixed side's angle to the clamp's plane (the supply frame's
+    /// x-y plane), degrees, and its standard error.
+    pub fixed_tilt_deg: Option<f64>,
+    pub fixed_tilt_sd_deg: Option<f64>,
     /// The best two-plane split's normalised error over one plane's.
     pub split_error_ratio: Option<f64>,
     /// β as estimated, also when the status withholds it.

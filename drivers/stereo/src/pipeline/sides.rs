@@ -95,12 +95,14 @@ impl Pipeline {
         let p2 = p2.oriented(&p1.normal);
         q.fixed_rms_mm = Some(p1.rms_mm);
         q.free_rms_mm = Some(p2.rms_mm);
-        let sd = standard_errors(
-            (&p1, &p2),
-            (&sf.fixed, &sf.free),
-            sf.coarse_n,
-            grid_points_per_window(o.cloud_step),
-        );
+        let correlated = grid_points_per_window(o.cloud_step);
+        let (tilt_sd, beta_sd) =
+            standard_errors((&p1, &p2), (&sf.fixed, &sf.free), sf.coarse_n, correlated);
+        let (clamp_tilt, clamp_tilt_sd) = fixed_tilt(&p1, &sf.fixed, sf.coarse_n[0], correlated);
+        q.fixed_tilt_deg = Some(clamp_tilt);
+        q.fixed_tilt_sd_deg = Some(clamp_tilt_sd);
+        let sys = systematic_variance(clamp_tilt, clamp_tilt_sd, o.clamp_tilt_allowance_deg);
+        let sd = with_systematic((tilt_sd, beta_sd), sys, p1.normal.dot(&p2.normal));
         q.beta_sd_deg = Some(sd.1);
         let points = |pw: Vec<Weighted>| pw.into_iter().map(|(p, _)| p).collect();
         let sides = Some((points(sf.fixed), points(sf.free), p1, p2));
@@ -382,16 +384,7 @@ fn standard_errors(
     coarse_n: [usize; 2],
     correlated: f64,
 ) -> (f64, f64) {
-    let side = |p: &Plane, pts: &[Weighted], n: usize| {
-        let scale = p.rms_mm.powi(2) / (n as f64 / correlated).max(1.0);
-        let robust = fit::tilt_covariance(p, pts, SE_CELL_MM);
-        let p = *p;
-        move |u: &P3| {
-            let noise = scale * p.tilt_factor(u);
-            let g = nalgebra::Vector2::new(u.dot(&p.axes[0].0), u.dot(&p.axes[1].0));
-            robust.map_or(noise, |v| noise.max((g.transpose() * v * g)[0]))
-        }
-    };
+    let side = |p: &Plane, pts: &[Weighted], n: usize| tilt_variance(p, pts, n, correlated);
     let (v1, v2) = (side(p1, s1, coarse_n[0]), side(p2, s2, coarse_n[1]));
     let narrow = v1(&p1.axes[0].0) + v2(&p2.axes[0].0);
     let cross = p1.normal.cross(&p2.normal);
@@ -411,6 +404,60 @@ fn standard_errors(
         None => (narrow, narrow),
     };
     (tilt_var.sqrt(), beta_var.sqrt().to_degrees())
+}
+
+/// A side's tilt variance (rad²) towards an in-plane direction: the larger
+/// of the noise's, from its `n` points on the coarse grid of which one in
+/// `correlated` is independent, and the cluster-robust one.
+fn tilt_variance(
+    p: &Plane,
+    pts: &[Weighted],
+    n: usize,
+    correlated: f64,
+) -> impl Fn(&P3) -> f64 + use<> {
+    let scale = p.rms_mm.powi(2) / (n as f64 / correlated).max(1.0);
+    let robust = fit::tilt_covariance(p, pts, SE_CELL_MM);
+    let p = *p;
+    move |u: &P3| {
+        let noise = scale * p.tilt_factor(u);
+        let g = nalgebra::Vector2::new(u.dot(&p.axes[0].0), u.dot(&p.axes[1].0));
+        robust.map_or(noise, |v| noise.max((g.transpose() * v * g)[0]))
+    }
+}
+
+/// The fixed side's angle to the clamp's plane (the supply frame's x-y
+/// plane, which the clamped tape leaves in) and its standard error, both in
+/// degrees.
+fn fixed_tilt(p1: &Plane, s1: &[Weighted], n: usize, correlated: f64) -> (f64, f64) {
+    let towards = p1.normal - P3::z() * p1.normal.z;
+    let angle = towards.norm().min(1.0).asin().to_degrees();
+    let u = towards.try_normalize(1e-12).unwrap_or(p1.axes[1].0);
+    let sd = tilt_variance(p1, s1, n, correlated)(&u).sqrt().to_degrees();
+    (angle, sd)
+}
+
+/// The variance (deg²) of a systematic error in each side's tilt, from the
+/// clamped side's: that side lies in the supply frame's x-y plane (to the
+/// calibration's `allowance_deg`), so its tilt beyond two of its sds and
+/// the allowance is an error of the cloud that the residuals do not show
+/// (a calibration's warp, a texture's bias that follows the depth). The
+/// free side's is taken as large and independent of it: the variance is
+/// that of the fixed side's tilt in one direction, twice over for the two
+/// sides, so for β the tilt's excess squared. α takes each side's half of
+/// it in its tilt variance.
+fn systematic_variance(tilt_deg: f64, tilt_sd_deg: f64, allowance_deg: f64) -> f64 {
+    (tilt_deg.powi(2) - (2.0 * tilt_sd_deg).powi(2) - allowance_deg.powi(2)).max(0.0)
+}
+
+/// The standard errors (α's tilt in rad, β's in degrees) with the sides'
+/// systematic variance (`systematic_variance`, deg²) added, at the planes'
+/// cos β.
+fn with_systematic((tilt_sd, beta_sd): (f64, f64), sys_deg2: f64, cos_beta: f64) -> (f64, f64) {
+    let sys_tilt = sys_deg2 * 1f64.to_radians().powi(2) * (1.0 + cos_beta.powi(2)) / 2.0;
+    (
+        (tilt_sd.powi(2) + sys_tilt).sqrt(),
+        (beta_sd.powi(2) + sys_deg2).sqrt(),
+    )
 }
 
 /// With a clear angle between the sides, each point goes to the plane it
@@ -538,6 +585,62 @@ mod tests {
                 "β {beta_deg}°: stated {stated:.2e} rad, spread {spread:.2e} rad"
             );
         }
+    }
+
+    /// A cloud whose depths are biased by a dip along the bending line
+    /// (each side tilted towards it by `tilt_deg`, as a texture's bias left
+    /// pair 170 of the randomised set's seed 3): the residuals do not show
+    /// it, the clamped side's tilt from the supply frame's plane does, and
+    /// β's stated sd then holds the error. Without the bias, the sd is the
+    /// noise's.
+    #[test]
+    fn a_tilt_of_the_clamped_side_goes_into_the_stated_sds() {
+        use rand_distr::{Distribution, Normal};
+        let noise = Normal::new(0.0, 0.1).unwrap();
+        let (s, c) = 20f64.to_radians().sin_cos();
+        let fit = |tilt_deg: f64| {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
+            let tilt = tilt_deg.to_radians().tan();
+            let mut side = |at: &dyn Fn(f64, f64) -> P3, normal: P3| {
+                let pts: Vec<Weighted> = (0..1500)
+                    .map(|_| {
+                        let (t, y) = (rng.random_range(5.0..50.0), rng.random_range(-8.0..8.0));
+                        // Lower towards the bending line (t = 0), on both sides.
+                        let depth = tilt * (t - 50.0) + noise.sample(&mut rng);
+                        (at(t, y) + normal * depth, 1.0)
+                    })
+                    .collect();
+                let (p, w): (Vec<P3>, Vec<f64>) = pts.iter().copied().unzip();
+                (fit::fit_wls(&p, &w).unwrap(), pts)
+            };
+            let (p1, s1) = side(&|t, y| P3::new(60.0 - t, y, 0.0), P3::z());
+            let (p2, s2) = side(&|t, y| P3::new(60.0 + t * c, y, t * s), P3::new(-s, 0.0, c));
+            let p1 = p1.oriented(&P3::z());
+            let p2 = p2.oriented(&p1.normal);
+            let (_, _, beta) = fit::bend_from_planes(&p1, &p2).unwrap();
+            let sd = standard_errors((&p1, &p2), (&s1, &s2), [1500, 1500], 1.0);
+            let (t, t_sd) = fixed_tilt(&p1, &s1, 1500, 1.0);
+            let sys = systematic_variance(t, t_sd, 0.1);
+            let (_, stated) = with_systematic(sd, sys, p1.normal.dot(&p2.normal));
+            ((beta.to_degrees() - 20.0).abs(), sd.1, stated)
+        };
+        let (error, noise_sd, stated) = fit(0.5);
+        assert!(
+            error > 4.0 * noise_sd,
+            "the bias is {error:.3}°, {noise_sd:.3}° the noise's sd"
+        );
+        // The dip tilts the sides opposite ways, the worst case for a rule
+        // that takes the free side's error as independent of the clamped
+        // side's: β is off by twice the tilt, about two of the stated sds.
+        assert!(
+            error < 2.2 * stated,
+            "β {error:.3}° off, stated sd {stated:.3}°"
+        );
+        let (error, noise_sd, stated) = fit(0.0);
+        assert!(
+            error < 3.0 * noise_sd && stated == noise_sd,
+            "{error:.3} {noise_sd:.3} {stated:.3}"
+        );
     }
 
     #[test]
