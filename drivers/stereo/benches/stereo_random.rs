@@ -45,6 +45,7 @@ struct Row {
     alpha_err: Option<f64>,
     /// The stated standard errors of β and α.
     sd: (Option<f64>, Option<f64>),
+    /// The clamped side's tilt from the supply frame's plane and its sd.
     tilt: (Option<f64>, Option<f64>),
     /// The cloud's points, and the fixed and free sides'.
     points: [usize; 3],
