@@ -252,10 +252,23 @@ impl Pipeline {
             return Err((Status::BetaTooSmall, r));
         }
         if beta_sd > o.max_beta_sd_deg {
-            let r = format!(
-                "β's standard error is {beta_sd:.2}° (at most {:.2}°): the images are too noisy, blurred or weakly textured for a reliable β",
-                o.max_beta_sd_deg
-            );
+            let limit = o.max_beta_sd_deg;
+            let sys = match (q.fixed_tilt_deg, q.fixed_tilt_sd_deg) {
+                (Some(t), Some(sd)) => systematic_variance(t, sd, o.clamp_tilt_allowance_deg),
+                _ => 0.0,
+            };
+            // Where most of the variance is the clamped side's tilt, the
+            // operator's remedy is another: the calibration, not the light.
+            let r = if 2.0 * sys > beta_sd.powi(2) {
+                format!(
+                    "β's standard error is {beta_sd:.2}° (at most {limit:.2}°): the clamped side lies {:.2}° out of the supply frame's plane: the depths carry an error their residuals do not show (check the calibration, and that the tape lies flat in the clamp)",
+                    q.fixed_tilt_deg.unwrap_or(0.0)
+                )
+            } else {
+                format!(
+                    "β's standard error is {beta_sd:.2}° (at most {limit:.2}°): the images are too noisy, blurred or weakly textured for a reliable β"
+                )
+            };
             return Err((Status::Uncertain, r));
         }
         let (l, alpha) = if beta_mag >= o.normals_min_beta_deg {
