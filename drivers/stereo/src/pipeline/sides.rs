@@ -96,9 +96,10 @@ impl Pipeline {
         q.fixed_rms_mm = Some(p1.rms_mm);
         q.free_rms_mm = Some(p2.rms_mm);
         let correlated = grid_points_per_window(o.cloud_step);
-        let (tilt_sd, beta_sd) =
-            standard_errors((&p1, &p2), (&sf.fixed, &sf.free), sf.coarse_n, correlated);
-        let (clamp_tilt, clamp_tilt_sd) = fixed_tilt(&p1, &sf.fixed, sf.coarse_n[0], correlated);
+        let v1 = tilt_variance(&p1, &sf.fixed, sf.coarse_n[0], correlated);
+        let v2 = tilt_variance(&p2, &sf.free, sf.coarse_n[1], correlated);
+        let (tilt_sd, beta_sd) = standard_errors((&p1, &p2), (&v1, &v2));
+        let (clamp_tilt, clamp_tilt_sd) = fixed_tilt(&p1, &v1);
         q.fixed_tilt_deg = Some(clamp_tilt);
         q.fixed_tilt_sd_deg = Some(clamp_tilt_sd);
         let sys = systematic_variance(clamp_tilt, clamp_tilt_sd, o.clamp_tilt_allowance_deg);
@@ -384,7 +385,7 @@ const LINE_KNOWN_DEG: f64 = 1.0;
 /// the fixed side's plane: a tilt ε of the free side's normal along the line
 /// turns the line there by ε/sin|β|, the same tilt of the fixed side's
 /// normal by ε·cos β/sin|β| (it tilts the plane α is measured in with the
-/// line). Each side's tilt variance
+/// line). Each side's tilt variance (`tilt_variance`, `v1` and `v2`)
 /// is the larger of two estimates: the noise's, from its count of points on
 /// the coarse grid, of which one in `correlated` is independent, and the
 /// cluster-robust one (`fit::tilt_covariance`), which also holds residuals
@@ -393,12 +394,8 @@ const LINE_KNOWN_DEG: f64 = 1.0;
 /// and so do both where the planes are too near parallel for a line.
 fn standard_errors(
     (p1, p2): (&Plane, &Plane),
-    (s1, s2): (&[Weighted], &[Weighted]),
-    coarse_n: [usize; 2],
-    correlated: f64,
+    (v1, v2): (&dyn Fn(&P3) -> f64, &dyn Fn(&P3) -> f64),
 ) -> (f64, f64) {
-    let side = |p: &Plane, pts: &[Weighted], n: usize| tilt_variance(p, pts, n, correlated);
-    let (v1, v2) = (side(p1, s1, coarse_n[0]), side(p2, s2, coarse_n[1]));
     let narrow = v1(&p1.axes[0].0) + v2(&p2.axes[0].0);
     let cross = p1.normal.cross(&p2.normal);
     let (tilt_var, beta_var) = match cross.try_normalize(1e-3) {
@@ -439,14 +436,13 @@ fn tilt_variance(
 }
 
 /// The fixed side's angle to the clamp's plane (the supply frame's x-y
-/// plane, which the clamped tape leaves in) and its standard error, both in
-/// degrees.
-fn fixed_tilt(p1: &Plane, s1: &[Weighted], n: usize, correlated: f64) -> (f64, f64) {
+/// plane, which the clamped tape leaves in) and its standard error from the
+/// side's tilt variance `v1`, both in degrees.
+fn fixed_tilt(p1: &Plane, v1: &dyn Fn(&P3) -> f64) -> (f64, f64) {
     let towards = p1.normal - P3::z() * p1.normal.z;
     let angle = towards.norm().min(1.0).asin().to_degrees();
     let u = towards.try_normalize(1e-12).unwrap_or(p1.axes[1].0);
-    let sd = tilt_variance(p1, s1, n, correlated)(&u).sqrt().to_degrees();
-    (angle, sd)
+    (angle, v1(&u).sqrt().to_degrees())
 }
 
 /// The variance (deg²) of a systematic error in each side's tilt, from the
@@ -546,6 +542,44 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
+    /// Two sides of 1500 points each about a bending line at x = 60 mm
+    /// across the tape, the free one turned by β: the oriented planes fitted
+    /// to them (least squares), with their points. A point t mm from the
+    /// line is moved along its side's normal by `depth(t, rng)`.
+    fn bent_sides(
+        beta_deg: f64,
+        rng: &mut rand_chacha::ChaCha8Rng,
+        depth: &dyn Fn(f64, &mut rand_chacha::ChaCha8Rng) -> f64,
+    ) -> ((Plane, Vec<Weighted>), (Plane, Vec<Weighted>)) {
+        let (s, c) = beta_deg.to_radians().sin_cos();
+        let mut side = |at: &dyn Fn(f64, f64) -> P3, normal: P3| {
+            let pts: Vec<Weighted> = (0..1500)
+                .map(|_| {
+                    let (t, y) = (rng.random_range(5.0..50.0), rng.random_range(-8.0..8.0));
+                    (at(t, y) + normal * depth(t, rng), 1.0)
+                })
+                .collect();
+            let (p, w): (Vec<P3>, Vec<f64>) = pts.iter().copied().unzip();
+            (fit::fit_wls(&p, &w).unwrap(), pts)
+        };
+        let (p1, s1) = side(&|t, y| P3::new(60.0 - t, y, 0.0), P3::z());
+        let (p2, s2) = side(&|t, y| P3::new(60.0 + t * c, y, t * s), P3::new(-s, 0.0, c));
+        let p1 = p1.oriented(&P3::z());
+        let p2 = p2.oriented(&p1.normal);
+        ((p1, s1), (p2, s2))
+    }
+
+    /// The standard errors of `standard_errors` for sides whose points all
+    /// count as independent, with the fixed side's tilt variance.
+    fn independent_sds(
+        (p1, s1): &(Plane, Vec<Weighted>),
+        (p2, s2): &(Plane, Vec<Weighted>),
+    ) -> ((f64, f64), impl Fn(&P3) -> f64) {
+        let v1 = tilt_variance(p1, s1, s1.len(), 1.0);
+        let v2 = tilt_variance(p2, s2, s2.len(), 1.0);
+        (standard_errors((p1, p2), (&v1, &v2)), v1)
+    }
+
     fn plane(normal: P3, point: P3, rms_mm: f64) -> Plane {
         Plane {
             normal: normal.normalize(),
@@ -564,27 +598,14 @@ mod tests {
         use rand_distr::{Distribution, Normal};
         let noise = Normal::new(0.0, 0.1).unwrap();
         for beta_deg in [30.0_f64, 70.0] {
-            let (s, c) = beta_deg.to_radians().sin_cos();
+            let s = beta_deg.to_radians().sin();
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(beta_deg as u64);
             let (mut alphas, mut stated) = (Vec::new(), Vec::new());
             for _ in 0..300 {
-                let mut side = |at: &dyn Fn(f64, f64) -> P3, normal: P3| {
-                    let pts: Vec<Weighted> = (0..1500)
-                        .map(|_| {
-                            let (t, y) = (rng.random_range(5.0..50.0), rng.random_range(-8.0..8.0));
-                            (at(t, y) + normal * noise.sample(&mut rng), 1.0)
-                        })
-                        .collect();
-                    let (p, w): (Vec<P3>, Vec<f64>) = pts.iter().copied().unzip();
-                    (fit::fit_wls(&p, &w).unwrap(), pts)
-                };
-                let (p1, s1) = side(&|t, y| P3::new(60.0 - t, y, 0.0), P3::z());
-                let (p2, s2) = side(&|t, y| P3::new(60.0 + t * c, y, t * s), P3::new(-s, 0.0, c));
-                let p1 = p1.oriented(&P3::z());
-                let p2 = p2.oriented(&p1.normal);
-                let (_, alpha, _) = fit::bend_from_planes(&p1, &p2).unwrap();
+                let (fixed, free) = bent_sides(beta_deg, &mut rng, &|_, rng| noise.sample(rng));
+                let (_, alpha, _) = fit::bend_from_planes(&fixed.0, &free.0).unwrap();
                 alphas.push(alpha);
-                let (tilt, _) = standard_errors((&p1, &p2), (&s1, &s2), [1500, 1500], 1.0);
+                let ((tilt, _), _) = independent_sds(&fixed, &free);
                 stated.push(tilt / s);
             }
             let mean = alphas.iter().sum::<f64>() / alphas.len() as f64;
@@ -610,31 +631,18 @@ mod tests {
     fn a_tilt_of_the_clamped_side_goes_into_the_stated_sds() {
         use rand_distr::{Distribution, Normal};
         let noise = Normal::new(0.0, 0.1).unwrap();
-        let (s, c) = 20f64.to_radians().sin_cos();
         let fit = |tilt_deg: f64| {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
             let tilt = tilt_deg.to_radians().tan();
-            let mut side = |at: &dyn Fn(f64, f64) -> P3, normal: P3| {
-                let pts: Vec<Weighted> = (0..1500)
-                    .map(|_| {
-                        let (t, y) = (rng.random_range(5.0..50.0), rng.random_range(-8.0..8.0));
-                        // Lower towards the bending line (t = 0), on both sides.
-                        let depth = tilt * (t - 50.0) + noise.sample(&mut rng);
-                        (at(t, y) + normal * depth, 1.0)
-                    })
-                    .collect();
-                let (p, w): (Vec<P3>, Vec<f64>) = pts.iter().copied().unzip();
-                (fit::fit_wls(&p, &w).unwrap(), pts)
-            };
-            let (p1, s1) = side(&|t, y| P3::new(60.0 - t, y, 0.0), P3::z());
-            let (p2, s2) = side(&|t, y| P3::new(60.0 + t * c, y, t * s), P3::new(-s, 0.0, c));
-            let p1 = p1.oriented(&P3::z());
-            let p2 = p2.oriented(&p1.normal);
-            let (_, _, beta) = fit::bend_from_planes(&p1, &p2).unwrap();
-            let sd = standard_errors((&p1, &p2), (&s1, &s2), [1500, 1500], 1.0);
-            let (t, t_sd) = fixed_tilt(&p1, &s1, 1500, 1.0);
+            // Lower towards the bending line (t = 0), on both sides.
+            let depth =
+                |t: f64, rng: &mut rand_chacha::ChaCha8Rng| tilt * (t - 50.0) + noise.sample(rng);
+            let (fixed, free) = bent_sides(20.0, &mut rng, &depth);
+            let (_, _, beta) = fit::bend_from_planes(&fixed.0, &free.0).unwrap();
+            let (sd, v1) = independent_sds(&fixed, &free);
+            let (t, t_sd) = fixed_tilt(&fixed.0, &v1);
             let sys = systematic_variance(t, t_sd, 0.1);
-            let (_, stated) = with_systematic(sd, sys, p1.normal.dot(&p2.normal));
+            let (_, stated) = with_systematic(sd, sys, fixed.0.normal.dot(&free.0.normal));
             ((beta.to_degrees() - 20.0).abs(), sd.1, stated)
         };
         let (error, noise_sd, stated) = fit(0.5);
