@@ -394,7 +394,7 @@ const LINE_KNOWN_DEG: f64 = 1.0;
 /// and so do both where the planes are too near parallel for a line.
 fn standard_errors(
     (p1, p2): (&Plane, &Plane),
-    (v1, v2): (&dyn Fn(&P3) -> f64, &dyn Fn(&P3) -> f64),
+    (v1, v2): (&TiltVariance, &TiltVariance),
 ) -> (f64, f64) {
     let narrow = v1(&p1.axes[0].0) + v2(&p2.axes[0].0);
     let cross = p1.normal.cross(&p2.normal);
@@ -415,6 +415,9 @@ fn standard_errors(
     };
     (tilt_var.sqrt(), beta_var.sqrt().to_degrees())
 }
+
+/// A side's tilt variance (rad²) towards an in-plane direction.
+type TiltVariance = dyn Fn(&P3) -> f64;
 
 /// A side's tilt variance (rad²) towards an in-plane direction: the larger
 /// of the noise's, from its `n` points on the coarse grid of which one in
@@ -438,7 +441,7 @@ fn tilt_variance(
 /// The fixed side's angle to the clamp's plane (the supply frame's x-y
 /// plane, which the clamped tape leaves in) and its standard error from the
 /// side's tilt variance `v1`, both in degrees.
-fn fixed_tilt(p1: &Plane, v1: &dyn Fn(&P3) -> f64) -> (f64, f64) {
+fn fixed_tilt(p1: &Plane, v1: &TiltVariance) -> (f64, f64) {
     let towards = p1.normal - P3::z() * p1.normal.z;
     let angle = towards.norm().min(1.0).asin().to_degrees();
     let u = towards.try_normalize(1e-12).unwrap_or(p1.axes[1].0);
@@ -574,7 +577,7 @@ mod tests {
     fn independent_sds(
         (p1, s1): &(Plane, Vec<Weighted>),
         (p2, s2): &(Plane, Vec<Weighted>),
-    ) -> ((f64, f64), impl Fn(&P3) -> f64) {
+    ) -> ((f64, f64), impl Fn(&P3) -> f64 + use<>) {
         let v1 = tilt_variance(p1, s1, s1.len(), 1.0);
         let v2 = tilt_variance(p2, s2, s2.len(), 1.0);
         (standard_errors((p1, p2), (&v1, &v2)), v1)
