@@ -14,7 +14,7 @@ specimen: {length_mm: 120, l_mm: 60, alpha_deg: 0}
 design:
   control:
     beta_deg: [-45, -30]
-    replicates: 4
+    replicates: 6
     params: params/TC960.yaml
     offsets: params/TC960.offsets.yaml
     ewma: {lambda: 0.3, false_alarm_rate: 0.01}
