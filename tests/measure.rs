@@ -394,6 +394,9 @@ fn simulate_on_the_stereo_cell_scores_the_stated_standard_errors() {
     for q in ["beta", "alpha"] {
         let z = m[q]["z_median"].as_f64().unwrap();
         assert!(z > 0.0 && z < 4.0, "{q}: {m}");
+        let interval = &m[q]["z_median_interval"];
+        let (lo, hi) = (interval[0].as_f64().unwrap(), interval[1].as_f64().unwrap());
+        assert!(lo <= z && z <= hi, "{q}: {m}");
         assert_eq!(m[q]["within"]["of"], 3, "{m}");
     }
     assert!(folder.join("measurements.parquet").is_file());

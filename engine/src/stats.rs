@@ -1,6 +1,7 @@
 //! Quantiles of the normal and Student's t distributions, for limits set
 //! from a stated error rate (the control chart's) rather than a fixed
-//! number of standard errors.
+//! number of standard errors; and the sampling interval of a sample's
+//! quantile, for figures judged against a band.
 
 /// The standard normal quantile Φ⁻¹(p), 0 < p < 1 (Acklam's rational
 /// approximation, relative error below 1.2e-9).
@@ -107,6 +108,43 @@ pub fn crossing_limit(rate: f64, rho: f64) -> f64 {
     0.5 * (lo + hi)
 }
 
+/// A distribution-free 95 % interval for the `q` quantile of the
+/// distribution a sample (`sorted`, ascending) was drawn from: the order
+/// statistics x₍ⱼ₎ and x₍ₖ₎ between which the count of values below the
+/// quantile, binomial (n, q), lies with at least 95 % probability (2.5 %
+/// in each tail). A median or 95th percentile of a few hundred values moves
+/// by a tenth of itself from sample to sample, so a figure is judged
+/// against a band by this interval. NaN for an empty sample.
+pub fn quantile_interval(sorted: &[f64], q: f64) -> [f64; 2] {
+    let n = sorted.len();
+    if n == 0 {
+        return [f64::NAN; 2];
+    }
+    if q <= 0.0 || q >= 1.0 {
+        let x = if q <= 0.0 { sorted[0] } else { sorted[n - 1] };
+        return [x, x];
+    }
+    // P(B ≤ b) by the pmf's recurrence in logs, which does not underflow
+    // where the mass is.
+    let step = q.ln() - (1.0 - q).ln();
+    let mut ln_pmf = n as f64 * (1.0 - q).ln();
+    let (mut cdf, mut lo, mut hi) = (0.0, None, n);
+    for b in 0..=n {
+        cdf += ln_pmf.exp();
+        // j: the largest rank with P(B ≤ j − 1) ≤ 2.5 %.
+        if lo.is_none() && cdf > 0.025 {
+            lo = Some(b.max(1));
+        }
+        // k: the smallest rank with P(B ≤ k − 1) ≥ 97.5 %.
+        if cdf >= 0.975 {
+            hi = (b + 1).min(n);
+            break;
+        }
+        ln_pmf += ((n - b) as f64 / (b + 1) as f64).ln() + step;
+    }
+    [sorted[lo.unwrap_or(1) - 1], sorted[hi - 1]]
+}
+
 /// Student's t quantile with `dof` degrees of freedom (Hill's 1970
 /// expansion, algorithm 396; it agrees with the printed tables to their
 /// three decimals from 1 degree of freedom on).
@@ -165,6 +203,34 @@ fn hill(p: f64, n: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Samples of 150 uniform values, whose q quantile is q: the interval
+    /// holds it in about 95 % of 2,000 samples, for the median and the 95th
+    /// percentile alike, and narrows as the sample grows.
+    #[test]
+    fn a_quantiles_interval_holds_it_95_times_in_100() {
+        let mut state = 0x9E37_79B9_7F4A_7C15_u64;
+        let mut uniform = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for q in [0.5, 0.95] {
+            let mut held = 0;
+            for _ in 0..2000 {
+                let mut v: Vec<f64> = (0..150).map(|_| uniform()).collect();
+                v.sort_by(f64::total_cmp);
+                let [lo, hi] = quantile_interval(&v, q);
+                held += (lo <= q && q <= hi) as usize;
+            }
+            assert!((1880..=1960).contains(&held), "q {q}: {held} of 2000");
+        }
+        let sorted: Vec<f64> = (0..10_000).map(|i| i as f64 / 10_000.0).collect();
+        let [lo, hi] = quantile_interval(&sorted, 0.5);
+        assert!(lo < 0.5 && hi > 0.5 && hi - lo < 0.025, "{lo} {hi}");
+        assert!(quantile_interval(&[], 0.5)[0].is_nan());
+    }
 
     /// Against the printed tables (two-sided 5 %, 1 %, 0.2 %).
     #[test]

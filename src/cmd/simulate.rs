@@ -359,26 +359,29 @@ fn measurement_text(m: &simulate::MeasurementScore) -> String {
     );
     let _ = writeln!(
         o,
-        "  {:<6} {:>16} {:>16} {:>11} {:>11} {:>30}",
+        "  {:<6} {:>16} {:>16} {:>18} {:>18} {:>30}",
         "",
         "|error| median",
         "|error| max",
-        "|e|/sd med",
+        "|e|/sd median",
         "|e|/sd p95",
         "within 1.96 sd (95 % stated)"
     );
+    let quantile = |x: f64, [lo, hi]: [f64; 2]| format!("{x:.2} ({lo:.2}..{hi:.2})");
     for (name, e) in [("β", &m.beta), ("α", &m.alpha)] {
         let _ = writeln!(
             o,
-            "  {name:<6} {:>15.3}° {:>15.3}° {:>11.2} {:>11.2} {:>30}",
+            "  {name:<6} {:>15.3}° {:>15.3}° {:>18} {:>18} {:>30}",
             e.abs_error_deg.median,
             e.abs_error_deg.max,
-            e.z_median,
-            e.z_p95,
+            quantile(e.z_median, e.z_median_interval),
+            quantile(e.z_p95, e.z_p95_interval),
             share(&e.within)
         );
     }
-    o.push_str("  (a normal error: |e|/sd median 0.67, 95th percentile 1.96)\n");
+    o.push_str(
+        "  (a normal error: |e|/sd median 0.67, 95th percentile 1.96; in brackets each figure's 95 % sampling interval)\n",
+    );
     o
 }
 

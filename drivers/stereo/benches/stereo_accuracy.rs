@@ -257,23 +257,29 @@ fn print_ratios(rows: &[Row], lo: f64, hi: f64, name: &str) {
         v.sort_by(f64::total_cmp);
         v
     };
-    let at = |v: &[f64], q: f64| {
-        v.get(((q * v.len() as f64).ceil() as usize).clamp(1, v.len().max(1)) - 1)
-            .copied()
-            .unwrap_or(f64::NAN)
-    };
-    println!("\n|error| / stated sd, measured pairs with {name} (normal: median 0.67, p95 1.96):");
+    println!(
+        "\n|error| / stated sd, measured pairs with {name} (normal: median 0.67, p95 1.96; 95 % intervals):"
+    );
     for (name, v) in [
         ("beta", ratios(&|r| r.3.zip(r.6.0))),
         ("alpha", ratios(&|r| r.4.zip(r.6.1))),
     ] {
-        println!(
-            "{name:<6} {:>5} pairs  median {:.2}  p95 {:.2}",
-            v.len(),
-            at(&v, 0.5),
-            at(&v, 0.95)
-        );
+        println!("{name:<6} {:>5} pairs  {}", v.len(), z_quantiles(&v));
     }
+}
+
+/// The median and 95th percentile (nearest rank) of sorted |error| / sd
+/// values, each with its sampling interval.
+fn z_quantiles(v: &[f64]) -> String {
+    let at = |q: f64| {
+        let k = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len().max(1));
+        let [lo, hi] = engine::stats::quantile_interval(v, q);
+        format!(
+            "{:.2} ({lo:.2}..{hi:.2})",
+            v.get(k - 1).copied().unwrap_or(f64::NAN)
+        )
+    };
+    format!("median {}  p95 {}", at(0.5), at(0.95))
 }
 
 /// |β| in a group, as the table's groups are bounded.

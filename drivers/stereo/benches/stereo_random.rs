@@ -385,14 +385,19 @@ fn print_calibration(rows: &[Row]) {
     let beta = ratios(&|r| r.beta_err.zip(r.sd.0));
     let alpha = ratios(&|r| r.alpha_err.zip(r.sd.1));
     println!(
-        "\n|error| / stated sd, measured pairs with |beta| >= 10 deg (normal: median 0.67, p95 1.96):"
+        "\n|error| / stated sd, measured pairs with |beta| >= 10 deg (normal: median 0.67, p95 1.96; 95 % intervals):"
     );
-    for (name, v) in [("beta", beta), ("alpha", alpha)] {
+    for (name, mut v) in [("beta", beta), ("alpha", alpha)] {
+        v.sort_by(f64::total_cmp);
+        let at = |q: f64| {
+            let [lo, hi] = engine::stats::quantile_interval(&v, q);
+            format!("{:.2} ({lo:.2}..{hi:.2})", quantile(v.clone(), q))
+        };
         println!(
-            "{name:<6} {:>5} pairs  median {:.2}  p95 {:.2}",
+            "{name:<6} {:>5} pairs  median {}  p95 {}",
             v.len(),
-            quantile(v.clone(), 0.5),
-            quantile(v, 0.95)
+            at(0.5),
+            at(0.95)
         );
     }
 }

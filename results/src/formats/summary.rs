@@ -106,8 +106,14 @@ pub struct ErrorScale {
     pub abs_error_deg: Stat,
     /// The median of |error| / stated sd (0.674 for a normal error).
     pub z_median: f64,
+    /// Its 95 % sampling interval (absent in summaries written before it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub z_median_interval: Option<[f64; 2]>,
     /// Its 95th percentile (1.960 for a normal error).
     pub z_p95: f64,
+    /// Its 95 % sampling interval.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub z_p95_interval: Option<[f64; 2]>,
     /// The measurements within 1.96 stated sds (95 % for a normal error).
     pub within: Share,
 }

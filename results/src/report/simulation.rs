@@ -122,7 +122,7 @@ fn calibration_section(o: &mut String, l: &crate::formats::summary::Learned) {
 fn measurement_section(o: &mut String, m: &crate::formats::summary::MeasurementScore) {
     let _ = write!(
         o,
-        "<h2>Measurements</h2><p class=\"note\">{} of the {} specimens measured ({:.1} %; the rest declined, each with its reason in <code>measurements.parquet</code>). Each error is against the specimen's true bend; a normal error has |error| / sd with a median of 0.67 and a 95th percentile of 1.96.</p><table><tr><th class=\"l\"></th><th>|error| median, °</th><th>|error| max, °</th><th>|error| / sd median</th><th>|error| / sd 95th pct</th></tr>",
+        "<h2>Measurements</h2><p class=\"note\">{} of the {} specimens measured ({:.1} %; the rest declined, each with its reason in <code>measurements.parquet</code>). Each error is against the specimen's true bend; a normal error has |error| / sd with a median of 0.67 and a 95th percentile of 1.96. In brackets: each figure's 95 % sampling interval.</p><table><tr><th class=\"l\"></th><th>|error| median, °</th><th>|error| max, °</th><th>|error| / sd median</th><th>|error| / sd 95th pct</th></tr>",
         m.measured.held,
         m.specimens,
         100.0 * m.measured.share
@@ -133,11 +133,20 @@ fn measurement_section(o: &mut String, m: &crate::formats::summary::MeasurementS
             "<tr><td class=\"l\">{name}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
             f(Some(e.abs_error_deg.median), 3),
             f(Some(e.abs_error_deg.max), 3),
-            f(Some(e.z_median), 2),
-            f(Some(e.z_p95), 2)
+            with_interval(e.z_median, e.z_median_interval),
+            with_interval(e.z_p95, e.z_p95_interval)
         );
     }
     o.push_str("</table>");
+}
+
+/// A quantile of |error| / sd, with its sampling interval where the
+/// summary has one.
+fn with_interval(x: f64, interval: Option<[f64; 2]>) -> String {
+    match interval {
+        Some([lo, hi]) => format!("{} ({}..{})", f(Some(x), 2), f(Some(lo), 2), f(Some(hi), 2)),
+        None => f(Some(x), 2),
+    }
 }
 
 fn reliability_section(o: &mut String, bins: &[Bin]) {

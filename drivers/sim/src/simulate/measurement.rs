@@ -3,7 +3,8 @@
 //! standard errors its measurement stated (the stereo pipeline's
 //! `alpha_sd_deg` and `beta_sd_deg`), summarised as the distribution of
 //! |error| / sd beside a normal error's (median 0.674, 95th percentile
-//! 1.960) and the share within 1.96 sds with its binomial interval.
+//! 1.960), each quantile with its sampling interval, and the share within
+//! 1.96 sds with its binomial interval.
 
 use super::Outcome;
 use super::summary::{Share, Stat, quantile};
@@ -93,9 +94,12 @@ pub struct ErrorScale {
     /// |error|, degrees, over the measurements that stated an sd.
     pub abs_error_deg: Stat,
     /// |error| / stated sd: its median (0.674 for a normal error) and 95th
-    /// percentile (1.960).
+    /// percentile (1.960), each with its 95 % sampling interval (the
+    /// distribution-free one of `engine::stats::quantile_interval`).
     pub z_median: f64,
+    pub z_median_interval: [f64; 2],
     pub z_p95: f64,
+    pub z_p95_interval: [f64; 2],
     /// The measurements within 1.96 stated sds (95 % for a normal error).
     pub within: Share,
 }
@@ -111,7 +115,9 @@ impl ErrorScale {
         Some(ErrorScale {
             abs_error_deg: Stat::of(pairs.iter().map(|p| p.0.abs()).collect()),
             z_median: quantile(&z, 0.5),
+            z_median_interval: engine::stats::quantile_interval(&z, 0.5),
             z_p95: quantile(&z, 0.95),
+            z_p95_interval: engine::stats::quantile_interval(&z, 0.95),
             within: Share::of(&within)?,
         })
     }
@@ -203,6 +209,10 @@ mod tests {
         assert_eq!(s.specimens, 11);
         assert_eq!((s.measured.held, s.measured.of), (10, 11));
         assert!((s.beta.z_median - 1.1).abs() < 1e-9, "{s:?}");
+        // Of 10 values, the 2nd and 9th bracket the median with at least
+        // 95 % (binomial (10, 1/2): P(B ≤ 1) = 1.1 %, P(B ≤ 8) = 98.9 %).
+        let [lo, hi] = s.beta.z_median_interval;
+        assert!((lo - 0.4).abs() < 1e-9 && (hi - 1.8).abs() < 1e-9, "{s:?}");
         assert_eq!((s.beta.within.held, s.beta.within.of), (9, 10));
         assert!((s.alpha.z_median - 0.55).abs() < 1e-9, "{s:?}");
         assert_eq!(s.alpha.within.held, 10);
