@@ -236,6 +236,9 @@ fn simulate_runs_a_control_plans_campaigns() {
     assert_eq!(s["fulcrums"], 20);
     let z = s["fulcrum_z_median"].as_f64().unwrap();
     assert!(z > 0.0 && z < 3.0, "{s}");
+    let interval = &s["fulcrum_z_median_interval"];
+    let (lo, hi) = (interval[0].as_f64().unwrap(), interval[1].as_f64().unwrap());
+    assert!(lo <= z && z <= hi, "{s}");
     let nights = s["false_alarms"]["of"].as_u64().unwrap()
         + s["beyond_tolerance"]["of"].as_u64().unwrap_or(0);
     assert_eq!(nights, 4 * 15);

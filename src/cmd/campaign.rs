@@ -105,8 +105,14 @@ fn text(plan: &str, s: &CampaignSummary, opts: &Options, wall_s: f64) -> String 
     if s.fulcrums > 0 {
         let _ = writeln!(
             o,
-            "offset fulcrums: |error| / se_deg median {:.2}, 95th percentile {:.2} over {} fulcrums (a normal error: 0.67, 1.96)",
-            s.fulcrum_z_median, s.fulcrum_z_p95, s.fulcrums
+            "offset fulcrums: |error| / se_deg median {:.2} ({:.2}..{:.2}), 95th percentile {:.2} ({:.2}..{:.2}) over {} fulcrums (a normal error: 0.67, 1.96; in brackets the 95 % sampling intervals)",
+            s.fulcrum_z_median,
+            s.fulcrum_z_median_interval[0],
+            s.fulcrum_z_median_interval[1],
+            s.fulcrum_z_p95,
+            s.fulcrum_z_p95_interval[0],
+            s.fulcrum_z_p95_interval[1],
+            s.fulcrums
         );
     }
     let _ = writeln!(

@@ -397,6 +397,9 @@ pub struct CampaignSummary {
     pub fulcrums: usize,
     pub fulcrum_z_median: f64,
     pub fulcrum_z_p95: f64,
+    /// Their 95 % sampling intervals (`engine::stats::quantile_interval`).
+    pub fulcrum_z_median_interval: [f64; 2],
+    pub fulcrum_z_p95_interval: [f64; 2],
     /// |true mean error| of the calibrated cells at the control specimens.
     pub bias: Stat,
     /// Signals on the unchanged cells whose error is within the tolerance,
@@ -484,6 +487,8 @@ pub fn summarise(cells: &[CellOutcome], opts: &Options) -> CampaignSummary {
         fulcrums: z.len(),
         fulcrum_z_median: q(0.5),
         fulcrum_z_p95: q(0.95),
+        fulcrum_z_median_interval: engine::stats::quantile_interval(&z, 0.5),
+        fulcrum_z_p95_interval: engine::stats::quantile_interval(&z, 0.95),
         bias: Stat::of(ok.iter().map(|c| c.bias_deg.abs()).collect()),
         false_alarms: Share::of(&nights),
         false_alarm_rules: rules,
