@@ -5,7 +5,7 @@
 //! folder.
 
 use crate::cli::SimulateArgs;
-use crate::cmd::simulate::{folder, progress, seed_and_threads, share, usage};
+use crate::cmd::simulate::{folder, progress, quantile, seed_and_threads, share, usage};
 use sim::campaign::{self, CampaignSummary, CellOutcome, Options};
 use sim::simulate::Vary;
 use std::fmt::Write;
@@ -105,13 +105,9 @@ fn text(plan: &str, s: &CampaignSummary, opts: &Options, wall_s: f64) -> String 
     if s.fulcrums > 0 {
         let _ = writeln!(
             o,
-            "offset fulcrums: |error| / se_deg median {:.2} ({:.2}..{:.2}), 95th percentile {:.2} ({:.2}..{:.2}) over {} fulcrums (a normal error: 0.67, 1.96; in brackets the 95 % sampling intervals)",
-            s.fulcrum_z_median,
-            s.fulcrum_z_median_interval[0],
-            s.fulcrum_z_median_interval[1],
-            s.fulcrum_z_p95,
-            s.fulcrum_z_p95_interval[0],
-            s.fulcrum_z_p95_interval[1],
+            "offset fulcrums: |error| / se_deg median {}, 95th percentile {} over {} fulcrums (a normal error: 0.67, 1.96; in brackets the 95 % sampling intervals)",
+            quantile(s.fulcrum_z_median, s.fulcrum_z_median_interval),
+            quantile(s.fulcrum_z_p95, s.fulcrum_z_p95_interval),
             s.fulcrums
         );
     }

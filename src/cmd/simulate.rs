@@ -367,7 +367,6 @@ fn measurement_text(m: &simulate::MeasurementScore) -> String {
         "|e|/sd p95",
         "within 1.96 sd (95 % stated)"
     );
-    let quantile = |x: f64, [lo, hi]: [f64; 2]| format!("{x:.2} ({lo:.2}..{hi:.2})");
     for (name, e) in [("β", &m.beta), ("α", &m.alpha)] {
         let _ = writeln!(
             o,
@@ -427,6 +426,11 @@ fn measurement_table(outcomes: &[Outcome]) -> Table {
         ),
     );
     t
+}
+
+/// A quantile with its sampling interval: "0.65 (0.57..0.71)".
+pub fn quantile(x: f64, [lo, hi]: [f64; 2]) -> String {
+    format!("{x:.2} ({lo:.2}..{hi:.2})")
 }
 
 /// "93.1 % (931 of 1000; 91.4..94.6 %)".

@@ -107,7 +107,14 @@ impl Pipeline {
         q.beta_sd_deg = Some(sd.1);
         let points = |pw: Vec<Weighted>| pw.into_iter().map(|(p, _)| p).collect();
         let sides = Some((points(sf.fixed), points(sf.free), p1, p2));
-        match self.checked_bend(cloud, &split, &mut q, (&p1, &p2), sd, mm_per_px) {
+        match self.checked_bend(
+            cloud,
+            &split,
+            &mut q,
+            (&p1, &p2),
+            (sd.0, sd.1, sys),
+            mm_per_px,
+        ) {
             Ok((l, alpha_deg, beta)) => {
                 let m = StereoMeasurement {
                     l_mm: Some(l),
@@ -201,14 +208,16 @@ impl Pipeline {
 
     /// (l, α in degrees, β) from the oriented planes, after the checks
     /// that they are flat, explain the tape and resolve the bend; the
-    /// failed check's status and reason otherwise.
+    /// failed check's status and reason otherwise. The standard errors are
+    /// α's tilt (rad) and β's, with the sides' systematic variance (deg²)
+    /// they hold.
     fn checked_bend(
         &self,
         cloud: &[P3],
         split: &Split,
         q: &mut Quality,
         (p1, p2): (&Plane, &Plane),
-        (tilt_sd, beta_sd): (f64, f64),
+        (tilt_sd, beta_sd, sys): (f64, f64, f64),
         mm_per_px: f64,
     ) -> Result<(f64, f64, f64), (Status, String)> {
         let o = &self.opts;
@@ -254,10 +263,6 @@ impl Pipeline {
         }
         if beta_sd > o.max_beta_sd_deg {
             let limit = o.max_beta_sd_deg;
-            let sys = match (q.fixed_tilt_deg, q.fixed_tilt_sd_deg) {
-                (Some(t), Some(sd)) => systematic_variance(t, sd, o.clamp_tilt_allowance_deg),
-                _ => 0.0,
-            };
             // Where most of the variance is the clamped side's tilt, the
             // operator's remedy is another: the calibration, not the light.
             let r = if 2.0 * sys > beta_sd.powi(2) {
