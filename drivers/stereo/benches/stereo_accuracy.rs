@@ -134,7 +134,7 @@ impl Run<'_> {
             let el = m.l_mm.map(|x| x - b.l_mm);
             if self.show_cases {
                 println!(
-                    "alpha {:6.1} beta {:6.1} l {:5.1} -> {:>15} beta_err {:>8} alpha_err {:>8} l_err {:>8} pts {} / {} rms {:.2?} {:.2?}",
+                    "alpha {:6.1} beta {:6.1} l {:5.1} -> {:>15} beta_err {:>8} alpha_err {:>8} l_err {:>8} sd {:>7} {:>7} pts {} / {} rms {:.2?} {:.2?}",
                     b.alpha_deg,
                     b.beta_deg,
                     b.l_mm,
@@ -142,6 +142,12 @@ impl Run<'_> {
                     eb.map_or("-".into(), |e| format!("{e:+.3}")),
                     ea.map_or("-".into(), |e| format!("{e:+.3}")),
                     el.map_or("-".into(), |e| format!("{e:+.2}")),
+                    m.quality
+                        .beta_sd_deg
+                        .map_or("-".into(), |e| format!("{e:.3}")),
+                    m.quality
+                        .alpha_sd_deg
+                        .map_or("-".into(), |e| format!("{e:.3}")),
                     m.quality.fixed_points,
                     m.quality.free_points,
                     m.quality.fixed_rms_mm,
@@ -321,19 +327,23 @@ fn print_bound(
         cond.noise_sd, grabs
     );
     println!(
-        "{:<18} {:>5} {:>10} {:>10} {:>10} {:>10} {:>12} {:>9}",
+        "{:<18} {:>5} {:>10} {:>10} {:>10} {:>10} {:>12} {:>12} {:>9}",
         "group",
         "pairs",
         "med sd_a",
         "max sd_a",
         "rms a err",
         "rms/bound",
+        "stated/bound",
         "over 0.5 exp",
         "over 0.5"
     );
     let (mut exp_all, mut none_all, mut over_all) = (0.0, 1.0, 0);
     for &(label, lo, hi) in groups {
         let mut sds = Vec::new();
+        // The stated sd over the bound's, pair by pair: how far what the
+        // pipeline states is from what the images allow.
+        let mut stated = Vec::new();
         let (mut err2, mut sd2, mut n, mut over) = (0.0, 0.0, 0usize, 0usize);
         let mut expected = 0.0;
         let mut none = 1.0;
@@ -347,6 +357,9 @@ fn print_bound(
             let p = p_over(sd, ALPHA_LIMIT);
             expected += p;
             none *= 1.0 - p;
+            if let Some(a) = r.6.1 {
+                stated.push(a / sd.max(1e-12));
+            }
             if let Some(e) = r.4 {
                 err2 += e * e;
                 sd2 += sd * sd;
@@ -361,13 +374,14 @@ fn print_bound(
         }
         let max = sds.iter().cloned().fold(f64::NAN, f64::max);
         println!(
-            "{:<18} {:>5} {:>10.3} {:>10.3} {:>10.3} {:>10.2} {:>12.2} {:>9}",
+            "{:<18} {:>5} {:>10.3} {:>10.3} {:>10.3} {:>10.2} {:>12.2} {:>12.2} {:>9}",
             label,
             sds.len(),
             Stat::of(sds.clone()).median,
             max,
             (err2 / n.max(1) as f64).sqrt(),
             (err2 / sd2.max(1e-12)).sqrt(),
+            Stat::of(stated).median,
             expected,
             over
         );
