@@ -11,7 +11,10 @@
 //! `-- --noise SD` renders with sensor noise SD grey levels instead of the
 //! default 2; `-- --grabs N` measures the mean of N renderings of each
 //! specimen, each with its own noise (as `grabs: N` in a cell file; the
-//! default is the cell's, 4).
+//! default is the cell's, 4). `-- --draws K` measures the grid K times, draw
+//! d with the seed offset plus 50000·d, and pools them: a median or 95th
+//! percentile of |error| / sd from one draw's 141 pairs has a wide sampling
+//! interval, K draws narrow it.
 //! `-- --bound` adds the information bound (drivers/stereo/src/bound.rs):
 //! per group, the α sd that no unbiased method reaches from these images,
 //! how many pairs over 0.5° such a method would have on average, and how
@@ -36,6 +39,10 @@ type Row = (
     Option<f64>,
     (Option<f64>, Option<f64>),
 );
+
+/// The seed offset between two of `--draws`' draws: the second draw is the
+/// one documented as `--seed-offset 50000`.
+const DRAW_STRIDE: u64 = 50_000;
 
 /// The value after `--name` on the command line.
 fn flag<T: std::str::FromStr>(args: &[String], name: &str) -> Option<T> {
@@ -67,10 +74,18 @@ fn main() {
     let mut pipeline = testset::standard_pipeline(&rig).expect("pipeline");
     let seed_offset: u64 = flag(&args, "--seed-offset").unwrap_or(0);
     let grabs: u32 = flag(&args, "--grabs").unwrap_or(sim::cellfile::DEFAULT_GRABS);
-    let mut cases = testset::grid(step);
-    for c in &mut cases {
-        c.seed += seed_offset;
-    }
+    let draws: u64 = flag(&args, "--draws").unwrap_or(1).max(1);
+    // Each draw is the whole grid with its own sensor noise; the specimens
+    // repeat, so the pooled figures are over noise, not over more geometry.
+    let cases: Vec<testset::Case> = (0..draws)
+        .flat_map(|d| {
+            let mut g = testset::grid(step);
+            for c in &mut g {
+                c.seed += seed_offset + DRAW_STRIDE * d;
+            }
+            g
+        })
+        .collect();
     let want_bound = args.iter().any(|a| a == "--bound" || a == "--bound-only");
     let bounds: Vec<Option<Bound>> = if want_bound {
         cases
@@ -92,7 +107,7 @@ fn main() {
         show_cases,
     };
     let rows = run.measure_all(&mut pipeline, &cases);
-    print_groups(&rows, &cond, seed_offset, grabs);
+    print_groups(&rows, &cond, seed_offset, draws, grabs);
     print_table3(&rows);
     if want_bound {
         print_bound(&rows, &bounds, &cond, grabs, &GROUPS);
@@ -162,12 +177,19 @@ impl Run<'_> {
 }
 
 /// The error table by group of |β|.
-fn print_groups(rows: &[Row], cond: &Conditions, seed_offset: u64, grabs: u32) {
+fn print_groups(rows: &[Row], cond: &Conditions, seed_offset: u64, draws: u64, grabs: u32) {
+    let offsets = if draws == 1 {
+        format!("seed offset {seed_offset}")
+    } else {
+        format!(
+            "{draws} noise draws, seed offsets {seed_offset}..={} by {DRAW_STRIDE}",
+            seed_offset + DRAW_STRIDE * (draws - 1)
+        )
+    };
     println!(
-        "\n{} rendered pairs (1280x720, 500 mm, noise sd {} grey levels, seed offset {}, mean of {} grab(s)), alpha -30..30 deg",
+        "\n{} rendered pairs (1280x720, 500 mm, noise sd {} grey levels, {offsets}, mean of {} grab(s)), alpha -30..30 deg",
         rows.len(),
         cond.noise_sd,
-        seed_offset,
         grabs
     );
     println!(

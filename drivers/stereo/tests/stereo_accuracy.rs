@@ -76,9 +76,11 @@ fn rendered_bends_are_measured_within_the_bounds() {
     assert!(m.beta_deg.is_none() && m.alpha_deg.is_none());
 }
 
-/// The mean of several grabs of a still specimen divides the sensor noise,
-/// and with it the scatter of α at small |β| over noise draws (what is left
-/// at 4 grabs is mostly the pipeline's bias, which averaging cannot touch).
+/// The mean of several grabs of a still specimen divides the sensor noise:
+/// the sides' points scatter less about their planes, and α, at small |β|
+/// the most noise-bound figure, scatters less over noise draws (by less
+/// than the points do: not all of α's scatter over draws is the points'
+/// noise).
 #[test]
 fn averaging_grabs_lowers_the_alpha_scatter_at_small_beta() {
     let rig = Rig::standard();
@@ -87,19 +89,30 @@ fn averaging_grabs_lowers_the_alpha_scatter_at_small_beta() {
     let draws: Vec<_> = (0..8)
         .map(|k| case(58.0, 0.0, 10.0, 50_061 + 10 * k))
         .collect();
-    let sd = |grabs: u32, p: &mut stereo::pipeline::Pipeline| {
-        let a: Vec<f64> = draws
-            .iter()
-            .map(|c| {
-                let m = testset::measure_case(&rig, p, c, &cond, grabs).unwrap();
-                assert_eq!(m.status, Status::Ok, "{:?}: {}", c.specimen.bend, m.reason);
-                m.alpha_deg.unwrap()
-            })
-            .collect();
+    // α's sd over the draws and the fixed side's mean rms about its plane.
+    let spread = |grabs: u32, p: &mut stereo::pipeline::Pipeline| {
+        let (mut a, mut rms) = (Vec::new(), 0.0);
+        for c in &draws {
+            let m = testset::measure_case(&rig, p, c, &cond, grabs).unwrap();
+            assert_eq!(m.status, Status::Ok, "{:?}: {}", c.specimen.bend, m.reason);
+            a.push(m.alpha_deg.unwrap());
+            rms += m.quality.fixed_rms_mm.unwrap() / draws.len() as f64;
+        }
         let mean = a.iter().sum::<f64>() / a.len() as f64;
-        (a.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (a.len() - 1) as f64).sqrt()
+        let sd = (a.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (a.len() - 1) as f64).sqrt();
+        (sd, rms)
     };
-    let (one, four) = (sd(1, &mut p), sd(4, &mut p));
-    eprintln!("α sd over 8 noise draws at β 10°: one grab {one:.3}°, mean of four {four:.3}°");
-    assert!(four < 0.75 * one, "one grab {one:.3}°, four {four:.3}°");
+    let ((one, rms1), (four, rms4)) = (spread(1, &mut p), spread(4, &mut p));
+    eprintln!(
+        "over 8 noise draws at β 10°: α sd one grab {one:.3}°, mean of four {four:.3}°; \
+         fixed side rms {rms1:.4} / {rms4:.4} mm"
+    );
+    // Each rms is over hundreds of points, so it tells the averaging
+    // apart from a draw's luck; α's sd over 8 draws is itself uncertain
+    // by a quarter, so it is only asked to fall.
+    assert!(
+        rms4 < 0.75 * rms1,
+        "fixed side rms {rms1:.4} / {rms4:.4} mm"
+    );
+    assert!(four < one, "one grab {one:.3}°, four {four:.3}°");
 }

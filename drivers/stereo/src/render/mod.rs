@@ -119,6 +119,23 @@ fn grab(width: u32, grey: &[f64], seed: u64, noise_sd: f64) -> Image {
     }
 }
 
+/// The noise seed of grab `g` of camera `camera` of the specimen `seed`.
+/// Test sets number their cases with consecutive seeds, so a plain seed + g
+/// would give case k's grabs 1..4 to case k + 1 as its grabs 0..3, and
+/// neighbouring cases' errors would go together. Mixed, no two (seed,
+/// camera, grab) share a stream.
+pub fn grab_seed(seed: u64, camera: u64, g: u64) -> u64 {
+    splitmix64(splitmix64(seed ^ camera.rotate_left(32)).wrapping_add(g))
+}
+
+/// SplitMix64's step: a bijection that spreads neighbouring inputs apart.
+fn splitmix64(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
 /// An image from a function of the pixel (its noiseless grey value), with
 /// sensor noise.
 fn render_rows(
@@ -171,15 +188,15 @@ pub struct Noiseless {
 
 impl Noiseless {
     /// The mean of `grabs` grabs of this image, each with its own sensor
-    /// noise (grab g draws with (`seed` + g) ^ `camera`), rounded to 8 bits
-    /// as a camera source's mean is.
+    /// noise (grab g draws with [`grab_seed`]), rounded to 8 bits as a camera
+    /// source's mean is.
     pub fn grab_mean(&self, seed: u64, camera: u64, noise_sd: f64, grabs: u32) -> Image {
         let n = grabs.max(1);
         let grey: Vec<f64> = self.grey.iter().map(|&g| g as f64).collect();
         let mut sum = vec![0u32; grey.len()];
         let mut last = None;
         for g in 0..n as u64 {
-            let img = grab(self.width, &grey, seed.wrapping_add(g) ^ camera, noise_sd);
+            let img = grab(self.width, &grey, grab_seed(seed, camera, g), noise_sd);
             for (a, &b) in sum.iter_mut().zip(&img.data) {
                 *a += b as u32;
             }
@@ -236,4 +253,43 @@ pub fn grab_pair(
         l.grab_mean(seed, 0, noise_sd, grabs),
         r.grab_mean(seed, 0x5EED, noise_sd, grabs),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The noise of a mean of grabs, as f64 deviations from the flat grey.
+    fn noise(img: &Noiseless, seed: u64, camera: u64) -> Vec<f64> {
+        img.grab_mean(seed, camera, 8.0, 4)
+            .data
+            .iter()
+            .map(|&p| p as f64 - 128.0)
+            .collect()
+    }
+
+    fn correlation(a: &[f64], b: &[f64]) -> f64 {
+        let dot = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>();
+        dot(a, b) / (dot(a, a) * dot(b, b)).sqrt()
+    }
+
+    #[test]
+    fn neighbouring_seeds_and_the_two_cameras_draw_independent_noise() {
+        let flat = Noiseless {
+            width: 64,
+            height: 64,
+            grey: vec![128.0; 64 * 64],
+        };
+        let base = noise(&flat, 1000, 0);
+        // 4096 pixels: an independent pair's correlation has an sd of 1/64.
+        for (seed, camera) in [(1001, 0), (1003, 0), (1000, 0x5EED), (1001, 0x5EED)] {
+            let r = correlation(&base, &noise(&flat, seed, camera));
+            assert!(
+                r.abs() < 0.08,
+                "seed {seed} camera {camera:#x}: correlation {r:.3}"
+            );
+        }
+        // The same seed and camera draw the same noise.
+        assert_eq!(base, noise(&flat, 1000, 0));
+    }
 }
